@@ -1,0 +1,343 @@
+//! The five-dimensional grid: position cells × direction cells.
+//!
+//! # Positions
+//! World `bounds` are split into `NX × NY × NZ` equal boxes. A particle outside the bounds has
+//! no position cell and takes the exact path (counted as a fallback).
+//!
+//! # Directions: spherical angles with the poles moved out of the way
+//! Directions are binned in `NU × NV` cells of uniform azimuth `θ` and elevation `φ`
+//! ([`crate::direction`]), measured in a [`Frame`] whose *equator* holds the caller's base
+//! direction and whose polar axis is perpendicular to it. Uniform `(θ, φ)` cells shrink to
+//! slivers at the poles; putting the base direction at `θ = 0, φ = 0` keeps the typical
+//! particle — smoke rising along +Y, rain falling along -Y — in the widest, best-shaped cells,
+//! however the base direction is oriented (a vertical base is no special case: the frame's
+//! poles are then horizontal). A [`DirectionWindow`] may cover the whole sphere or only
+//! `|θ| <= Θ, |φ| <= Φ` around the base; directions outside it take the exact path.
+//!
+//! The half-angle of a cell's cone is bounded rigorously by the length of a path from the
+//! cell's centre direction `(θc, φc)` to any `(θ, φ)` of the cell: along the meridian, then
+//! along the parallel, `α <= Δφ/2 + (Δθ/2) max cos φ`. The conversion's error bound
+//! ([`Conversion::max_angle_error`]) is added, so a direction binned one cell off by rounding
+//! is still inside its cell's cone.
+//!
+//! # Memory
+//! The grid itself holds only its parameters (about 100 bytes, whatever the dimensions).
+//! Per-cell data lives in caller-provided storage ([`crate::Storage`]) and only for occupied
+//! cells: see [`crate::pipeline`].
+
+use crate::aabb::Aabb;
+use crate::cone::Cone;
+use crate::direction::{Conversion, Frame, Spherical};
+use crate::ConfigError;
+use core::f32::consts::{FRAC_PI_2, PI};
+use glam::Vec3;
+
+/// Which directions the direction axes of the grid cover.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DirectionWindow {
+    frame: Frame,
+    azimuth_half: f32,
+    elevation_half: f32,
+}
+
+impl DirectionWindow {
+    /// The whole sphere, with `base` on the equator (the poles are perpendicular to it).
+    pub fn full(base: Vec3) -> Result<DirectionWindow, ConfigError> {
+        DirectionWindow::around(base, PI, FRAC_PI_2)
+    }
+
+    /// Directions within `azimuth_half` (in `(0, π]`) of `base` in azimuth and
+    /// `elevation_half` (in `(0, π/2]`) in elevation, radians.
+    ///
+    /// ```
+    /// use pentagrid::DirectionWindow;
+    /// use glam::Vec3;
+    /// let smoke = DirectionWindow::around(Vec3::Y, 1.0, 1.0).unwrap();
+    /// assert!(DirectionWindow::around(Vec3::Y, 0.0, 1.0).is_err());
+    /// ```
+    pub fn around(
+        base: Vec3,
+        azimuth_half: f32,
+        elevation_half: f32,
+    ) -> Result<DirectionWindow, ConfigError> {
+        let frame = Frame::with_base(base).ok_or(ConfigError::InvalidWindow)?;
+        let ok = azimuth_half > 0.0
+            && azimuth_half <= PI
+            && elevation_half > 0.0
+            && elevation_half <= FRAC_PI_2;
+        if !ok {
+            return Err(ConfigError::InvalidWindow);
+        }
+        Ok(DirectionWindow { frame, azimuth_half, elevation_half })
+    }
+
+    /// The frame the angles are measured in.
+    #[inline]
+    #[must_use]
+    pub fn frame(&self) -> &Frame {
+        &self.frame
+    }
+
+    /// Half-width in azimuth, radians.
+    #[inline]
+    #[must_use]
+    pub fn azimuth_half(&self) -> f32 {
+        self.azimuth_half
+    }
+
+    /// Half-width in elevation, radians.
+    #[inline]
+    #[must_use]
+    pub fn elevation_half(&self) -> f32 {
+        self.elevation_half
+    }
+}
+
+/// A 5-D grid of `NX × NY × NZ` position cells times `NU × NV` direction cells.
+///
+/// Invalid dimensions (any zero, or more than `u32::MAX` cells in all) fail to compile:
+///
+/// ```compile_fail
+/// use pentagrid::{Grid, DirectionWindow, Aabb, Conversion};
+/// use glam::Vec3;
+/// let w = DirectionWindow::full(Vec3::Y).unwrap();
+/// let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+/// let g = Grid::<16, 16, 0, 32, 16>::new(b, w, Conversion::Precise);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid<
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+> {
+    bounds: Aabb,
+    cell: Vec3,
+    inv_cell: Vec3,
+    pad: f32,
+    window: DirectionWindow,
+    conversion: Conversion,
+    az_min: f32,
+    daz: f32,
+    inv_daz: f32,
+    el_min: f32,
+    del: f32,
+    inv_del: f32,
+    full_azimuth: bool,
+}
+
+/// The paper's grid: 16 × 16 × 16 positions × 32 × 16 directions.
+pub type PaperGrid = Grid<16, 16, 16, 32, 16>;
+
+impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>
+    Grid<NX, NY, NZ, NU, NV>
+{
+    const VALID: () = {
+        assert!(NX > 0 && NY > 0 && NZ > 0, "position dimensions must be non-zero");
+        assert!(NU > 0 && NV > 0, "direction dimensions must be non-zero");
+        assert!(
+            (NX as u128) * (NY as u128) * (NZ as u128) * (NU as u128) * (NV as u128)
+                < u32::MAX as u128,
+            "the grid must have fewer than 2^32 - 1 cells"
+        );
+    };
+
+    /// Number of position cells, `NX * NY * NZ`: the length [`crate::Storage`] needs for its
+    /// position table.
+    pub const POSITION_CELLS: usize = NX * NY * NZ;
+    /// Number of direction cells, `NU * NV`.
+    pub const DIRECTION_CELLS: usize = NU * NV;
+    /// Number of 5-D cells.
+    pub const CELLS: usize = NX * NY * NZ * NU * NV;
+
+    /// A grid over `bounds` (finite, `min < max` on every axis) with a direction window;
+    /// `conversion` is the one used to bin directions.
+    pub fn new(
+        bounds: Aabb,
+        window: DirectionWindow,
+        conversion: Conversion,
+    ) -> Result<Self, ConfigError> {
+        #[allow(clippy::let_unit_value)]
+        let () = Self::VALID;
+        if !bounds.is_finite() || !bounds.min.cmplt(bounds.max).all() {
+            return Err(ConfigError::InvalidBounds);
+        }
+        let n = Vec3::new(NX as f32, NY as f32, NZ as f32);
+        let size = bounds.max - bounds.min;
+        let cell = size / n;
+        let inv_cell = n / size;
+        if !cell.is_finite() || !inv_cell.is_finite() || !cell.cmpgt(Vec3::ZERO).all() {
+            return Err(ConfigError::InvalidBounds);
+        }
+        let magnitude = bounds.min.abs().max(bounds.max.abs()).max_element() + size.max_element();
+        let pad = magnitude * 8.0 * f32::EPSILON;
+        let daz = 2.0 * window.azimuth_half / NU as f32;
+        let del = 2.0 * window.elevation_half / NV as f32;
+        Ok(Grid {
+            bounds,
+            cell,
+            inv_cell,
+            pad,
+            window,
+            conversion,
+            az_min: -window.azimuth_half,
+            daz,
+            inv_daz: 1.0 / daz,
+            el_min: -window.elevation_half,
+            del,
+            inv_del: 1.0 / del,
+            full_azimuth: window.azimuth_half >= PI,
+        })
+    }
+
+    /// World bounds.
+    #[inline]
+    #[must_use]
+    pub fn bounds(&self) -> &Aabb {
+        &self.bounds
+    }
+
+    /// Size of one position cell.
+    #[inline]
+    #[must_use]
+    pub fn cell_size(&self) -> Vec3 {
+        self.cell
+    }
+
+    /// The direction window.
+    #[inline]
+    #[must_use]
+    pub fn window(&self) -> &DirectionWindow {
+        &self.window
+    }
+
+    /// The conversion used to bin directions.
+    #[inline]
+    #[must_use]
+    pub fn conversion(&self) -> Conversion {
+        self.conversion
+    }
+
+    /// Index of the position cell holding `p` (`x` fastest), or `None` outside the bounds
+    /// (NaN and infinities included). Faces: the lower face of the bounds is inside, the
+    /// upper face outside. Cost: 3 subtractions, 3 multiplications, 6 comparisons.
+    #[inline(always)]
+    #[must_use]
+    pub fn position_cell(&self, p: Vec3) -> Option<u32> {
+        let f = (p - self.bounds.min) * self.inv_cell;
+        if f.x >= 0.0
+            && f.y >= 0.0
+            && f.z >= 0.0
+            && f.x < NX as f32
+            && f.y < NY as f32
+            && f.z < NZ as f32
+        {
+            // In range, so the truncations are floors and fit.
+            let (x, y, z) = (f.x as u32, f.y as u32, f.z as u32);
+            // Rounding in f can reach exactly N for a point just below the upper face.
+            let x = x.min(NX as u32 - 1);
+            let y = y.min(NY as u32 - 1);
+            let z = z.min(NZ as u32 - 1);
+            Some(x + NX as u32 * (y + NY as u32 * z))
+        } else {
+            None
+        }
+    }
+
+    /// The spherical angles of `v` in the window's frame (with the grid's conversion).
+    #[inline]
+    #[must_use]
+    pub fn angles(&self, v: Vec3) -> Spherical {
+        self.window.frame.to_spherical(v, self.conversion)
+    }
+
+    /// Index of the direction cell of velocity `v` (any non-zero length; `u` fastest), or
+    /// `None` when the direction is outside the window or `v` is zero or non-finite.
+    #[inline]
+    #[must_use]
+    pub fn direction_cell(&self, v: Vec3) -> Option<u32> {
+        if v == Vec3::ZERO || !v.is_finite() {
+            return None;
+        }
+        self.direction_cell_of(self.angles(v))
+    }
+
+    /// Index of the direction cell of the given angles (window frame), or `None` outside.
+    #[inline]
+    #[must_use]
+    pub fn direction_cell_of(&self, s: Spherical) -> Option<u32> {
+        let u = (s.azimuth - self.az_min) * self.inv_daz;
+        let w = (s.elevation - self.el_min) * self.inv_del;
+        let u = if self.full_azimuth { u.clamp(0.0, NU as f32) } else { u };
+        let w = if self.window.elevation_half >= FRAC_PI_2 { w.clamp(0.0, NV as f32) } else { w };
+        if u >= 0.0 && w >= 0.0 && u <= NU as f32 && w <= NV as f32 {
+            let iu = (u as u32).min(NU as u32 - 1);
+            let iv = (w as u32).min(NV as u32 - 1);
+            Some(iu + NU as u32 * iv)
+        } else {
+            None
+        }
+    }
+
+    /// The 5-D cell key of a position cell and a direction cell.
+    #[inline(always)]
+    #[must_use]
+    pub fn key(position_cell: u32, direction_cell: u32) -> u32 {
+        position_cell * (NU * NV) as u32 + direction_cell
+    }
+
+    /// The box of a position cell, padded by a few ulps of the bounds' magnitude so that any
+    /// point the binning maps to the cell lies in it despite rounding.
+    #[must_use]
+    pub fn cell_box(&self, position_cell: u32) -> Aabb {
+        let pc = position_cell as usize;
+        let i = Vec3::new(
+            (pc % NX) as f32,
+            ((pc / NX) % NY) as f32,
+            (pc / (NX * NY)) as f32,
+        );
+        let min = self.bounds.min + i * self.cell;
+        let max = self.bounds.min + (i + Vec3::ONE) * self.cell;
+        Aabb::new(min, max).padded(self.pad)
+    }
+
+    /// Centre direction (unit, world frame) and a rigorous half-angle bound (radians) of
+    /// direction cell `direction_cell`, including the conversion's error bound.
+    #[must_use]
+    pub fn direction_cone(&self, direction_cell: u32) -> (Vec3, f32) {
+        let dc = direction_cell as usize;
+        let (iu, iv) = ((dc % NU) as f32, ((dc / NU) % NV) as f32);
+        let az0 = self.az_min + iu * self.daz;
+        let el0 = self.el_min + iv * self.del;
+        let el1 = el0 + self.del;
+        let center = Spherical { azimuth: az0 + 0.5 * self.daz, elevation: el0 + 0.5 * self.del };
+        let axis = self.window.frame.from_spherical(center, Conversion::Precise);
+        let cmax = if el0 <= 0.0 && el1 >= 0.0 {
+            1.0
+        } else {
+            let (_, c) = Conversion::Precise.sin_cos(el0.abs().min(el1.abs()));
+            c
+        };
+        let half = 0.5 * self.del + 0.5 * self.daz * cmax;
+        let margin = self.conversion.max_angle_error() + crate::cone::ANGLE_SLACK;
+        (axis.normalize_or(self.window.frame.x), half + margin)
+    }
+
+    /// The cone of 5-D cell `key`: it contains every segment that starts in the cell's box
+    /// and heads in a direction binned to the cell (see [`crate::cone`]).
+    #[must_use]
+    pub fn cone(&self, key: u32) -> Cone {
+        let (pc, dc) = Self::split(key);
+        let (axis, half) = self.direction_cone(dc);
+        Cone::enclosing(&self.cell_box(pc), axis, half)
+    }
+
+    /// Split a 5-D key into its position cell and direction cell.
+    #[inline]
+    #[must_use]
+    pub fn split(key: u32) -> (u32, u32) {
+        let nd = (NU * NV) as u32;
+        (key / nd, key % nd)
+    }
+}

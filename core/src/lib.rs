@@ -1,0 +1,90 @@
+//! # pentagrid
+//!
+//! Particle-versus-scene collision culling with a five-dimensional grid, after Steigleder &
+//! Laschuk's method: particles are binned by position cell (3-D) and direction cell (2-D
+//! spherical angles); each occupied 5-D cell gets a cone enclosing every motion that starts in
+//! it; the cone is tested against the scene's objects once; only particles that can reach an
+//! object get an exact test and a response.
+//!
+//! The crate is `#![no_std]`, allocation-free (every table is caller storage:
+//! [`Storage`], [`FixedStorage`]), free of `unsafe`, and deterministic: the same inputs give
+//! the same bits on every run and platform (scalar `Vec3` math, no fused multiply-add,
+//! `libm` for transcendental functions, stable orderings). No function of the public API
+//! panics; bad parameters are errors ([`ShapeError`], [`ConfigError`], [`StepError`]) and bad
+//! particle state (NaN, infinities) is counted and left alone.
+//!
+//! ## Modules
+//! - [`direction`]: Cartesian ↔ spherical angles, `Precise` and `Fast`.
+//! - [`grid`]: the 5-D grid, its direction window and the cells' geometry.
+//! - [`cone`]: the cone of a cell and its apex push-back.
+//! - [`shape`]: the [`Shape`](shape::Shape) trait and the built-in shapes.
+//! - [`scene`]: static-dispatch collections of colliders.
+//! - [`response`]: the exact test and the response, shared by both paths.
+//! - [`pipeline`]: the accelerated step; [`reference`]: brute force.
+//! - [`storage`]: caller-owned tables; [`stats`]: what a step did.
+//!
+//! ## Example
+//! ```
+//! use pentagrid::shape::{HalfSpace, Sphere};
+//! use pentagrid::{reference, Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Grid,
+//!     Particles, Pipeline, Response, Settings};
+//! use glam::Vec3;
+//!
+//! let scene = (
+//!     [Collider::new(Sphere::new(Vec3::new(0.0, 6.0, 0.0), 2.0)?, Response::new(0.6, 0.1)?)],
+//!     [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y)?, Response::default())],
+//! );
+//! let grid = Grid::<16, 16, 16, 32, 16>::new(
+//!     Aabb::new(Vec3::new(-8.0, -0.5, -8.0), Vec3::new(8.0, 15.5, 8.0)),
+//!     DirectionWindow::full(Vec3::Y)?,
+//!     Conversion::Precise,
+//! )?;
+//! let mut storage = Box::new(pentagrid::PaperStorage::new());
+//! let mut pipeline = Pipeline::new(grid, &scene, Settings::default(), storage.as_storage())?;
+//!
+//! // A column of particles rising into the sphere.
+//! let mut pos: Vec<Vec3> = (0..100).map(|i| Vec3::new(0.0, 1.0 + i as f32 * 0.03, 0.0)).collect();
+//! let mut vel = vec![Vec3::new(0.0, 20.0, 0.0); 100];
+//! let (mut pos_ref, mut vel_ref) = (pos.clone(), vel.clone());
+//!
+//! for _ in 0..10 {
+//!     let s = pipeline.step(&mut Particles::new(&mut pos, &mut vel)?, 1.0 / 60.0)?;
+//!     assert_eq!(s.accounted(), s.particles);
+//!     reference::step(&scene, &mut Particles::new(&mut pos_ref, &mut vel_ref)?, 1.0 / 60.0, 4)?;
+//! }
+//! // Conservative culling: the same bits as brute force.
+//! assert_eq!(pos, pos_ref);
+//! assert_eq!(vel, vel_ref);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![deny(rustdoc::broken_intra_doc_links)]
+
+pub mod aabb;
+pub mod cone;
+pub mod direction;
+mod error;
+pub mod grid;
+pub mod particles;
+pub mod pipeline;
+pub mod reference;
+pub mod response;
+pub mod scene;
+pub mod shape;
+pub mod stats;
+pub mod storage;
+
+pub use aabb::Aabb;
+pub use direction::{Conversion, Spherical};
+pub use error::{ConfigError, ShapeError, StepError};
+pub use grid::{DirectionWindow, Grid, PaperGrid};
+pub use particles::{integrate, Particles};
+pub use pipeline::{Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, Settings, MAX_OBJECTS, MAX_RAYS};
+pub use response::Response;
+pub use scene::{Collider, Scene};
+pub use stats::StepStats;
+pub use storage::{CellEntry, FixedStorage, PaperStorage, PoolEntry, Storage};
+
+pub use glam;

@@ -1,0 +1,634 @@
+//! The accelerated step: position cells, then 5-D cells and their cones, then exact tests.
+//!
+//! # Data flow, per particle
+//! 1. `d = v dt`; the position cell of `p` (a few arithmetic operations). Outside the bounds:
+//!    exact test against every object.
+//! 2. If `|d|` is below the cell's distance to every object (a 4-byte table read), the particle
+//!    just moves: `p += d`. In typical effects most particles stop here, without trigonometry
+//!    and without touching the cell table.
+//! 3. Otherwise its direction cell (spherical angles in the window's frame); outside the
+//!    window: exact test against every object.
+//! 4. The 5-D cell's entry in the cell table (a hash lookup). An entry holds, for each object
+//!    the cell's cone can reach, the travel a particle of the cell needs to reach it:
+//!    `max(dist(box, object), m (1 - e) - d_far)`, where `m` is the distance from the cone's
+//!    apex to the object inside the cone (sampled or bounded, see [`Culling`]), `e` the error
+//!    factor and `d_far` the farthest point of the cell's box from the apex (so
+//!    `|p - apex| <= d_far` for every particle of the cell). If `|d|` is below the smallest
+//!    threshold, the particle moves; otherwise it is tested exactly against the objects whose
+//!    threshold it reaches ([`crate::response`]).
+//!
+//! A cell's entry depends only on the cell's geometry, the scene and the settings, never on
+//! the particles or `dt`, so it is computed once, the first time a particle needs it, and kept
+//! across frames. The scene is static for the pipeline's lifetime; build a new pipeline (or
+//! call [`Pipeline::clear_cells`]) when it changes.
+//!
+//! # Why this is sound in conservative mode
+//! A particle of the cell that hits object `k` at `x = p + t u` (`t <= |d|`) has `x` in the
+//! cone ([`crate::cone`]) and in the object, so `|x - apex| >= m_k`, while
+//! `|x - apex| <= |p - apex| + t <= d_far + |d|`; and `|d| >= dist(p, k) >= dist(box, k)`.
+//! Either bound being above `|d|` proves the particle cannot reach `k`. Thresholds are lowered
+//! by a relative 1e-5 to absorb rounding in `|d|`.
+//!
+//! # Determinism and parallelism
+//! Each particle's result depends only on its own state, `dt`, and its cell's entry, which is
+//! a pure function of the cell. Which cells get an entry when the table is full depends on the
+//! order in which cells are first needed; the single-threaded [`Pipeline::step`] inserts them
+//! in particle order, and the split API ([`Pipeline::step_one`], [`Pipeline::insert_cell`])
+//! lets a parallel driver reproduce that order exactly, hence the same bits.
+
+use crate::cone::Cone;
+use crate::grid::Grid;
+use crate::particles::Particles;
+use crate::response::{resolve, FirstTest};
+use crate::scene::Scene;
+use crate::stats::StepStats;
+use crate::storage::{CellEntry, PoolEntry, Storage, EMPTY};
+use crate::{ConfigError, StepError};
+use glam::Vec3;
+
+/// Most rays a sampled cone may use.
+pub const MAX_RAYS: u32 = 1024;
+
+/// Most objects a scene may hold (object indices are stored as `u16`).
+pub const MAX_OBJECTS: usize = u16::MAX as usize;
+
+/// How a cell's cone is tested against the scene.
+///
+/// In `Sampled` mode a ray whose origin (the apex) is inside an object reports distance 0,
+/// which says nothing about where particles can meet the object; the object's conservative
+/// bound is used for that cell instead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Culling {
+    /// The paper's method: `rays` rays from the apex inside the cone; the smallest hit
+    /// distance per object, lowered by `error_factor` (in `[0, 1)`). Fast to build, works for
+    /// any shape with a ray query, but may miss an object that falls between rays.
+    Sampled {
+        /// Rays per cone, 1 to [`MAX_RAYS`].
+        rays: u32,
+        /// Fraction by which each sampled distance is reduced, in `[0, 1)`.
+        error_factor: f32,
+    },
+    /// Provably safe bounds ([`crate::shape::Shape::cone_distance_bound`]): never misses a
+    /// collision the reference finds.
+    Conservative,
+}
+
+/// Pipeline settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    culling: Culling,
+    max_bounces: u32,
+}
+
+impl Default for Settings {
+    /// Conservative culling, at most 4 bounces per step.
+    fn default() -> Self {
+        Settings { culling: Culling::Conservative, max_bounces: 4 }
+    }
+}
+
+impl Settings {
+    /// Conservative culling with `max_bounces` (>= 1).
+    pub fn conservative(max_bounces: u32) -> Result<Settings, ConfigError> {
+        Settings::new(Culling::Conservative, max_bounces)
+    }
+
+    /// The paper's sampled culling.
+    ///
+    /// ```
+    /// use pentagrid::Settings;
+    /// assert!(Settings::sampled(16, 0.1, 4).is_ok());
+    /// assert!(Settings::sampled(0, 0.1, 4).is_err());
+    /// assert!(Settings::sampled(16, 1.0, 4).is_err());
+    /// ```
+    pub fn sampled(rays: u32, error_factor: f32, max_bounces: u32) -> Result<Settings, ConfigError> {
+        Settings::new(Culling::Sampled { rays, error_factor }, max_bounces)
+    }
+
+    /// Settings from their parts, validated.
+    pub fn new(culling: Culling, max_bounces: u32) -> Result<Settings, ConfigError> {
+        if let Culling::Sampled { rays, error_factor } = culling {
+            if rays == 0 || rays > MAX_RAYS {
+                return Err(ConfigError::InvalidRays);
+            }
+            if !(error_factor.is_finite() && (0.0..1.0).contains(&error_factor)) {
+                return Err(ConfigError::InvalidErrorFactor);
+            }
+        }
+        if max_bounces == 0 {
+            return Err(ConfigError::InvalidBounces);
+        }
+        Ok(Settings { culling, max_bounces })
+    }
+
+    /// The culling mode.
+    #[inline]
+    #[must_use]
+    pub fn culling(&self) -> Culling {
+        self.culling
+    }
+
+    /// Most hits resolved per particle per step.
+    #[inline]
+    #[must_use]
+    pub fn max_bounces(&self) -> u32 {
+        self.max_bounces
+    }
+}
+
+/// Check a time step: finite and strictly positive.
+#[inline]
+pub(crate) fn check_dt(dt: f32) -> Result<(), StepError> {
+    if dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(StepError::InvalidDt)
+    }
+}
+
+/// A validated step in progress (from [`Pipeline::begin_frame`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    dt: f32,
+    stamp: u32,
+}
+
+impl Frame {
+    /// The step's `dt`.
+    #[inline]
+    #[must_use]
+    pub fn dt(&self) -> f32 {
+        self.dt
+    }
+}
+
+/// What to do when a particle's cell has no entry yet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnMiss {
+    /// Leave the particle untouched and report the cell ([`Outcome::Missing`]).
+    Defer,
+    /// Test the particle against every object (counted in `over_capacity`).
+    Exact,
+}
+
+/// Result of [`Pipeline::classify`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Class {
+    /// The particle was culled (moved) or is invalid (left unchanged); it is counted.
+    Done,
+    /// The particle is counted and needs [`Pipeline::finish`].
+    Exact(ExactWork),
+    /// The particle's cell (this key) has no entry; the particle was not changed or counted.
+    Missing(u32),
+}
+
+/// An exact test still to do (from [`Pipeline::classify`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExactWork {
+    /// Cell-table slot whose object list to use, or `u32::MAX` for every object.
+    slot: u32,
+    travel: f32,
+}
+
+impl ExactWork {
+    const FALLBACK: ExactWork = ExactWork { slot: u32::MAX, travel: f32::INFINITY };
+
+    /// Whether the particle is tested against every object (a fallback, or a cell whose list
+    /// did not fit the pool) rather than its cell's list.
+    #[inline]
+    #[must_use]
+    pub fn is_fallback(&self) -> bool {
+        self.slot == u32::MAX
+    }
+}
+
+/// Result of [`Pipeline::step_one`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// The particle was stepped and counted.
+    Done,
+    /// The particle's cell (this key) has no entry; the particle was not changed or counted.
+    Missing(u32),
+}
+
+/// The accelerated collision pipeline over a static scene `S` and a grid.
+///
+/// ```
+/// use pentagrid::shape::{HalfSpace, Sphere};
+/// use pentagrid::{Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Grid, Particles,
+///     Pipeline, Response, Settings};
+/// use glam::Vec3;
+///
+/// let scene = (
+///     [Collider::new(Sphere::new(Vec3::new(0.0, 5.0, 0.0), 1.0).unwrap(), Response::default())],
+///     [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())],
+/// );
+/// let bounds = Aabb::new(Vec3::new(-8.0, -1.0, -8.0), Vec3::new(8.0, 15.0, 8.0));
+/// let grid = Grid::<8, 8, 8, 16, 8>::new(
+///     bounds, DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
+/// let mut storage = Box::new(FixedStorage::<512, 1024, 4096>::new());
+/// let mut pipeline = Pipeline::new(grid, &scene, Settings::default(), storage.as_storage()).unwrap();
+///
+/// let mut pos = [Vec3::new(0.0, 3.9, 0.0), Vec3::new(6.0, 1.0, 6.0)];
+/// let mut vel = [Vec3::new(0.0, 10.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+/// let stats = pipeline.step(&mut Particles::new(&mut pos, &mut vel).unwrap(), 0.1).unwrap();
+/// assert_eq!(stats.collisions, 1);          // the first one hit the sphere's underside...
+/// assert!(vel[0].y < 0.0);                  // ...and bounced down
+/// assert_eq!(stats.accounted(), 2);         // every particle is counted
+/// ```
+pub struct Pipeline<
+    'a,
+    S,
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+> {
+    grid: Grid<NX, NY, NZ, NU, NV>,
+    scene: S,
+    settings: Settings,
+    near_sq: &'a mut [f32],
+    cells: &'a mut [CellEntry],
+    pool: &'a mut [PoolEntry],
+    cells_used: usize,
+    pool_used: usize,
+    stamp: u32,
+}
+
+impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>
+    Pipeline<'a, S, NX, NY, NZ, NU, NV>
+{
+    /// A pipeline. Computes the position table (O(position cells × objects)) and empties the
+    /// cell table; allocation-free.
+    pub fn new(
+        grid: Grid<NX, NY, NZ, NU, NV>,
+        scene: S,
+        settings: Settings,
+        storage: Storage<'a>,
+    ) -> Result<Self, ConfigError> {
+        if scene.len() > MAX_OBJECTS {
+            return Err(ConfigError::TooManyObjects);
+        }
+        let Storage { near, cells, pool } = storage;
+        let positions = Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS;
+        if near.len() < positions {
+            return Err(ConfigError::StorageTooSmall);
+        }
+        let mut p = Pipeline {
+            grid,
+            scene,
+            settings,
+            near_sq: &mut near[..positions],
+            cells,
+            pool,
+            cells_used: 0,
+            pool_used: 0,
+            stamp: 0,
+        };
+        for pc in 0..positions {
+            let b = p.grid.cell_box(pc as u32);
+            let mut near = f32::INFINITY;
+            for k in 0..p.scene.len() {
+                let d = p.scene.distance_lower_bound(k, &b);
+                near = near.min(if d.is_nan() { 0.0 } else { d.max(0.0) });
+            }
+            let near = near * (1.0 - 1.0e-5);
+            p.near_sq[pc] = near * near;
+        }
+        p.clear_cells();
+        Ok(p)
+    }
+
+    /// Forget every cell entry (they are rebuilt as particles need them).
+    pub fn clear_cells(&mut self) {
+        for c in self.cells.iter_mut() {
+            *c = CellEntry::EMPTY;
+        }
+        self.cells_used = 0;
+        self.pool_used = 0;
+    }
+
+    /// The grid.
+    #[inline]
+    pub fn grid(&self) -> &Grid<NX, NY, NZ, NU, NV> {
+        &self.grid
+    }
+
+    /// The scene.
+    #[inline]
+    pub fn scene(&self) -> &S {
+        &self.scene
+    }
+
+    /// The settings.
+    #[inline]
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// Cell-table slots in use and capacity.
+    #[inline]
+    pub fn cells_used(&self) -> (usize, usize) {
+        (self.cells_used, self.cells.len())
+    }
+
+    /// Pool entries in use and capacity.
+    #[inline]
+    pub fn pool_used(&self) -> (usize, usize) {
+        (self.pool_used, self.pool.len())
+    }
+
+    /// Advance every particle by `dt` seconds, resolving collisions. Single-threaded,
+    /// allocation-free, O(particles) plus O(rays × objects) per newly occupied cell.
+    ///
+    /// Errors (nothing is changed): [`StepError::InvalidDt`].
+    pub fn step(&mut self, particles: &mut Particles<'_>, dt: f32) -> Result<StepStats, StepError> {
+        let frame = self.begin_frame(dt)?;
+        let mut stats = StepStats::default();
+        let n = particles.len();
+        for i in 0..n {
+            let p = &mut particles.position[i];
+            let v = &mut particles.velocity[i];
+            if let Outcome::Missing(key) = self.step_one(&frame, p, v, OnMiss::Defer, &mut stats) {
+                self.insert_cell(key, &mut stats);
+                self.step_one(&frame, p, v, OnMiss::Exact, &mut stats);
+            }
+        }
+        Ok(stats)
+    }
+
+    /// Start a step: validates `dt` and opens a new frame for the occupancy statistics.
+    pub fn begin_frame(&mut self, dt: f32) -> Result<Frame, StepError> {
+        check_dt(dt)?;
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // Stamp 0 means "never"; after a wrap, reset the marks.
+            for c in self.cells.iter() {
+                c.stamp.store(0, core::sync::atomic::Ordering::Relaxed);
+            }
+            self.stamp = 1;
+        }
+        Ok(Frame { dt, stamp: self.stamp })
+    }
+
+    /// Step one particle within `frame`, adding to `stats` (`particles` included). Takes
+    /// `&self`: any number of threads may call it on disjoint particles. With
+    /// [`OnMiss::Defer`] a particle whose cell has no entry is left untouched and its key
+    /// returned; insert it with [`Pipeline::insert_cell`] and step the particle again.
+    /// Equivalent to [`Pipeline::classify`] followed, when it asks for one, by
+    /// [`Pipeline::finish`].
+    #[inline]
+    pub fn step_one(
+        &self,
+        frame: &Frame,
+        position: &mut Vec3,
+        velocity: &mut Vec3,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+    ) -> Outcome {
+        match self.classify(frame, position, velocity, on_miss, stats) {
+            Class::Done => Outcome::Done,
+            Class::Missing(key) => Outcome::Missing(key),
+            Class::Exact(work) => {
+                self.finish(frame, work, position, velocity, stats);
+                Outcome::Done
+            }
+        }
+    }
+
+    /// The cheap part of a particle's step: bin it and cull it. A culled particle is moved
+    /// (`p += v dt`) and counted; a particle that needs an exact test is counted in its
+    /// category and returned as [`Class::Exact`], unchanged, for [`Pipeline::finish`].
+    #[inline]
+    pub fn classify(
+        &self,
+        frame: &Frame,
+        position: &mut Vec3,
+        velocity: &mut Vec3,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+    ) -> Class {
+        let p = *position;
+        let v = *velocity;
+        let d = v * frame.dt;
+        let l2 = d.length_squared();
+        let Some(pc) = self.grid.position_cell(p) else {
+            stats.particles += 1;
+            if !p.is_finite() || !v.is_finite() {
+                stats.invalid += 1;
+                return Class::Done;
+            }
+            stats.out_of_bounds += 1;
+            return Class::Exact(ExactWork::FALLBACK);
+        };
+        let near_sq = self.near_sq.get(pc as usize).copied().unwrap_or(0.0);
+        if l2 < near_sq {
+            stats.particles += 1;
+            stats.far += 1;
+            *position = p + d;
+            return Class::Done;
+        }
+        if !v.is_finite() {
+            stats.particles += 1;
+            stats.invalid += 1;
+            return Class::Done;
+        }
+        if v == Vec3::ZERO {
+            stats.particles += 1;
+            stats.far += 1;
+            *position = p + d;
+            return Class::Done;
+        }
+        let Some(dc) = self.grid.direction_cell(v) else {
+            stats.particles += 1;
+            stats.out_of_window += 1;
+            return Class::Exact(ExactWork::FALLBACK);
+        };
+        let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, dc);
+        let Some(slot) = self.find(key) else {
+            if on_miss == OnMiss::Defer {
+                return Class::Missing(key);
+            }
+            stats.particles += 1;
+            stats.over_capacity += 1;
+            return Class::Exact(ExactWork::FALLBACK);
+        };
+        stats.particles += 1;
+        let e = &self.cells[slot];
+        stats.occupied_cells += u64::from(e.touch(frame.stamp));
+        let travel = libm::sqrtf(l2);
+        if travel < e.t_min {
+            stats.culled += 1;
+            *position = p + d;
+            return Class::Done;
+        }
+        stats.candidates += 1;
+        Class::Exact(ExactWork { slot: if e.all { u32::MAX } else { slot as u32 }, travel })
+    }
+
+    /// The exact test and response of a particle [`Pipeline::classify`] returned as
+    /// [`Class::Exact`] (same frame, same particle state).
+    #[inline]
+    pub fn finish(
+        &self,
+        frame: &Frame,
+        work: ExactWork,
+        position: &mut Vec3,
+        velocity: &mut Vec3,
+        stats: &mut StepStats,
+    ) {
+        let first = match self.cells.get(work.slot as usize) {
+            None => FirstTest::All,
+            Some(e) => {
+                let start = e.start as usize;
+                let list = self.pool.get(start..start + e.len as usize).unwrap_or(&[]);
+                FirstTest::Listed { list, travel: work.travel }
+            }
+        };
+        self.exact(frame, position, velocity, first, stats);
+    }
+
+    #[inline]
+    fn exact(
+        &self,
+        frame: &Frame,
+        position: &mut Vec3,
+        velocity: &mut Vec3,
+        first: FirstTest<'_>,
+        stats: &mut StepStats,
+    ) {
+        let r = resolve(&self.scene, *position, *velocity, frame.dt, first, self.settings.max_bounces);
+        *position = r.position;
+        *velocity = r.velocity;
+        stats.object_tests += u64::from(r.tests);
+        stats.hits += u64::from(r.hits);
+        stats.collisions += u64::from(r.hits > 0);
+    }
+
+    /// Slot of `key` in the cell table.
+    #[inline]
+    fn find(&self, key: u32) -> Option<usize> {
+        let len = self.cells.len();
+        if len == 0 {
+            return None;
+        }
+        let mut i = slot_of(key, len);
+        for _ in 0..len {
+            let k = self.cells[i].key;
+            if k == key {
+                return Some(i);
+            }
+            if k == EMPTY {
+                return None;
+            }
+            i += 1;
+            if i == len {
+                i = 0;
+            }
+        }
+        None
+    }
+
+    /// Compute and store the entry of 5-D cell `key`, counting it in `stats.new_cells` (and
+    /// `stats.pool_overflows` if its list did not fit the pool). Nothing happens if the cell is
+    /// already present or the table is full (7/8 of its slots): then the cell's particles take
+    /// the exact path. O(objects × rays).
+    pub fn insert_cell(&mut self, key: u32, stats: &mut StepStats) {
+        if key >= Grid::<NX, NY, NZ, NU, NV>::CELLS as u32 || self.find(key).is_some() {
+            return;
+        }
+        let len = self.cells.len();
+        if (self.cells_used + 1) * 8 > len * 7 {
+            return;
+        }
+        let (pc, _) = Grid::<NX, NY, NZ, NU, NV>::split(key);
+        let region = self.grid.cell_box(pc);
+        let cone = self.grid.cone(key);
+        let d_far = cone.far_distance(&region);
+        let start = self.pool_used;
+        let mut t_min = f32::INFINITY;
+        let mut count = 0usize;
+        let mut overflow = false;
+        for k in 0..self.scene.len() {
+            let Some(threshold) = self.threshold(k, &region, &cone, d_far) else {
+                continue;
+            };
+            t_min = t_min.min(threshold);
+            if self.pool_used < self.pool.len() && count < u16::MAX as usize {
+                self.pool[self.pool_used] = PoolEntry { threshold, object: k as u16 };
+                self.pool_used += 1;
+                count += 1;
+            } else {
+                overflow = true;
+            }
+        }
+        if overflow {
+            self.pool_used = start;
+            count = 0;
+        }
+        let mut i = slot_of(key, len);
+        while self.cells[i].key != EMPTY {
+            i += 1;
+            if i == len {
+                i = 0;
+            }
+        }
+        self.cells[i] = CellEntry {
+            key,
+            t_min,
+            start: start as u32,
+            len: count as u16,
+            all: overflow,
+            stamp: core::sync::atomic::AtomicU32::new(0),
+        };
+        self.cells_used += 1;
+        stats.new_cells += 1;
+        stats.pool_overflows += u64::from(overflow);
+    }
+
+    /// Travel a particle of the cell needs to reach object `k`, or `None` if it cannot.
+    fn threshold(&self, k: usize, region: &crate::Aabb, cone: &Cone, d_far: f32) -> Option<f32> {
+        let lb = self.scene.distance_lower_bound(k, region);
+        let lb = if lb.is_nan() { 0.0 } else { lb.max(0.0) };
+        if lb == f32::INFINITY {
+            return None;
+        }
+        let m = if cone.is_wide() {
+            0.0
+        } else {
+            match self.settings.culling {
+                Culling::Conservative => self.scene.cone_distance_bound(k, cone)?,
+                Culling::Sampled { rays, error_factor } => {
+                    let mut best = f32::INFINITY;
+                    for j in 0..rays {
+                        let u = cone.sample_direction(j, rays);
+                        if let Some(h) = self.scene.cast_ray(k, cone.apex, u, f32::INFINITY) {
+                            best = best.min(h.toi);
+                        }
+                    }
+                    if best == f32::INFINITY {
+                        return None;
+                    }
+                    if best == 0.0 {
+                        // The apex is inside the object: the rays carry no distance, so use
+                        // the object's own bound (a half-space behind the cone is dropped).
+                        self.scene.cone_distance_bound(k, cone)?
+                    } else {
+                        best * (1.0 - error_factor)
+                    }
+                }
+            }
+        };
+        let m = if m.is_nan() { 0.0 } else { m };
+        let t = lb.max(m - d_far);
+        Some(t - t.abs() * 1.0e-5)
+    }
+}
+
+/// Home slot of a key: a multiplicative hash mapped onto `0..len` without division.
+#[inline]
+fn slot_of(key: u32, len: usize) -> usize {
+    let h = key.wrapping_mul(0x9E37_79B1);
+    ((u64::from(h) * len as u64) >> 32) as usize
+}

@@ -1,0 +1,181 @@
+//! Exact collision test and response, shared by the accelerated and the reference paths.
+//!
+//! A particle at `p` with velocity `v` sweeps the segment `p + t d`, `d = v dt`, `t ∈ [0, 1]`.
+//! The first hit (smallest time of impact over the objects tested, ties to the lowest object
+//! index) among those where the particle moves *into* the surface (`d · n < 0`) is resolved:
+//!
+//! - the particle moves to the hit point, then `skin` along the normal, where
+//!   `skin = 8 ε max(1, |x|∞)` (ε = `f32::EPSILON`): a few ulps of the coordinate, so the
+//!   point is outside the solid despite rounding;
+//! - the velocity is split into normal `v_n` and tangential `v_t` parts and becomes
+//!   `v' = -e v_n + v_t max(0, 1 - μ (1 + e) |v_n| / |v_t|)`: restitution `e`, Coulomb-like
+//!   friction `μ` that can stop but never reverse the sliding;
+//! - the rest of the step, `(1 - t) dt`, is swept again against **every** object, up to
+//!   `max_bounces` hits in one step. After the last allowed hit the particle stays at the
+//!   pushed-out hit point with its new velocity, so it never ends inside a solid it hit.
+//!
+//! A segment with no hit ends at exactly `p + v dt`: the same expression the culled path uses,
+//! so a particle the accelerated path does not cull gets the reference's bits.
+
+use crate::scene::Scene;
+use crate::ShapeError;
+use glam::Vec3;
+
+/// How a surface responds to a hit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Response {
+    restitution: f32,
+    friction: f32,
+}
+
+impl Default for Response {
+    /// Restitution 0.5, no friction.
+    fn default() -> Self {
+        Response { restitution: 0.5, friction: 0.0 }
+    }
+}
+
+impl Response {
+    /// Restitution in `[0, 1]` (0: no bounce, 1: elastic), friction `>= 0`.
+    ///
+    /// ```
+    /// use pentagrid::Response;
+    /// assert!(Response::new(0.8, 0.1).is_ok());
+    /// assert!(Response::new(1.5, 0.0).is_err());
+    /// ```
+    pub fn new(restitution: f32, friction: f32) -> Result<Response, ShapeError> {
+        let ok = restitution.is_finite()
+            && friction.is_finite()
+            && (0.0..=1.0).contains(&restitution)
+            && friction >= 0.0;
+        if ok {
+            Ok(Response { restitution, friction })
+        } else {
+            Err(ShapeError::InvalidMaterial)
+        }
+    }
+
+    /// Restitution, in `[0, 1]`.
+    #[inline]
+    #[must_use]
+    pub fn restitution(&self) -> f32 {
+        self.restitution
+    }
+
+    /// Friction coefficient, `>= 0`.
+    #[inline]
+    #[must_use]
+    pub fn friction(&self) -> f32 {
+        self.friction
+    }
+
+    /// The velocity after a hit on a surface of unit normal `n`.
+    #[inline]
+    #[must_use]
+    pub fn reflect(&self, v: Vec3, n: Vec3) -> Vec3 {
+        let vn = n * v.dot(n);
+        let vt = v - vn;
+        let vt_len = vt.length();
+        let keep = if vt_len > 0.0 {
+            (1.0 - self.friction * (1.0 + self.restitution) * vn.length() / vt_len).max(0.0)
+        } else {
+            0.0
+        };
+        vt * keep - vn * self.restitution
+    }
+}
+
+/// Which objects the first segment of a step is tested against.
+#[derive(Clone, Copy)]
+pub(crate) enum FirstTest<'a> {
+    /// Every object of the scene.
+    All,
+    /// Only the listed objects whose threshold is at most the particle's travel.
+    Listed { list: &'a [crate::storage::PoolEntry], travel: f32 },
+}
+
+/// Result of resolving one particle.
+pub(crate) struct Resolved {
+    pub position: Vec3,
+    pub velocity: Vec3,
+    pub hits: u32,
+    pub tests: u32,
+}
+
+/// The push-out distance at `x`: see the module docs.
+#[inline]
+#[must_use]
+pub fn skin(x: Vec3) -> f32 {
+    x.abs().max_element().max(1.0) * (8.0 * f32::EPSILON)
+}
+
+/// First hit of the segment `p + t d` over the objects chosen by `first`.
+#[inline]
+fn first_hit<S: Scene + ?Sized>(
+    scene: &S,
+    p: Vec3,
+    d: Vec3,
+    first: FirstTest<'_>,
+    tests: &mut u32,
+) -> Option<(usize, crate::shape::RayHit)> {
+    let mut best: Option<(usize, crate::shape::RayHit)> = None;
+    let mut consider = |k: usize, best: &mut Option<(usize, crate::shape::RayHit)>| {
+        *tests += 1;
+        if let Some(h) = scene.cast_ray(k, p, d, 1.0) {
+            if h.normal.dot(d) < 0.0 && best.is_none_or(|(_, b)| h.toi < b.toi) {
+                *best = Some((k, h));
+            }
+        }
+    };
+    match first {
+        FirstTest::All => {
+            for k in 0..scene.len() {
+                consider(k, &mut best);
+            }
+        }
+        FirstTest::Listed { list, travel } => {
+            for e in list {
+                if e.threshold <= travel {
+                    consider(e.object as usize, &mut best);
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Sweep one particle through the step, with up to `max_bounces` hits.
+#[inline]
+pub(crate) fn resolve<S: Scene + ?Sized>(
+    scene: &S,
+    mut p: Vec3,
+    mut v: Vec3,
+    dt: f32,
+    first: FirstTest<'_>,
+    max_bounces: u32,
+) -> Resolved {
+    let mut remaining = dt;
+    let mut hits = 0;
+    let mut tests = 0;
+    let mut which = first;
+    loop {
+        let d = v * remaining;
+        match first_hit(scene, p, d, which, &mut tests) {
+            None => {
+                return Resolved { position: p + d, velocity: v, hits, tests };
+            }
+            Some((k, h)) => {
+                hits += 1;
+                let x = p + d * h.toi;
+                let n = h.normal;
+                p = x + n * skin(x);
+                v = scene.response(k).reflect(v, n);
+                remaining *= 1.0 - h.toi;
+                which = FirstTest::All;
+                if hits >= max_bounces || !(remaining > 0.0) {
+                    return Resolved { position: p, velocity: v, hits, tests };
+                }
+            }
+        }
+    }
+}

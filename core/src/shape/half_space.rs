@@ -1,0 +1,127 @@
+//! Solid half-space (an infinite plane with a solid side).
+
+use super::{finite3, RayHit, Shape};
+use crate::aabb::Aabb;
+use crate::cone::Cone;
+use crate::ShapeError;
+use glam::Vec3;
+
+/// The solid `{ x : normal · x <= offset }`: everything behind a plane. `normal` is unit
+/// length and points out of the solid (towards free space).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HalfSpace {
+    normal: Vec3,
+    offset: f32,
+}
+
+impl HalfSpace {
+    /// The half-space behind the plane through `point` with outward `normal` (normalised
+    /// here; a zero, denormal or non-finite normal is an error).
+    ///
+    /// ```
+    /// use pentagrid::shape::HalfSpace;
+    /// use glam::Vec3;
+    /// let ground = HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap();
+    /// assert_eq!(ground.offset(), 0.0);
+    /// assert!(HalfSpace::new(Vec3::ZERO, Vec3::ZERO).is_err());
+    /// ```
+    pub fn new(point: Vec3, normal: Vec3) -> Result<HalfSpace, ShapeError> {
+        let point = finite3(point)?;
+        let normal = finite3(normal)?;
+        let normal = normal.try_normalize().ok_or(ShapeError::ZeroNormal)?;
+        let offset = normal.dot(point);
+        if !offset.is_finite() {
+            return Err(ShapeError::NonFinite);
+        }
+        Ok(HalfSpace { normal, offset })
+    }
+
+    /// Outward unit normal.
+    #[inline]
+    #[must_use]
+    pub fn normal(&self) -> Vec3 {
+        self.normal
+    }
+
+    /// Plane offset: the plane is `normal · x = offset`.
+    #[inline]
+    #[must_use]
+    pub fn offset(&self) -> f32 {
+        self.offset
+    }
+
+    /// Signed distance of `p` to the plane, positive in free space.
+    #[inline]
+    #[must_use]
+    pub fn signed_distance(&self, p: Vec3) -> f32 {
+        self.normal.dot(p) - self.offset
+    }
+}
+
+impl Shape for HalfSpace {
+    #[inline]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        let s0 = self.signed_distance(origin);
+        if s0 <= 0.0 {
+            return Some(RayHit { toi: 0.0, normal: self.normal });
+        }
+        let toi = if max_toi.is_finite() {
+            // Decide on the end point actually reached, so that a segment whose rounded end
+            // lies behind the plane always reports the crossing.
+            let s1 = self.signed_distance(origin + dir * max_toi);
+            if !(s1 <= 0.0) {
+                return None;
+            }
+            (max_toi * (s0 / (s0 - s1))).min(max_toi)
+        } else {
+            let rate = self.normal.dot(dir);
+            if !(rate < 0.0) {
+                return None;
+            }
+            s0 / -rate
+        };
+        if !(toi >= 0.0) {
+            return None;
+        }
+        Some(RayHit { toi, normal: self.normal })
+    }
+
+    #[inline]
+    fn local_aabb(&self) -> Aabb {
+        Aabb::EVERYTHING
+    }
+
+    #[inline]
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        // The region's corner deepest along -normal.
+        let n = self.normal;
+        let p = Vec3::select(n.cmpge(Vec3::ZERO), region.min, region.max);
+        let d = self.signed_distance(p);
+        if d.is_finite() {
+            d.max(0.0)
+        } else {
+            0.0
+        }
+    }
+
+    #[inline]
+    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+        // A hit needs motion into the surface, `u · normal < 0`. The cone direction closest
+        // to -normal makes the angle max(0, gamma - alpha) with it; if even that one moves
+        // away from the plane, no particle of the cell can hit, wherever the apex is.
+        let gamma = cone.axis.angle_between(-self.normal);
+        let closest = (gamma - cone.half_angle - crate::cone::ANGLE_SLACK).max(0.0);
+        if closest >= core::f32::consts::FRAC_PI_2 {
+            return None;
+        }
+        let s = self.signed_distance(cone.apex);
+        if !(s > 0.0) {
+            return Some(0.0);
+        }
+        let (_, cos) = crate::Conversion::Precise.sin_cos(closest);
+        if !(cos > 0.0) {
+            return None;
+        }
+        Some(s / cos)
+    }
+}

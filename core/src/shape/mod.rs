@@ -1,0 +1,151 @@
+//! Shapes: what particles collide with.
+//!
+//! A shape answers one required query, [`Shape::cast_local_ray`]: where a ray first enters the
+//! solid, in the shape's own frame (as parry's `RayCast`). It also reports a bounding volume
+//! ([`Shape::local_aabb`]), from which default culling bounds are derived, so a user shape
+//! works with every part of the pipeline by writing those two methods. Shapes that know
+//! tighter bounds override [`Shape::distance_lower_bound`] and [`Shape::cone_distance_bound`].
+//!
+//! # Ray semantics (*solid* shapes)
+//! For the ray `origin + t * dir`, `t ∈ [0, max_toi]` (`dir` need not be unit length; `t` is
+//! in units of `dir`):
+//! - if `origin` is inside the solid or on its boundary, the hit is at `t = 0` with the
+//!   outward normal of the nearest boundary;
+//! - otherwise the hit is the smallest `t` where the ray enters the solid, with the outward
+//!   unit normal there;
+//! - `None` when the ray does not reach the solid within `max_toi`.
+//!
+//! The exact particle test keeps only hits where the particle moves *into* the surface
+//! (`dir · normal < 0`), so a particle that starts inside a solid is turned outward and is
+//! never trapped; the sampled cone test uses `t = 0` hits to see that a cone's apex is inside.
+
+mod cuboid;
+mod half_space;
+mod sphere;
+mod transformed;
+
+pub use cuboid::Cuboid;
+pub use half_space::HalfSpace;
+pub use sphere::Sphere;
+pub use transformed::{Obb, Transformed};
+
+use crate::aabb::Aabb;
+use crate::cone::Cone;
+use glam::Vec3;
+
+/// Where a ray enters a shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayHit {
+    /// Time of impact, in units of the ray's direction vector, in `[0, max_toi]`.
+    pub toi: f32,
+    /// Outward unit normal of the surface at the hit point.
+    pub normal: Vec3,
+}
+
+/// A solid that particles collide with. See the [module docs](self) for the ray semantics.
+///
+/// Implementations must be deterministic functions of their inputs (no hidden state) and must
+/// not panic for any finite or non-finite input.
+pub trait Shape {
+    /// First entry of `origin + t * dir`, `t ∈ [0, max_toi]`, into the solid, in the shape's
+    /// local frame. Cost: O(1) for the built-in shapes.
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit>;
+
+    /// A box containing the solid, in the local frame. May be unbounded.
+    fn local_aabb(&self) -> Aabb;
+
+    /// A lower bound on the distance from any point of `region` to the solid (0 if they may
+    /// touch). Used to cull whole position cells. Default: the box-to-bounding-box distance.
+    #[inline]
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        self.local_aabb().distance_to_aabb(region)
+    }
+
+    /// A lower bound on the distance from the cone's apex to any point of the solid that lies
+    /// inside the cone, or `None` if the cone provably does not meet the solid. Used by
+    /// conservative culling. Default: the same bound for the bounding box's circumscribed
+    /// sphere (0 for an unbounded box).
+    #[inline]
+    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+        let b = self.local_aabb();
+        if !b.is_finite() {
+            return Some(0.0);
+        }
+        let d = b.distance_to_point(cone.apex);
+        cone.sphere_distance_bound(b.center(), b.half_extents().length())
+            .map(|m| m.max(d))
+    }
+}
+
+impl<S: Shape + ?Sized> Shape for &S {
+    #[inline]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        (**self).cast_local_ray(origin, dir, max_toi)
+    }
+    #[inline]
+    fn local_aabb(&self) -> Aabb {
+        (**self).local_aabb()
+    }
+    #[inline]
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        (**self).distance_lower_bound(region)
+    }
+    #[inline]
+    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+        (**self).cone_distance_bound(cone)
+    }
+}
+
+/// Validate a finite vector.
+#[inline]
+pub(crate) fn finite3(v: Vec3) -> Result<Vec3, crate::ShapeError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(crate::ShapeError::NonFinite)
+    }
+}
+
+/// Any built-in shape, for scenes assembled at run time (scene files). Costs one `match` per
+/// query; scenes known at compile time should use the concrete types instead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnyShape {
+    /// A half-space.
+    HalfSpace(HalfSpace),
+    /// A sphere.
+    Sphere(Sphere),
+    /// An axis-aligned box.
+    Cuboid(Cuboid),
+    /// An oriented box.
+    Obb(Obb),
+}
+
+macro_rules! any_dispatch {
+    ($self:ident, $s:ident => $e:expr) => {
+        match $self {
+            AnyShape::HalfSpace($s) => $e,
+            AnyShape::Sphere($s) => $e,
+            AnyShape::Cuboid($s) => $e,
+            AnyShape::Obb($s) => $e,
+        }
+    };
+}
+
+impl Shape for AnyShape {
+    #[inline]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        any_dispatch!(self, s => s.cast_local_ray(origin, dir, max_toi))
+    }
+    #[inline]
+    fn local_aabb(&self) -> Aabb {
+        any_dispatch!(self, s => s.local_aabb())
+    }
+    #[inline]
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        any_dispatch!(self, s => s.distance_lower_bound(region))
+    }
+    #[inline]
+    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+        any_dispatch!(self, s => s.cone_distance_bound(cone))
+    }
+}

@@ -1,0 +1,124 @@
+//! A shape placed by a rigid transform.
+
+use super::{RayHit, Shape};
+use crate::aabb::Aabb;
+use crate::cone::Cone;
+use crate::ShapeError;
+use glam::{Quat, Vec3};
+
+use super::Cuboid;
+
+/// `shape` rotated by `rotation` and then moved by `translation`: world = R * local + t.
+/// The ray and the cone are brought into the shape's frame; normals are rotated back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transformed<S> {
+    shape: S,
+    rotation: Quat,
+    inverse: Quat,
+    translation: Vec3,
+}
+
+/// An oriented box: a [`Cuboid`] centred at the origin, rotated and moved.
+pub type Obb = Transformed<Cuboid>;
+
+impl<S: Shape> Transformed<S> {
+    /// Place `shape`. The rotation is normalised; a non-finite or zero quaternion, or a
+    /// non-finite translation, is an error.
+    pub fn new(shape: S, rotation: Quat, translation: Vec3) -> Result<Self, ShapeError> {
+        if !rotation.is_finite() || !translation.is_finite() {
+            return Err(ShapeError::NonFinite);
+        }
+        let len = rotation.length();
+        if !(len > 1.0e-6) {
+            return Err(ShapeError::ZeroNormal);
+        }
+        let rotation = rotation / len;
+        Ok(Transformed { shape, rotation, inverse: rotation.conjugate(), translation })
+    }
+
+    /// The shape in its own frame.
+    #[inline]
+    #[must_use]
+    pub fn shape(&self) -> &S {
+        &self.shape
+    }
+
+    /// Rotation from the local frame to the world.
+    #[inline]
+    #[must_use]
+    pub fn rotation(&self) -> Quat {
+        self.rotation
+    }
+
+    /// Translation from the local frame to the world.
+    #[inline]
+    #[must_use]
+    pub fn translation(&self) -> Vec3 {
+        self.translation
+    }
+
+    /// A world point in the shape's frame.
+    #[inline]
+    #[must_use]
+    pub fn to_local(&self, p: Vec3) -> Vec3 {
+        self.inverse * (p - self.translation)
+    }
+
+    /// The world box that contains the shape's (rotated) local box.
+    fn world_aabb(&self) -> Aabb {
+        let b = self.shape.local_aabb();
+        if !b.is_finite() {
+            return Aabb::EVERYTHING;
+        }
+        let c = self.rotation * b.center() + self.translation;
+        let h = b.half_extents();
+        let m = glam::Mat3::from_quat(self.rotation);
+        let e = m.x_axis.abs() * h.x + m.y_axis.abs() * h.y + m.z_axis.abs() * h.z;
+        Aabb::new(c - e, c + e)
+    }
+}
+
+impl Obb {
+    /// An oriented box of `half_extents` centred at `center`, rotated by `rotation`.
+    ///
+    /// ```
+    /// use pentagrid::shape::Obb;
+    /// use glam::{Quat, Vec3};
+    /// let b = Obb::oriented(Vec3::ZERO, Vec3::ONE, Quat::from_rotation_y(0.5)).unwrap();
+    /// assert_eq!(b.translation(), Vec3::ZERO);
+    /// ```
+    pub fn oriented(center: Vec3, half_extents: Vec3, rotation: Quat) -> Result<Obb, ShapeError> {
+        Transformed::new(Cuboid::new(Vec3::ZERO, half_extents)?, rotation, center)
+    }
+}
+
+impl<S: Shape> Shape for Transformed<S> {
+    #[inline]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        let o = self.to_local(origin);
+        let d = self.inverse * dir;
+        self.shape
+            .cast_local_ray(o, d, max_toi)
+            .map(|h| RayHit { toi: h.toi, normal: self.rotation * h.normal })
+    }
+
+    #[inline]
+    fn local_aabb(&self) -> Aabb {
+        self.world_aabb()
+    }
+
+    #[inline]
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        self.world_aabb().distance_to_aabb(region)
+    }
+
+    #[inline]
+    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+        let local = Cone {
+            apex: self.to_local(cone.apex),
+            axis: self.inverse * cone.axis,
+            ..*cone
+        };
+        self.shape.cone_distance_bound(&local)
+    }
+}

@@ -1,0 +1,81 @@
+//! Per-step statistics.
+
+/// What one step did. Every particle handed to a step is counted in exactly one of `invalid`,
+/// `far`, `culled`, `candidates`, `out_of_bounds`, `out_of_window` and `over_capacity`
+/// (see [`StepStats::accounted`]).
+///
+/// Counters are `u64` and are sums over particles, so they are identical whatever the order
+/// or the thread count in which particles are processed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct StepStats {
+    /// Particles handed to the step.
+    pub particles: u64,
+    /// Particles with a NaN or infinite position or velocity component: left unchanged.
+    pub invalid: u64,
+    /// Particles whose travel this step is shorter than the distance from their position cell
+    /// to every object (at rest included): moved without any test.
+    pub far: u64,
+    /// Particles culled by their 5-D cell's cone: moved without any exact test.
+    pub culled: u64,
+    /// Particles that got an exact test through their cell's object list.
+    pub candidates: u64,
+    /// Particles outside the grid bounds: exact test against every object.
+    pub out_of_bounds: u64,
+    /// Particles heading outside the direction window: exact test against every object.
+    pub out_of_window: u64,
+    /// Particles whose cell did not fit the cell table: exact test against every object.
+    pub over_capacity: u64,
+    /// Distinct 5-D cells holding particles near an object this step.
+    pub occupied_cells: u64,
+    /// Cells whose cone was computed this step (not found in the table).
+    pub new_cells: u64,
+    /// Cells whose object list did not fit the pool (every object is tested for them).
+    pub pool_overflows: u64,
+    /// Segment-versus-object exact tests performed.
+    pub object_tests: u64,
+    /// Particles that hit at least one object.
+    pub collisions: u64,
+    /// Hits in all (a particle may bounce several times in one step).
+    pub hits: u64,
+}
+
+impl StepStats {
+    /// Particles that took the exact path because of a grid limit.
+    #[inline]
+    #[must_use]
+    pub fn fallbacks(&self) -> u64 {
+        self.out_of_bounds + self.out_of_window + self.over_capacity
+    }
+
+    /// Particles given an exact test (the paper's "particles tested").
+    #[inline]
+    #[must_use]
+    pub fn tested(&self) -> u64 {
+        self.candidates + self.fallbacks()
+    }
+
+    /// The sum of the exclusive categories; equals `particles` after every step.
+    #[inline]
+    #[must_use]
+    pub fn accounted(&self) -> u64 {
+        self.invalid + self.far + self.culled + self.candidates + self.fallbacks()
+    }
+
+    /// Add `other`'s counters to `self` (order-independent).
+    pub fn merge(&mut self, other: &StepStats) {
+        self.particles += other.particles;
+        self.invalid += other.invalid;
+        self.far += other.far;
+        self.culled += other.culled;
+        self.candidates += other.candidates;
+        self.out_of_bounds += other.out_of_bounds;
+        self.out_of_window += other.out_of_window;
+        self.over_capacity += other.over_capacity;
+        self.occupied_cells += other.occupied_cells;
+        self.new_cells += other.new_cells;
+        self.pool_overflows += other.pool_overflows;
+        self.object_tests += other.object_tests;
+        self.collisions += other.collisions;
+        self.hits += other.hits;
+    }
+}

@@ -1,0 +1,150 @@
+//! Caller-owned storage for the pipeline's per-cell data.
+//!
+//! The pipeline never allocates. It works in three tables that the caller hands in, either as
+//! slices ([`Storage::new`], smoltcp-style) or as one fixed-capacity value
+//! ([`FixedStorage`], heapless-style) that can live in a `static`, on the stack or in a box:
+//!
+//! | table | length | bytes each | what |
+//! |---|---|---|---|
+//! | position table | `Grid::POSITION_CELLS` | 4 | per position cell, a lower bound on the squared distance to the nearest object |
+//! | cell table | any (a hash table) | 20 | per *occupied* 5-D cell near an object: its cone's thresholds |
+//! | object pool | any | 8 | per (cell, object) pair: the travel a particle needs to reach the object |
+//!
+//! Nothing scales with the number of 5-D cells (2,097,152 for the paper's grid): only the
+//! cells that hold particles *near* an object get an entry, and the caller chooses how many
+//! may. When the cell table is 7/8 full, or the pool cannot take a cell's list, the
+//! particles concerned take the exact path (or test every object) and are counted, never
+//! dropped. The paper's configuration with [`PaperStorage`] uses 16 KiB + 320 KiB + 256 KiB.
+
+use core::sync::atomic::{AtomicU32, Ordering};
+
+/// Key of an empty cell-table slot.
+pub(crate) const EMPTY: u32 = u32::MAX;
+
+/// One slot of the cell table (20 bytes).
+#[derive(Debug)]
+pub struct CellEntry {
+    pub(crate) key: u32,
+    /// Smallest travel that can reach any listed object.
+    pub(crate) t_min: f32,
+    pub(crate) start: u32,
+    pub(crate) len: u16,
+    /// The list did not fit the pool: test every object.
+    pub(crate) all: bool,
+    /// Last frame this cell was occupied (for statistics; atomic so that parallel readers
+    /// can share the table).
+    pub(crate) stamp: AtomicU32,
+}
+
+impl CellEntry {
+    /// An empty slot, for initialising storage.
+    pub const EMPTY: CellEntry = CellEntry {
+        key: EMPTY,
+        t_min: 0.0,
+        start: 0,
+        len: 0,
+        all: false,
+        stamp: AtomicU32::new(0),
+    };
+
+    /// Mark occupied in frame `frame`; true if this is the first mark of that frame.
+    #[inline]
+    pub(crate) fn touch(&self, frame: u32) -> bool {
+        self.stamp.load(Ordering::Relaxed) != frame
+            && self.stamp.swap(frame, Ordering::Relaxed) != frame
+    }
+}
+
+impl Default for CellEntry {
+    fn default() -> Self {
+        CellEntry::EMPTY
+    }
+}
+
+/// One (object, threshold) pair of a cell's list (8 bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PoolEntry {
+    pub(crate) threshold: f32,
+    pub(crate) object: u16,
+}
+
+impl PoolEntry {
+    /// An unused entry, for initialising storage.
+    pub const EMPTY: PoolEntry = PoolEntry { threshold: 0.0, object: 0 };
+
+    /// The object index.
+    #[inline]
+    #[must_use]
+    pub fn object(&self) -> usize {
+        self.object as usize
+    }
+
+    /// The travel (world units) a particle of the cell needs before it can reach the object.
+    #[inline]
+    #[must_use]
+    pub fn threshold(&self) -> f32 {
+        self.threshold
+    }
+}
+
+/// The three tables, borrowed from the caller.
+#[derive(Debug)]
+pub struct Storage<'a> {
+    pub(crate) near: &'a mut [f32],
+    pub(crate) cells: &'a mut [CellEntry],
+    pub(crate) pool: &'a mut [PoolEntry],
+}
+
+impl<'a> Storage<'a> {
+    /// Storage from caller slices; `near` must hold at least `Grid::POSITION_CELLS` values
+    /// (checked by [`crate::Pipeline::new`]). Their contents are overwritten.
+    #[must_use]
+    pub fn new(near: &'a mut [f32], cells: &'a mut [CellEntry], pool: &'a mut [PoolEntry]) -> Self {
+        Storage { near, cells, pool }
+    }
+
+    /// Bytes the three tables occupy.
+    #[must_use]
+    pub fn bytes(&self) -> usize {
+        core::mem::size_of_val(self.near)
+            + core::mem::size_of_val(self.cells)
+            + core::mem::size_of_val(self.pool)
+    }
+}
+
+/// Fixed-capacity storage: `P` position cells, `C` cell-table slots, `L` pool entries.
+#[derive(Debug)]
+pub struct FixedStorage<const P: usize, const C: usize, const L: usize> {
+    near: [f32; P],
+    cells: [CellEntry; C],
+    pool: [PoolEntry; L],
+}
+
+/// Storage for [`crate::PaperGrid`]: 4,096 position cells, 16,384 cell slots, 32,768 pairs.
+pub type PaperStorage = FixedStorage<4096, 16384, 32768>;
+
+impl<const P: usize, const C: usize, const L: usize> FixedStorage<P, C, L> {
+    /// Empty storage (a `const fn`, so it can initialise a `static`).
+    #[must_use]
+    pub const fn new() -> Self {
+        FixedStorage {
+            near: [0.0; P],
+            cells: [CellEntry::EMPTY; C],
+            pool: [PoolEntry::EMPTY; L],
+        }
+    }
+
+    /// Borrow as [`Storage`].
+    pub fn as_storage(&mut self) -> Storage<'_> {
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
+    }
+
+    /// Bytes this storage occupies.
+    pub const BYTES: usize = P * 4 + C * core::mem::size_of::<CellEntry>() + L * 8;
+}
+
+impl<const P: usize, const C: usize, const L: usize> Default for FixedStorage<P, C, L> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
