@@ -1,0 +1,173 @@
+//! Reference scenarios: deterministic particle emitters and the scenes they run in.
+//!
+//! Everything here is seeded and uses only the core's deterministic math, so a scenario
+//! produces the same particles, bit for bit, on every run, platform and thread count.
+
+use glam::Vec3;
+use pentagrid::direction::{Conversion, Frame, Spherical};
+use pentagrid::shape::{HalfSpace, Sphere};
+use pentagrid::{Aabb, Collider, DirectionWindow, PaperGrid, Response};
+
+/// A small, fast, seeded generator (SplitMix64). Deterministic across platforms.
+#[derive(Debug, Clone)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator from a seed.
+    #[must_use]
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed ^ 0x5851_F42D_4C95_7F2D)
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[0, 1)`.
+    pub fn unit(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.unit()
+    }
+
+    /// Uniform in `[-a, a)`.
+    pub fn symmetric(&mut self, a: f32) -> f32 {
+        self.range(-a, a)
+    }
+}
+
+/// The paper's scene: a sphere above a ground plane (one object each).
+pub type PaperScene = ([Collider<Sphere>; 1], [Collider<HalfSpace>; 1]);
+
+/// Geometry of the paper experiment (world units are metres, time in seconds).
+pub mod paper {
+    use super::*;
+
+    /// Sphere centre.
+    pub const SPHERE_CENTER: Vec3 = Vec3::new(0.0, 7.0, 0.0);
+    /// Sphere radius.
+    pub const SPHERE_RADIUS: f32 = 2.5;
+    /// Time step of one frame.
+    pub const DT: f32 = 0.1;
+    /// Particles emitted per frame.
+    pub const PER_FRAME: usize = 5_000;
+    /// Frames of the experiment.
+    pub const FRAMES: usize = 40;
+    /// Seed of the emitter.
+    pub const SEED: u64 = 1997;
+
+    /// The sphere and the ground plane `y = 0`.
+    #[must_use]
+    pub fn scene() -> PaperScene {
+        let sphere = Sphere::new(SPHERE_CENTER, SPHERE_RADIUS).expect("valid sphere");
+        let ground = HalfSpace::new(Vec3::ZERO, Vec3::Y).expect("valid plane");
+        let smoke = Response::new(0.3, 0.2).expect("valid response");
+        ([Collider::new(sphere, smoke)], [Collider::new(ground, smoke)])
+    }
+
+    /// World bounds of the grid: 24 x 24 x 24 m around the plume.
+    #[must_use]
+    pub fn bounds() -> Aabb {
+        Aabb::new(Vec3::new(-12.0, -1.0, -12.0), Vec3::new(12.0, 23.0, 12.0))
+    }
+
+    /// The paper's 16^3 x 32x16 grid over [`bounds`], full sphere of directions with the base
+    /// direction +Y (rising smoke) on the equator of the angle frame.
+    #[must_use]
+    pub fn grid(conversion: Conversion) -> PaperGrid {
+        let window = DirectionWindow::full(Vec3::Y).expect("valid window");
+        PaperGrid::new(bounds(), window, conversion).expect("valid grid")
+    }
+
+    /// The smoke plume emitter of the experiment.
+    #[must_use]
+    pub fn plume() -> Plume {
+        Plume {
+            rng: Rng::new(SEED),
+            frame: Frame::with_base(Vec3::Y).expect("valid frame"),
+            origin: Vec3::new(0.0, 0.3, 0.0),
+            radius: 1.2,
+            speed: (3.0, 5.0),
+            spread: 0.35,
+            jitter: 0.12,
+            recenter: 0.04,
+            per_frame: PER_FRAME,
+            conversion: Conversion::Fast,
+        }
+    }
+}
+
+/// A rising plume: particles start on a disc with directions within `spread` of the base
+/// direction; every frame each direction is perturbed *in its spherical angles* (the
+/// paper's premise) by up to `jitter` radians and pulled back towards the base by
+/// `recenter` (a fraction per frame). Speeds are kept.
+#[derive(Debug, Clone)]
+pub struct Plume {
+    /// Generator.
+    pub rng: Rng,
+    /// Angle frame: `x` is the base direction.
+    pub frame: Frame,
+    /// Centre of the emission disc.
+    pub origin: Vec3,
+    /// Radius of the emission disc (in the plane perpendicular to the base direction).
+    pub radius: f32,
+    /// Speed range, units per second.
+    pub speed: (f32, f32),
+    /// Initial angular spread (radians, in both angles).
+    pub spread: f32,
+    /// Per-frame angle perturbation (radians, in both angles).
+    pub jitter: f32,
+    /// Fraction of the angles removed each frame (pull towards the base direction).
+    pub recenter: f32,
+    /// Particles emitted per call to [`Plume::emit`].
+    pub per_frame: usize,
+    /// Conversion used for the perturbation.
+    pub conversion: Conversion,
+}
+
+impl Plume {
+    /// Append `per_frame` new particles.
+    pub fn emit(&mut self, position: &mut Vec<Vec3>, velocity: &mut Vec<Vec3>) {
+        for _ in 0..self.per_frame {
+            // Uniform on the disc, by rejection (deterministic sequence).
+            let (a, b) = loop {
+                let a = self.rng.symmetric(1.0);
+                let b = self.rng.symmetric(1.0);
+                if a * a + b * b <= 1.0 {
+                    break (a, b);
+                }
+            };
+            let p = self.origin + (self.frame.y * a + self.frame.z * b) * self.radius;
+            let s = Spherical {
+                azimuth: self.rng.symmetric(self.spread),
+                elevation: self.rng.symmetric(self.spread),
+            };
+            let speed = self.rng.range(self.speed.0, self.speed.1);
+            position.push(p);
+            velocity.push(self.frame.from_spherical(s, self.conversion) * speed);
+        }
+    }
+
+    /// Perturb every velocity's direction in its spherical angles, keeping its speed.
+    pub fn perturb(&mut self, velocity: &mut [Vec3]) {
+        for v in velocity {
+            let speed = v.length();
+            if !(speed > 0.0) || !speed.is_finite() {
+                continue;
+            }
+            let mut s = self.frame.to_spherical(*v, self.conversion);
+            s.azimuth = s.azimuth * (1.0 - self.recenter) + self.rng.symmetric(self.jitter);
+            s.elevation = (s.elevation * (1.0 - self.recenter) + self.rng.symmetric(self.jitter))
+                .clamp(-core::f32::consts::FRAC_PI_2, core::f32::consts::FRAC_PI_2);
+            *v = self.frame.from_spherical(s, self.conversion) * speed;
+        }
+    }
+}
