@@ -1,0 +1,111 @@
+//! One step of the paper's scene (smoke plume, sphere, ground plane) at 200,000 particles:
+//! the accelerated path (sampled and conservative culling, precise and fast direction
+//! conversion), brute force, and the bare Euler step (the floor).
+//!
+//! The state is the plume after the experiment's 40 frames, stepped by the accelerated
+//! path. Every timed step starts from a clone of that state (not timed), with a pipeline
+//! whose cell table was filled by the frames before, as in a running effect.
+
+use criterion::{
+    criterion_group, criterion_main, BatchSize, BenchmarkGroup, Criterion, Throughput,
+};
+use pentagrid::{integrate, reference, Conversion, Settings};
+use pentagrid_benches::{
+    conservative, leak, paper_pipeline, paper_state, sampled, PaperPipeline, State, MAX_BOUNCES,
+};
+use pentagrid_std::scenario::paper;
+use std::hint::black_box;
+use std::time::Duration;
+
+/// Time `step` on a fresh clone of `state`; the clone and the drop are not timed.
+fn bench_step<M: criterion::measurement::Measurement>(
+    group: &mut BenchmarkGroup<'_, M>,
+    id: &str,
+    state: &State,
+    mut step: impl FnMut(&mut State),
+) {
+    group.bench_function(id, |b| {
+        b.iter_batched(
+            || state.clone(),
+            |mut s| {
+                step(black_box(&mut s));
+                s
+            },
+            BatchSize::LargeInput,
+        );
+    });
+}
+
+/// One untimed step, printed, so the report shows where the particles went.
+fn warm(name: &str, pipeline: &mut PaperPipeline, state: &State) {
+    let mut s = state.clone();
+    let stats = pipeline
+        .step(&mut s.particles(), paper::DT)
+        .expect("valid step");
+    eprintln!("paper/{name}: {stats:?}");
+}
+
+fn bench(c: &mut Criterion) {
+    let scene = leak(paper::scene());
+    let mut sampled_precise = paper_pipeline(scene, Conversion::Precise, sampled());
+    let state = paper_state(&mut sampled_precise);
+    eprintln!(
+        "paper: {} particles after {} frames",
+        state.len(),
+        paper::FRAMES
+    );
+
+    let mut group = c.benchmark_group("paper");
+    group.throughput(Throughput::Elements(state.len() as u64));
+
+    let variants: [(&str, Conversion, Settings); 3] = [
+        ("accelerated_sampled/fast", Conversion::Fast, sampled()),
+        (
+            "accelerated_conservative/precise",
+            Conversion::Precise,
+            conservative(),
+        ),
+        (
+            "accelerated_conservative/fast",
+            Conversion::Fast,
+            conservative(),
+        ),
+    ];
+    warm("accelerated_sampled/precise", &mut sampled_precise, &state);
+    bench_step(&mut group, "accelerated_sampled/precise", &state, |s| {
+        black_box(
+            sampled_precise
+                .step(&mut s.particles(), paper::DT)
+                .expect("valid step"),
+        );
+    });
+    for (name, conversion, settings) in variants {
+        let mut pipeline = paper_pipeline(scene, conversion, settings);
+        warm(name, &mut pipeline, &state);
+        bench_step(&mut group, name, &state, |s| {
+            black_box(
+                pipeline
+                    .step(&mut s.particles(), paper::DT)
+                    .expect("valid step"),
+            );
+        });
+    }
+    bench_step(&mut group, "brute_force", &state, |s| {
+        let stats = reference::step(scene, &mut s.particles(), paper::DT, MAX_BOUNCES);
+        black_box(stats.expect("valid step"));
+    });
+    bench_step(&mut group, "floor", &state, |s| {
+        integrate(&mut s.particles(), paper::DT).expect("valid step");
+    });
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = bench
+}
+criterion_main!(benches);

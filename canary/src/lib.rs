@@ -1,0 +1,204 @@
+//! # pentagrid-canary
+//!
+//! Proof that `pentagrid` runs without `std`, `alloc` or a heap: the paper's configuration
+//! (one sphere above a ground plane, the 16³ × 32×16 grid, sampled culling with 16 rays and
+//! error factor 0.1) stepping a deterministic column of smoke particles, reduced to a
+//! checksum.
+//!
+//! Everything lives in the caller's memory: [`run`] takes the pipeline's storage and the
+//! particle arrays as `&mut`, so a bare-metal caller can keep them on its stack (as the
+//! `pentagrid-canary` binary does) and nothing needs a `static mut` or `unsafe`.
+//!
+//! Memory: [`STORAGE_BYTES`] for the pipeline's tables plus [`BYTES_PER_PARTICLE`] for
+//! each particle (position and velocity).
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+use glam::Vec3;
+use pentagrid::direction::{Frame, Spherical};
+use pentagrid::shape::{HalfSpace, Sphere};
+use pentagrid::{
+    Aabb, Collider, ConfigError, Conversion, DirectionWindow, FixedStorage, PaperGrid, Particles,
+    Pipeline, Response, Settings, ShapeError, StepError, StepStats,
+};
+
+/// The paper's scene: a sphere above a ground plane.
+pub type CanaryScene = ([Collider<Sphere>; 1], [Collider<HalfSpace>; 1]);
+
+/// The pipeline's tables, sized for a microcontroller: every position cell of the paper's
+/// grid, 2,048 cell slots (1,792 usable) and 4,096 (cell, object) pairs.
+pub type CanaryStorage = FixedStorage<4096, 2048, 4096>;
+
+/// Bytes of [`CanaryStorage`].
+pub const STORAGE_BYTES: usize = CanaryStorage::BYTES;
+
+/// Bytes each particle needs: its position and velocity.
+pub const BYTES_PER_PARTICLE: usize = 2 * core::mem::size_of::<Vec3>();
+
+/// Particles the binary steps.
+pub const PARTICLES: usize = 1024;
+
+/// Frames the binary steps.
+pub const FRAMES: u32 = 8;
+
+/// Time step, seconds (the paper experiment's).
+pub const DT: f32 = 0.1;
+
+/// Most hits resolved per particle per step.
+pub const MAX_BOUNCES: u32 = 4;
+
+/// Why [`run`] failed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Error {
+    /// A shape of the scene was rejected.
+    Shape(ShapeError),
+    /// The grid, settings or storage were rejected.
+    Config(ConfigError),
+    /// A step was rejected (the particle slices differ in length).
+    Step(StepError),
+}
+
+impl From<ShapeError> for Error {
+    fn from(e: ShapeError) -> Self {
+        Error::Shape(e)
+    }
+}
+
+impl From<ConfigError> for Error {
+    fn from(e: ConfigError) -> Self {
+        Error::Config(e)
+    }
+}
+
+impl From<StepError> for Error {
+    fn from(e: StepError) -> Self {
+        Error::Step(e)
+    }
+}
+
+/// The sphere (centre `(0, 7, 0)`, radius 2.5) and the ground plane `y = 0`, both with the
+/// smoke's response (restitution 0.3, friction 0.2).
+pub fn scene() -> Result<CanaryScene, Error> {
+    let smoke = Response::new(0.3, 0.2)?;
+    let sphere = Sphere::new(Vec3::new(0.0, 7.0, 0.0), 2.5)?;
+    let ground = HalfSpace::new(Vec3::ZERO, Vec3::Y)?;
+    Ok((
+        [Collider::new(sphere, smoke)],
+        [Collider::new(ground, smoke)],
+    ))
+}
+
+/// The paper's grid over a 24 m cube around the plume, the whole sphere of directions with
+/// +Y (rising smoke) as the base direction, precise conversion.
+pub fn grid() -> Result<PaperGrid, Error> {
+    let bounds = Aabb::new(Vec3::new(-12.0, -1.0, -12.0), Vec3::new(12.0, 23.0, 12.0));
+    Ok(PaperGrid::new(
+        bounds,
+        DirectionWindow::full(Vec3::Y)?,
+        Conversion::Precise,
+    )?)
+}
+
+/// A small deterministic generator (xorshift32).
+struct Xorshift(u32);
+
+impl Xorshift {
+    fn next(&mut self) -> u32 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        self.0 = x;
+        x
+    }
+
+    /// Uniform in `[-a, a)`.
+    fn symmetric(&mut self, a: f32) -> f32 {
+        let unit = (self.next() >> 8) as f32 * (1.0 / (1u32 << 24) as f32);
+        a * (2.0 * unit - 1.0)
+    }
+}
+
+/// Fill the particles with a rising plume: on a disc of radius 1.2 m around the origin,
+/// heading within 0.35 rad of +Y in both spherical angles, at 3 to 5 m/s.
+pub fn emit(position: &mut [Vec3], velocity: &mut [Vec3], seed: u32) {
+    let mut rng = Xorshift(seed | 1);
+    let Some(frame) = Frame::with_base(Vec3::Y) else {
+        return;
+    };
+    for (p, v) in position.iter_mut().zip(velocity.iter_mut()) {
+        let (a, b) = (rng.symmetric(1.0), rng.symmetric(1.0));
+        let (a, b) = if a * a + b * b <= 1.0 {
+            (a, b)
+        } else {
+            (a * 0.7, b * 0.7)
+        };
+        *p = Vec3::new(0.0, 0.3, 0.0) + (frame.y * a + frame.z * b) * 1.2;
+        let s = Spherical {
+            azimuth: rng.symmetric(0.35),
+            elevation: rng.symmetric(0.35),
+        };
+        let speed = 4.0 + rng.symmetric(1.0);
+        *v = frame.from_spherical(s, Conversion::Fast) * speed;
+    }
+}
+
+/// FNV-1a over 32-bit words.
+struct Fnv(u32);
+
+impl Fnv {
+    fn word(&mut self, w: u32) {
+        for byte in w.to_le_bytes() {
+            self.0 = (self.0 ^ u32::from(byte)).wrapping_mul(0x0100_0193);
+        }
+    }
+
+    fn vec3(&mut self, v: Vec3) {
+        self.word(v.x.to_bits());
+        self.word(v.y.to_bits());
+        self.word(v.z.to_bits());
+    }
+}
+
+/// Checksum of the particle state and the summed statistics.
+#[must_use]
+pub fn checksum(position: &[Vec3], velocity: &[Vec3], stats: &StepStats) -> u32 {
+    let mut h = Fnv(0x811C_9DC5);
+    for (p, v) in position.iter().zip(velocity) {
+        h.vec3(*p);
+        h.vec3(*v);
+    }
+    for count in [
+        stats.particles,
+        stats.culled,
+        stats.candidates,
+        stats.collisions,
+        stats.hits,
+    ] {
+        h.word(count as u32);
+        h.word((count >> 32) as u32);
+    }
+    h.0
+}
+
+/// Emit the plume into the particle arrays, step it `frames` times with the paper's
+/// configuration, and return the checksum of the final state. Allocation-free; all memory
+/// is the caller's.
+pub fn run(
+    storage: &mut CanaryStorage,
+    position: &mut [Vec3],
+    velocity: &mut [Vec3],
+    frames: u32,
+) -> Result<u32, Error> {
+    let scene = scene()?;
+    let settings = Settings::sampled(16, 0.1, MAX_BOUNCES)?;
+    let mut pipeline = Pipeline::new(grid()?, &scene, settings, storage.as_storage())?;
+    emit(position, velocity, 1997);
+    let mut total = StepStats::default();
+    for _ in 0..frames {
+        let stats = pipeline.step(&mut Particles::new(position, velocity)?, DT)?;
+        total.merge(&stats);
+    }
+    Ok(checksum(position, velocity, &total))
+}
