@@ -220,29 +220,34 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
     }
 
     /// Index of the position cell holding `p` (`x` fastest), or `None` outside the bounds
-    /// (NaN and infinities included). Faces: the lower face of the bounds is inside, the
-    /// upper face outside. Cost: 3 subtractions, 3 multiplications, 6 comparisons.
+    /// (NaN and infinities included). A point exactly on a face between two cells may be
+    /// given either (both cells' boxes contain it), and a point on the upper face of the
+    /// bounds may be given the last cell. Cost: about 20 instructions, no division, no
+    /// float-to-int conversion, no branch.
     #[inline(always)]
     #[must_use]
     pub fn position_cell(&self, p: Vec3) -> Option<u32> {
-        let f = (p - self.bounds.min) * self.inv_cell;
-        if f.x >= 0.0
-            && f.y >= 0.0
-            && f.z >= 0.0
-            && f.x < NX as f32
-            && f.y < NY as f32
-            && f.z < NZ as f32
-        {
-            // In range, so the truncations are floors and fit.
-            let (x, y, z) = (f.x as u32, f.y as u32, f.z as u32);
-            // Rounding in f can reach exactly N for a point just below the upper face.
-            let x = x.min(NX as u32 - 1);
-            let y = y.min(NY as u32 - 1);
-            let z = z.min(NZ as u32 - 1);
-            Some(x + NX as u32 * (y + NY as u32 * z))
+        let (inside, cell) = self.position_cell_unchecked(p);
+        if inside {
+            Some(cell)
         } else {
             None
         }
+    }
+
+    /// Branch-free [`Pipeline`](crate::Pipeline) helper: whether `p` is inside the bounds, and
+    /// a cell index that is the cell of `p` when it is (any value otherwise). Same cells as
+    /// [`Grid::position_cell`] up to the choice on faces.
+    #[inline(always)]
+    #[must_use]
+    pub fn position_cell_unchecked(&self, p: Vec3) -> (bool, u32) {
+        let f = (p - self.bounds.min) * self.inv_cell;
+        // Out-of-range, NaN and infinite coordinates all map to indices >= N.
+        let x = magic_floor(f.x);
+        let y = magic_floor(f.y);
+        let z = magic_floor(f.z);
+        let inside = (x < NX as u32) & (y < NY as u32) & (z < NZ as u32);
+        (inside, x.wrapping_add((NX as u32).wrapping_mul(y.wrapping_add((NY as u32).wrapping_mul(z)))))
     }
 
     /// The spherical angles of `v` in the window's frame (with the grid's conversion).
@@ -340,4 +345,15 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
         let nd = (NU * NV) as u32;
         (key / nd, key % nd)
     }
+}
+
+/// `round(f - 0.5)` as an unsigned integer, i.e. `floor(f)` for `f ∈ [0, 2^22)` except that
+/// an integer `f` (a point on a cell face) may give `f - 1` (a cell that also contains it):
+/// adding 1.5 · 2^23 puts the rounded value in the low mantissa bits. Every `f < 0`, every
+/// `f >= 2^22`, NaN and the infinities give a value `>= 2^22`, so one unsigned comparison
+/// with the dimension is the bounds test.
+#[inline(always)]
+fn magic_floor(f: f32) -> u32 {
+    const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23
+    ((f - 0.5) + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits())
 }

@@ -85,6 +85,6 @@ pub use pipeline::{Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, 
 pub use response::Response;
 pub use scene::{Collider, Scene};
 pub use stats::StepStats;
-pub use storage::{CellEntry, FixedStorage, PaperStorage, PoolEntry, Storage};
+pub use storage::{CellEntry, FixedStorage, PaperStorage, PoolEntry, PositionEntry, Storage};
 
 pub use glam;

@@ -42,7 +42,7 @@ use crate::particles::Particles;
 use crate::response::{resolve, FirstTest};
 use crate::scene::Scene;
 use crate::stats::StepStats;
-use crate::storage::{CellEntry, PoolEntry, Storage, EMPTY};
+use crate::storage::{CellEntry, PoolEntry, PositionEntry, Storage, EMPTY};
 use crate::{ConfigError, StepError};
 use glam::Vec3;
 
@@ -78,12 +78,13 @@ pub enum Culling {
 pub struct Settings {
     culling: Culling,
     max_bounces: u32,
+    nearest_shortcut: bool,
 }
 
 impl Default for Settings {
     /// Conservative culling, at most 4 bounces per step.
     fn default() -> Self {
-        Settings { culling: Culling::Conservative, max_bounces: 4 }
+        Settings { culling: Culling::Conservative, max_bounces: 4, nearest_shortcut: true }
     }
 }
 
@@ -118,7 +119,7 @@ impl Settings {
         if max_bounces == 0 {
             return Err(ConfigError::InvalidBounces);
         }
-        Ok(Settings { culling, max_bounces })
+        Ok(Settings { culling, max_bounces, nearest_shortcut: true })
     }
 
     /// The culling mode.
@@ -126,6 +127,23 @@ impl Settings {
     #[must_use]
     pub fn culling(&self) -> Culling {
         self.culling
+    }
+
+    /// With `on` (the default), a particle whose travel reaches only the nearest object of its
+    /// position cell is tested exactly against that object, without binning its direction;
+    /// with `off`, every particle within reach of an object goes through its 5-D cell, as in
+    /// the paper. Exact either way: the shortcut changes cost, never results.
+    #[must_use]
+    pub fn with_nearest_shortcut(mut self, on: bool) -> Settings {
+        self.nearest_shortcut = on;
+        self
+    }
+
+    /// Whether the nearest-object shortcut is on.
+    #[inline]
+    #[must_use]
+    pub fn nearest_shortcut(&self) -> bool {
+        self.nearest_shortcut
     }
 
     /// Most hits resolved per particle per step.
@@ -192,6 +210,8 @@ pub struct ExactWork {
 
 impl ExactWork {
     const FALLBACK: ExactWork = ExactWork { slot: u32::MAX, travel: f32::INFINITY };
+    /// Marks a single-object test; `travel` then holds the object index (exact in f32).
+    const ONE: u32 = u32::MAX - 1;
 
     /// Whether the particle is tested against every object (a fallback, or a cell whose list
     /// did not fit the pool) rather than its cell's list.
@@ -248,7 +268,7 @@ pub struct Pipeline<
     grid: Grid<NX, NY, NZ, NU, NV>,
     scene: S,
     settings: Settings,
-    near_sq: &'a mut [f32],
+    positions: &'a mut [PositionEntry],
     cells: &'a mut [CellEntry],
     pool: &'a mut [PoolEntry],
     cells_used: usize,
@@ -279,7 +299,7 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             grid,
             scene,
             settings,
-            near_sq: &mut near[..positions],
+            positions: &mut near[..positions],
             cells,
             pool,
             cells_used: 0,
@@ -288,13 +308,24 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         };
         for pc in 0..positions {
             let b = p.grid.cell_box(pc as u32);
-            let mut near = f32::INFINITY;
+            let (mut first, mut second, mut nearest) = (f32::INFINITY, f32::INFINITY, 0usize);
             for k in 0..p.scene.len() {
                 let d = p.scene.distance_lower_bound(k, &b);
-                near = near.min(if d.is_nan() { 0.0 } else { d.max(0.0) });
+                let d = if d.is_nan() { 0.0 } else { d.max(0.0) };
+                if d < first {
+                    second = first;
+                    first = d;
+                    nearest = k;
+                } else if d < second {
+                    second = d;
+                }
             }
-            let near = near * (1.0 - 1.0e-5);
-            p.near_sq[pc] = near * near;
+            let sq = |d: f32| {
+                let d = d * (1.0 - 1.0e-5);
+                d * d
+            };
+            p.positions[pc] =
+                PositionEntry { near_sq: sq(first), second_sq: sq(second), nearest: nearest as u16 };
         }
         p.clear_cells();
         Ok(p)
@@ -347,15 +378,112 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         let frame = self.begin_frame(dt)?;
         let mut stats = StepStats::default();
         let n = particles.len();
-        for i in 0..n {
-            let p = &mut particles.position[i];
-            let v = &mut particles.velocity[i];
-            if let Outcome::Missing(key) = self.step_one(&frame, p, v, OnMiss::Defer, &mut stats) {
+        let mut start = 0;
+        while start < n {
+            let end = (start + CHUNK).min(n);
+            let mut missing = [(0u32, 0u32); CHUNK];
+            let mut count = 0;
+            self.step_slice(
+                &frame,
+                &mut particles.position[start..end],
+                &mut particles.velocity[start..end],
+                &mut stats,
+                |i, key| {
+                    if let Some(m) = missing.get_mut(count) {
+                        *m = (i as u32, key);
+                    }
+                    count += 1;
+                },
+            );
+            // Cells first needed in this chunk, in particle order, then their particles.
+            for &(i, key) in &missing[..count.min(CHUNK)] {
                 self.insert_cell(key, &mut stats);
+                let i = start + i as usize;
+                let (p, v) = (&mut particles.position[i], &mut particles.velocity[i]);
                 self.step_one(&frame, p, v, OnMiss::Exact, &mut stats);
             }
+            start = end;
         }
         Ok(stats)
+    }
+
+    /// Step a run of particles within `frame` (`&self`: threads may step disjoint runs at
+    /// once). A particle whose 5-D cell has no entry yet is left untouched and reported to
+    /// `missing` with its index in the run and its cell key, in particle order; insert the
+    /// keys in that order with [`Pipeline::insert_cell`], then step those particles with
+    /// [`Pipeline::step_one`] and [`OnMiss::Exact`] — which is what [`Pipeline::step`] does,
+    /// so a parallel driver that concatenates the runs' reports in order gets its bits.
+    ///
+    /// Cost: a branch-free first pass over chunks of 256 particles moves every particle that
+    /// is far from all objects and lists the others, which the second pass classifies.
+    pub fn step_slice<F: FnMut(usize, u32)>(
+        &self,
+        frame: &Frame,
+        position: &mut [Vec3],
+        velocity: &mut [Vec3],
+        stats: &mut StepStats,
+        mut missing: F,
+    ) {
+        let n = position.len().min(velocity.len());
+        let mut start = 0;
+        while start < n {
+            let end = (start + CHUNK).min(n);
+            let mut near = [(0u32, Vec3::ZERO); CHUNK];
+            let mut count = 0usize;
+            for (j, (pos, vel)) in
+                position[start..end].iter_mut().zip(&velocity[start..end]).enumerate()
+            {
+                let p = *pos;
+                let d = *vel * frame.dt;
+                let l2 = d.length_squared();
+                let (inside, pc) = self.grid.position_cell_unchecked(p);
+                let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);
+                let far = inside & (l2 < near_sq);
+                // Move every particle; the listed ones keep their start in `near`.
+                *pos = p + d;
+                near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
+                count += usize::from(!far);
+            }
+            let m = (end - start) as u64;
+            let listed = count.min(CHUNK);
+            stats.particles += m - listed as u64;
+            stats.far += m - listed as u64;
+            let mut nearest_misses = 0u64;
+            for &(tag, p) in &near[..listed] {
+                let i = start + (tag & 0x7FFF_FFFF) as usize;
+                let (pos, vel) = (&mut position[i], &mut velocity[i]);
+                *pos = p;
+                let (_, pc) = self.grid.position_cell_unchecked(p);
+                let pc = if tag >> 31 == 1 { OUTSIDE } else { pc };
+                let class = if pc == OUTSIDE {
+                    self.classify_outside(pos, vel, stats)
+                } else {
+                    let cell = self.positions.get(pc as usize).copied().unwrap_or(PositionEntry::EMPTY);
+                    let d = *vel * frame.dt;
+                    if self.settings.nearest_shortcut && d.length_squared() < cell.second_sq {
+                        // Only the nearest object is within reach (and `d` is finite). The
+                        // no-hit case is resolved here: the same `p + d` as `resolve`.
+                        let k = usize::from(cell.nearest);
+                        let hit = self.scene.cast_ray(k, *pos, d, 1.0);
+                        if hit.is_none_or(|h| !(h.normal.dot(d) < 0.0)) {
+                            nearest_misses += 1;
+                            *pos += d;
+                            continue;
+                        }
+                    }
+                    self.classify_near(frame, pc, cell, pos, vel, OnMiss::Defer, stats)
+                };
+                match class {
+                    Class::Done => {}
+                    Class::Exact(work) => self.finish(frame, work, pos, vel, stats),
+                    Class::Missing(key) => missing(i, key),
+                }
+            }
+            stats.particles += nearest_misses;
+            stats.nearest_only += nearest_misses;
+            stats.object_tests += nearest_misses;
+            start = end;
+        }
     }
 
     /// Start a step: validates `dt` and opens a new frame for the occupancy statistics.
@@ -400,7 +528,7 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
     /// The cheap part of a particle's step: bin it and cull it. A culled particle is moved
     /// (`p += v dt`) and counted; a particle that needs an exact test is counted in its
     /// category and returned as [`Class::Exact`], unchanged, for [`Pipeline::finish`].
-    #[inline]
+    #[inline(always)]
     pub fn classify(
         &self,
         frame: &Frame,
@@ -410,25 +538,52 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         stats: &mut StepStats,
     ) -> Class {
         let p = *position;
+        let d = *velocity * frame.dt;
+        let l2 = d.length_squared();
+        if let Some(pc) = self.grid.position_cell(p) {
+            let cell = self.positions.get(pc as usize).copied().unwrap_or(PositionEntry::EMPTY);
+            if l2 < cell.near_sq {
+                stats.particles += 1;
+                stats.far += 1;
+                *position = p + d;
+                return Class::Done;
+            }
+            self.classify_near(frame, pc, cell, position, velocity, on_miss, stats)
+        } else {
+            self.classify_outside(position, velocity, stats)
+        }
+    }
+
+    /// [`Pipeline::classify`] for a particle outside the bounds.
+    #[inline(never)]
+    #[cold]
+    fn classify_outside(&self, position: &Vec3, velocity: &Vec3, stats: &mut StepStats) -> Class {
+        stats.particles += 1;
+        if !position.is_finite() || !velocity.is_finite() {
+            stats.invalid += 1;
+            return Class::Done;
+        }
+        stats.out_of_bounds += 1;
+        Class::Exact(ExactWork::FALLBACK)
+    }
+
+    /// [`Pipeline::classify`] for a particle whose travel reaches its cell's nearest object.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn classify_near(
+        &self,
+        frame: &Frame,
+        pc: u32,
+        cell: PositionEntry,
+        position: &mut Vec3,
+        velocity: &mut Vec3,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+    ) -> Class {
+        let p = *position;
         let v = *velocity;
         let d = v * frame.dt;
         let l2 = d.length_squared();
-        let Some(pc) = self.grid.position_cell(p) else {
-            stats.particles += 1;
-            if !p.is_finite() || !v.is_finite() {
-                stats.invalid += 1;
-                return Class::Done;
-            }
-            stats.out_of_bounds += 1;
-            return Class::Exact(ExactWork::FALLBACK);
-        };
-        let near_sq = self.near_sq.get(pc as usize).copied().unwrap_or(0.0);
-        if l2 < near_sq {
-            stats.particles += 1;
-            stats.far += 1;
-            *position = p + d;
-            return Class::Done;
-        }
         if !v.is_finite() {
             stats.particles += 1;
             stats.invalid += 1;
@@ -439,6 +594,13 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             stats.far += 1;
             *position = p + d;
             return Class::Done;
+        }
+        if self.settings.nearest_shortcut && l2 < cell.second_sq {
+            // Only the nearest object is within reach: one exact test is cheaper than
+            // binning the direction.
+            stats.particles += 1;
+            stats.nearest_only += 1;
+            return Class::Exact(ExactWork { slot: ExactWork::ONE, travel: f32::from(cell.nearest) });
         }
         let Some(dc) = self.grid.direction_cell(v) else {
             stats.particles += 1;
@@ -478,6 +640,11 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         velocity: &mut Vec3,
         stats: &mut StepStats,
     ) {
+        if work.slot == ExactWork::ONE {
+            let first = FirstTest::One(work.travel as usize);
+            self.exact(frame, position, velocity, first, stats);
+            return;
+        }
         let first = match self.cells.get(work.slot as usize) {
             None => FirstTest::All,
             Some(e) => {
@@ -625,6 +792,12 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         Some(t - t.abs() * 1.0e-5)
     }
 }
+
+/// Particles per chunk of [`Pipeline::step_slice`].
+const CHUNK: usize = 256;
+
+/// Marks a listed particle outside the bounds in [`Pipeline::step_slice`].
+const OUTSIDE: u32 = u32::MAX;
 
 /// Home slot of a key: a multiplicative hash mapped onto `0..len` without division.
 #[inline]

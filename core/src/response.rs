@@ -17,7 +17,8 @@
 //! A segment with no hit ends at exactly `p + v dt`: the same expression the culled path uses,
 //! so a particle the accelerated path does not cull gets the reference's bits.
 
-use crate::scene::Scene;
+use crate::scene::{keep_earliest, Scene};
+use crate::shape::RayHit;
 use crate::ShapeError;
 use glam::Vec3;
 
@@ -90,6 +91,8 @@ impl Response {
 pub(crate) enum FirstTest<'a> {
     /// Every object of the scene.
     All,
+    /// Only this object (the only one within reach).
+    One(usize),
     /// Only the listed objects whose threshold is at most the particle's travel.
     Listed { list: &'a [crate::storage::PoolEntry], travel: f32 },
 }
@@ -110,33 +113,33 @@ pub fn skin(x: Vec3) -> f32 {
 }
 
 /// First hit of the segment `p + t d` over the objects chosen by `first`.
-#[inline]
+#[inline(always)]
 fn first_hit<S: Scene + ?Sized>(
     scene: &S,
     p: Vec3,
     d: Vec3,
     first: FirstTest<'_>,
     tests: &mut u32,
-) -> Option<(usize, crate::shape::RayHit)> {
-    let mut best: Option<(usize, crate::shape::RayHit)> = None;
-    let mut consider = |k: usize, best: &mut Option<(usize, crate::shape::RayHit)>| {
-        *tests += 1;
-        if let Some(h) = scene.cast_ray(k, p, d, 1.0) {
-            if h.normal.dot(d) < 0.0 && best.is_none_or(|(_, b)| h.toi < b.toi) {
-                *best = Some((k, h));
-            }
-        }
-    };
+) -> Option<(usize, RayHit)> {
+    let mut best: Option<(usize, RayHit)> = None;
     match first {
         FirstTest::All => {
-            for k in 0..scene.len() {
-                consider(k, &mut best);
+            *tests += scene.sweep(0, p, d, &mut best);
+        }
+        FirstTest::One(k) => {
+            *tests += 1;
+            if let Some(h) = scene.cast_ray(k, p, d, 1.0) {
+                keep_earliest(&mut best, k, h, d);
             }
         }
         FirstTest::Listed { list, travel } => {
             for e in list {
                 if e.threshold <= travel {
-                    consider(e.object as usize, &mut best);
+                    *tests += 1;
+                    let k = e.object as usize;
+                    if let Some(h) = scene.cast_ray(k, p, d, 1.0) {
+                        keep_earliest(&mut best, k, h, d);
+                    }
                 }
             }
         }
@@ -145,7 +148,7 @@ fn first_hit<S: Scene + ?Sized>(
 }
 
 /// Sweep one particle through the step, with up to `max_bounces` hits.
-#[inline]
+#[inline(always)]
 pub(crate) fn resolve<S: Scene + ?Sized>(
     scene: &S,
     mut p: Vec3,

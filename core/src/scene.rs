@@ -55,6 +55,30 @@ pub trait Scene {
 
     /// The response of object `object`.
     fn response(&self, object: usize) -> Response;
+
+    /// Test the segment `origin + t dir`, `t ∈ [0, 1]`, against every object in index order,
+    /// keeping in `best` the earliest hit into a surface (see [`keep_earliest`]); object `k`
+    /// is reported as `base + k`. Returns the number of objects tested. The default loops over
+    /// [`Scene::cast_ray`]; collections override it to iterate without index dispatch.
+    #[inline]
+    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+        for k in 0..self.len() {
+            if let Some(h) = self.cast_ray(k, origin, dir, 1.0) {
+                keep_earliest(best, base + k, h, dir);
+            }
+        }
+        self.len() as u32
+    }
+}
+
+/// Keep `hit` of `object` in `best` if the segment moves into the surface there
+/// (`dir · normal < 0`) and it is strictly earlier than the current best. Visiting objects in
+/// index order therefore resolves ties to the lowest index — the rule both paths share.
+#[inline(always)]
+pub fn keep_earliest(best: &mut Option<(usize, RayHit)>, object: usize, hit: RayHit, dir: Vec3) {
+    if hit.normal.dot(dir) < 0.0 && best.is_none_or(|(_, b)| hit.toi < b.toi) {
+        *best = Some((object, hit));
+    }
 }
 
 impl<S: Shape> Scene for [Collider<S>] {
@@ -77,6 +101,15 @@ impl<S: Shape> Scene for [Collider<S>] {
     #[inline]
     fn response(&self, object: usize) -> Response {
         self.get(object).map_or_else(Response::default, |c| c.response)
+    }
+    #[inline]
+    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+        for (k, c) in self.iter().enumerate() {
+            if let Some(h) = c.shape.cast_local_ray(origin, dir, 1.0) {
+                keep_earliest(best, base + k, h, dir);
+            }
+        }
+        <[Collider<S>]>::len(self) as u32
     }
 }
 
@@ -101,6 +134,10 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
     fn response(&self, object: usize) -> Response {
         self.as_slice().response(object)
     }
+    #[inline]
+    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+        self.as_slice().sweep(base, origin, dir, best)
+    }
 }
 
 impl<T: Scene + ?Sized> Scene for &T {
@@ -123,6 +160,10 @@ impl<T: Scene + ?Sized> Scene for &T {
     #[inline]
     fn response(&self, object: usize) -> Response {
         (**self).response(object)
+    }
+    #[inline]
+    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+        (**self).sweep(base, origin, dir, best)
     }
 }
 
@@ -176,6 +217,17 @@ macro_rules! tuple_scene {
                 )+
                 let _ = o;
                 Response::default()
+            }
+            #[inline]
+            fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+                let mut b = base;
+                let mut tests = 0;
+                $(
+                    tests += self.$idx.sweep(b, origin, dir, best);
+                    b += self.$idx.len();
+                )+
+                let _ = b;
+                tests
             }
         }
     };

@@ -1,7 +1,7 @@
 //! Per-step statistics.
 
 /// What one step did. Every particle handed to a step is counted in exactly one of `invalid`,
-/// `far`, `culled`, `candidates`, `out_of_bounds`, `out_of_window` and `over_capacity`
+/// `far`, `nearest_only`, `culled`, `candidates`, `out_of_bounds`, `out_of_window` and `over_capacity`
 /// (see [`StepStats::accounted`]).
 ///
 /// Counters are `u64` and are sums over particles, so they are identical whatever the order
@@ -15,6 +15,9 @@ pub struct StepStats {
     /// Particles whose travel this step is shorter than the distance from their position cell
     /// to every object (at rest included): moved without any test.
     pub far: u64,
+    /// Particles whose travel reaches only the nearest object of their position cell: tested
+    /// exactly against that object alone (see [`crate::Settings::with_nearest_shortcut`]).
+    pub nearest_only: u64,
     /// Particles culled by their 5-D cell's cone: moved without any exact test.
     pub culled: u64,
     /// Particles that got an exact test through their cell's object list.
@@ -51,14 +54,14 @@ impl StepStats {
     #[inline]
     #[must_use]
     pub fn tested(&self) -> u64 {
-        self.candidates + self.fallbacks()
+        self.nearest_only + self.candidates + self.fallbacks()
     }
 
     /// The sum of the exclusive categories; equals `particles` after every step.
     #[inline]
     #[must_use]
     pub fn accounted(&self) -> u64 {
-        self.invalid + self.far + self.culled + self.candidates + self.fallbacks()
+        self.invalid + self.far + self.nearest_only + self.culled + self.candidates + self.fallbacks()
     }
 
     /// Add `other`'s counters to `self` (order-independent).
@@ -66,6 +69,7 @@ impl StepStats {
         self.particles += other.particles;
         self.invalid += other.invalid;
         self.far += other.far;
+        self.nearest_only += other.nearest_only;
         self.culled += other.culled;
         self.candidates += other.candidates;
         self.out_of_bounds += other.out_of_bounds;

@@ -6,7 +6,7 @@
 //!
 //! | table | length | bytes each | what |
 //! |---|---|---|---|
-//! | position table | `Grid::POSITION_CELLS` | 4 | per position cell, a lower bound on the squared distance to the nearest object |
+//! | position table | `Grid::POSITION_CELLS` | 12 | per position cell, lower bounds on the squared distances to the nearest and second-nearest objects, and the nearest one's index |
 //! | cell table | any (a hash table) | 20 | per *occupied* 5-D cell near an object: its cone's thresholds |
 //! | object pool | any | 8 | per (cell, object) pair: the travel a particle needs to reach the object |
 //!
@@ -14,12 +14,34 @@
 //! cells that hold particles *near* an object get an entry, and the caller chooses how many
 //! may. When the cell table is 7/8 full, or the pool cannot take a cell's list, the
 //! particles concerned take the exact path (or test every object) and are counted, never
-//! dropped. The paper's configuration with [`PaperStorage`] uses 16 KiB + 320 KiB + 256 KiB.
+//! dropped. The paper's configuration with [`PaperStorage`] uses 48 KiB + 320 KiB + 256 KiB.
 
 use core::sync::atomic::{AtomicU32, Ordering};
 
 /// Key of an empty cell-table slot.
 pub(crate) const EMPTY: u32 = u32::MAX;
+
+/// One position cell's distance bounds (12 bytes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionEntry {
+    /// Squared lower bound on the distance from the cell to the nearest object.
+    pub(crate) near_sq: f32,
+    /// Squared lower bound on the distance from the cell to every other object.
+    pub(crate) second_sq: f32,
+    /// Index of the nearest object.
+    pub(crate) nearest: u16,
+}
+
+impl PositionEntry {
+    /// An unused entry, for initialising storage.
+    pub const EMPTY: PositionEntry = PositionEntry { near_sq: 0.0, second_sq: 0.0, nearest: 0 };
+}
+
+impl Default for PositionEntry {
+    fn default() -> Self {
+        PositionEntry::EMPTY
+    }
+}
 
 /// One slot of the cell table (20 bytes).
 #[derive(Debug)]
@@ -90,7 +112,7 @@ impl PoolEntry {
 /// The three tables, borrowed from the caller.
 #[derive(Debug)]
 pub struct Storage<'a> {
-    pub(crate) near: &'a mut [f32],
+    pub(crate) near: &'a mut [PositionEntry],
     pub(crate) cells: &'a mut [CellEntry],
     pub(crate) pool: &'a mut [PoolEntry],
 }
@@ -99,7 +121,7 @@ impl<'a> Storage<'a> {
     /// Storage from caller slices; `near` must hold at least `Grid::POSITION_CELLS` values
     /// (checked by [`crate::Pipeline::new`]). Their contents are overwritten.
     #[must_use]
-    pub fn new(near: &'a mut [f32], cells: &'a mut [CellEntry], pool: &'a mut [PoolEntry]) -> Self {
+    pub fn new(near: &'a mut [PositionEntry], cells: &'a mut [CellEntry], pool: &'a mut [PoolEntry]) -> Self {
         Storage { near, cells, pool }
     }
 
@@ -115,7 +137,7 @@ impl<'a> Storage<'a> {
 /// Fixed-capacity storage: `P` position cells, `C` cell-table slots, `L` pool entries.
 #[derive(Debug)]
 pub struct FixedStorage<const P: usize, const C: usize, const L: usize> {
-    near: [f32; P],
+    near: [PositionEntry; P],
     cells: [CellEntry; C],
     pool: [PoolEntry; L],
 }
@@ -128,7 +150,7 @@ impl<const P: usize, const C: usize, const L: usize> FixedStorage<P, C, L> {
     #[must_use]
     pub const fn new() -> Self {
         FixedStorage {
-            near: [0.0; P],
+            near: [PositionEntry::EMPTY; P],
             cells: [CellEntry::EMPTY; C],
             pool: [PoolEntry::EMPTY; L],
         }
@@ -140,7 +162,7 @@ impl<const P: usize, const C: usize, const L: usize> FixedStorage<P, C, L> {
     }
 
     /// Bytes this storage occupies.
-    pub const BYTES: usize = P * 4 + C * core::mem::size_of::<CellEntry>() + L * 8;
+    pub const BYTES: usize = P * core::mem::size_of::<PositionEntry>() + C * core::mem::size_of::<CellEntry>() + L * 8;
 }
 
 impl<const P: usize, const C: usize, const L: usize> Default for FixedStorage<P, C, L> {
