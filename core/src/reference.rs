@@ -35,10 +35,38 @@ pub fn step<S: Scene + ?Sized>(
     check_dt(dt)?;
     let max_bounces = max_bounces.max(1);
     let mut stats = StepStats::default();
+    let (mut misses, mut invalid) = (0u64, 0u64);
+    let tests_per_miss = scene.len() as u64;
     for (p, v) in particles.position.iter_mut().zip(particles.velocity.iter_mut()) {
+        // The common case inline: a finite first segment that hits nothing.
+        let d = *v * dt;
+        let end = *p + d;
+        if finite(end) {
+            let mut best = None;
+            scene.sweep(0, *p, d, &mut best);
+            if best.is_none() {
+                *p = end;
+                misses += 1;
+                continue;
+            }
+        } else if !(finite(*p) & finite(*v)) {
+            invalid += 1;
+            continue;
+        }
         step_one(scene, p, v, dt, max_bounces, &mut stats);
     }
+    stats.particles += misses + invalid;
+    stats.invalid += invalid;
+    stats.out_of_bounds += misses;
+    stats.object_tests += misses * tests_per_miss;
     Ok(stats)
+}
+
+/// Whether every component is finite (branch-free).
+#[inline(always)]
+pub(crate) fn finite(v: glam::Vec3) -> bool {
+    let e = |x: f32| (x.to_bits() & 0x7F80_0000) != 0x7F80_0000;
+    e(v.x) & e(v.y) & e(v.z)
 }
 
 /// Brute-force step of one particle (see [`step`]).

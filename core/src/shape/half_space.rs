@@ -58,32 +58,52 @@ impl HalfSpace {
     }
 }
 
-impl Shape for HalfSpace {
-    #[inline]
-    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
-        let s0 = self.signed_distance(origin);
-        if s0 <= 0.0 {
-            return Some(RayHit { toi: 0.0, normal: self.normal });
+impl HalfSpace {
+    /// A crossing between signed distances `s0 > 0` at `t = 0` and `s1 <= 0` at `max_toi`.
+    #[inline(never)]
+    fn crossing(&self, s0: f32, s1: f32, max_toi: f32) -> Option<RayHit> {
+        if !(s1 <= 0.0) {
+            return None; // NaN
         }
-        let toi = if max_toi.is_finite() {
-            // Decide on the end point actually reached, so that a segment whose rounded end
-            // lies behind the plane always reports the crossing.
-            let s1 = self.signed_distance(origin + dir * max_toi);
-            if !(s1 <= 0.0) {
-                return None;
-            }
-            (max_toi * (s0 / (s0 - s1))).min(max_toi)
-        } else {
-            let rate = self.normal.dot(dir);
-            if !(rate < 0.0) {
-                return None;
-            }
-            s0 / -rate
-        };
+        let toi = (max_toi * (s0 / (s0 - s1))).min(max_toi);
         if !(toi >= 0.0) {
             return None;
         }
         Some(RayHit { toi, normal: self.normal })
+    }
+
+    /// An origin inside (or NaN), or an unbounded ray.
+    #[inline(never)]
+    fn cast_rest(&self, s0: f32, dir: Vec3) -> Option<RayHit> {
+        if s0 <= 0.0 {
+            return Some(RayHit { toi: 0.0, normal: self.normal });
+        }
+        let rate = self.normal.dot(dir);
+        if !(rate < 0.0) || !(s0 > 0.0) {
+            return None;
+        }
+        let toi = s0 / -rate;
+        if !(toi >= 0.0) {
+            return None;
+        }
+        Some(RayHit { toi, normal: self.normal })
+    }
+}
+
+impl Shape for HalfSpace {
+    #[inline(always)]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        let s0 = self.signed_distance(origin);
+        if !(s0 <= 0.0) && max_toi.is_finite() {
+            // Decide on the end point actually reached, so that a segment whose rounded end
+            // lies behind the plane always reports the crossing.
+            let s1 = self.signed_distance(origin + dir * max_toi);
+            if s1 > 0.0 {
+                return None; // the common case, inline
+            }
+            return self.crossing(s0, s1, max_toi);
+        }
+        self.cast_rest(s0, dir)
     }
 
     #[inline]
