@@ -11,8 +11,8 @@
 //! - [`Conversion::Fast`]: a fifth-order odd polynomial for `atan` after an octant reduction,
 //!   and eleventh-order polynomials for `sin`/`cos`, using only `+ - * /` and `sqrt` (all
 //!   IEEE-754 exact-rounded, hence also bit-identical on every platform). Its measured maximum
-//!   error over a dense sweep of the whole sphere (poles and axes included) is bounded by
-//!   [`FAST_MAX_ANGLE_ERROR`] radians; the grid widens its cones by that much when binning
+//!   error over a dense sweep of the whole sphere (poles and axes included) is 1.63e-5 rad,
+//!   bounded by [`FAST_MAX_ANGLE_ERROR`]; the grid widens its cones by that much when binning
 //!   with `Fast`, so culling stays sound.
 //!
 //! Both are **total**: the poles, every axis, signed zeros, a zero vector (azimuth and
@@ -34,14 +34,17 @@ pub enum Conversion {
     Fast,
 }
 
-/// Upper bound, in radians, of the angle between a direction and the direction rebuilt from
-/// its [`Conversion::Fast`] angles (with `Fast` on both ways), over a dense sweep of the sphere.
+/// Upper bound, in radians, of the angle between a direction and the direction rebuilt
+/// (precisely) from its [`Conversion::Fast`] angles: the error binning with `Fast` can make.
 ///
-/// The measured maximum is about 1.0e-5 rad (the `atan` polynomial's own error, A&S 4.4.49);
-/// the bound keeps a margin of about 2x. The test `fast_conversion_error_sweep` re-measures it.
+/// Measured maximum over a dense sweep of the whole sphere (a 2049 x 1025 longitude-latitude
+/// grid, the six axes, and points 1e-6 rad from each pole): **1.63e-5 rad** (0.00093°), the
+/// `atan` polynomial's own error (Abramowitz & Stegun 4.4.49). The bound keeps a 1.5x margin;
+/// the test `fast_conversion_error_sweep` re-measures it. `Fast`'s `sin`/`cos` are within
+/// 2.8e-6 of libm's over `[-50, 50]` rad.
 pub const FAST_MAX_ANGLE_ERROR: f32 = 2.5e-5;
 
-/// Upper bound, in radians, of the same error for [`Conversion::Precise`].
+/// Upper bound, in radians, of the same error for [`Conversion::Precise`] (measured: 2.7e-7).
 pub const PRECISE_MAX_ANGLE_ERROR: f32 = 2.0e-6;
 
 impl Conversion {
@@ -309,5 +312,64 @@ mod tests {
         }
         assert!(Frame::with_base(Vec3::ZERO).is_none());
         assert!(Frame::with_base(Vec3::NAN).is_none());
+    }
+}
+
+#[cfg(test)]
+mod sweep {
+    use super::*;
+
+    /// Largest angle between `v` and the direction rebuilt (precisely) from `c`'s angles of
+    /// `v`, over a dense sweep: a 2049 x 1025 grid in longitude x latitude (poles and the six
+    /// axes included) plus points within 1e-6 rad of each pole.
+    fn max_error(c: Conversion) -> f32 {
+        let mut worst = 0.0_f32;
+        let mut check = |v: Vec3| {
+            let s = c.to_spherical(v);
+            let u = Conversion::Precise.from_spherical(s).as_dvec3();
+            let e = u.angle_between(v.as_dvec3()) as f32;
+            worst = worst.max(e);
+        };
+        let (nl, nb) = (2049, 1025);
+        for i in 0..nl {
+            let lon = -PI + 2.0 * PI * i as f32 / (nl - 1) as f32;
+            for j in 0..nb {
+                let lat = -FRAC_PI_2 + PI * j as f32 / (nb - 1) as f32;
+                let (sl, cl) = (libm::sinf(lon), libm::cosf(lon));
+                let (sb, cb) = (libm::sinf(lat), libm::cosf(lat));
+                check(Vec3::new(cb * cl, cb * sl, sb));
+            }
+            let (sl, cl) = (libm::sinf(lon), libm::cosf(lon));
+            check(Vec3::new(1.0e-6 * cl, 1.0e-6 * sl, 1.0));
+            check(Vec3::new(1.0e-6 * cl, 1.0e-6 * sl, -1.0));
+        }
+        for a in [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z] {
+            check(a);
+        }
+        worst
+    }
+
+    #[test]
+    fn fast_conversion_error_sweep() {
+        let fast = max_error(Conversion::Fast);
+        let precise = max_error(Conversion::Precise);
+        // Printed with --nocapture; the documented bounds must hold.
+        std::println!("max angular error: fast {fast:e} rad, precise {precise:e} rad");
+        assert!(fast <= FAST_MAX_ANGLE_ERROR, "fast {fast}");
+        assert!(precise <= PRECISE_MAX_ANGLE_ERROR, "precise {precise}");
+        // The bound is not loose by more than a few times the measurement.
+        assert!(fast > FAST_MAX_ANGLE_ERROR / 4.0, "fast {fast}: tighten the bound");
+    }
+
+    #[test]
+    fn fast_sin_cos_error() {
+        let mut worst = 0.0_f32;
+        for i in 0..200_001 {
+            let a = -50.0 + 100.0 * i as f32 / 200_000.0;
+            let (s, c) = Conversion::Fast.sin_cos(a);
+            worst = worst.max((s - libm::sinf(a)).abs()).max((c - libm::cosf(a)).abs());
+        }
+        std::println!("fast sin/cos max error {worst:e}");
+        assert!(worst < 5.0e-6, "{worst}");
     }
 }

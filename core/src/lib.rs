@@ -62,6 +62,9 @@
 #![deny(missing_docs)]
 #![deny(rustdoc::broken_intra_doc_links)]
 
+#[cfg(test)]
+extern crate std;
+
 pub mod aabb;
 pub mod cone;
 pub mod direction;
