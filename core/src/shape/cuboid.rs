@@ -75,6 +75,38 @@ impl Shape for Cuboid {
             normal[axis] = if o[axis] < 0.0 { -1.0 } else { 1.0 };
             return Some(RayHit { toi: 0.0, normal });
         }
+        if max_toi.is_finite() {
+            // A segment whose end point (as a particle computes it) is inside must hit.
+            let e = (origin + dir * max_toi) - self.center;
+            if (h - e.abs()).cmpge(Vec3::ZERO).all() {
+                if let Some(hit) = self.slabs(o, dir, max_toi) {
+                    return Some(hit);
+                }
+                let (axis, _) = min_axis(h - e.abs());
+                let mut normal = Vec3::ZERO;
+                normal[axis] = if e[axis] < 0.0 { -1.0 } else { 1.0 };
+                return Some(RayHit { toi: max_toi, normal });
+            }
+        }
+        self.slabs(o, dir, max_toi)
+    }
+
+    #[inline]
+    fn local_aabb(&self) -> Aabb {
+        Aabb::new(self.center - self.half, self.center + self.half)
+    }
+
+    #[inline]
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        self.local_aabb().distance_to_aabb(region)
+    }
+}
+
+impl Cuboid {
+    /// Slab test for an origin `o` (relative to the centre) outside the box.
+    #[inline]
+    fn slabs(&self, o: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        let h = self.half;
         let mut t_enter = 0.0_f32;
         let mut t_exit = max_toi;
         let mut enter_axis = usize::MAX;
@@ -106,19 +138,12 @@ impl Shape for Cuboid {
         if enter_axis == usize::MAX {
             return None; // outside, but no slab boundary crossed ahead (NaN input)
         }
+        if t_enter > max_toi {
+            return None;
+        }
         let mut normal = Vec3::ZERO;
         normal[enter_axis] = if dir[enter_axis] > 0.0 { -1.0 } else { 1.0 };
         Some(RayHit { toi: t_enter, normal })
-    }
-
-    #[inline]
-    fn local_aabb(&self) -> Aabb {
-        Aabb::new(self.center - self.half, self.center + self.half)
-    }
-
-    #[inline]
-    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
-        self.local_aabb().distance_to_aabb(region)
     }
 }
 

@@ -51,36 +51,49 @@ impl Sphere {
 
 impl Sphere {
     /// The rest of [`Shape::cast_local_ray`]: `w = origin - center`, `c = |w|² - r²`,
-    /// `b = w · dir`, with the origin inside or the ray approaching.
+    /// `b = w · dir`, `end` the same quantity at the segment's end (infinite for a ray).
     #[inline(never)]
-    fn cast_approaching(&self, w: Vec3, c: f32, b: f32, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+    fn cast_approaching(
+        &self,
+        w: Vec3,
+        c: f32,
+        b: f32,
+        dir: Vec3,
+        max_toi: f32,
+        end: f32,
+    ) -> Option<RayHit> {
         if c <= 0.0 {
             // Inside or on the surface.
             let normal = w.try_normalize().unwrap_or(Vec3::Y);
             return Some(RayHit { toi: 0.0, normal });
         }
-        if !(b < 0.0) {
-            return None; // NaN input
-        }
+        let ends_inside = end <= 0.0;
         // Scale the direction to unit magnitude so that |dir|² cannot overflow (tunnelling
         // particles) or underflow; times of impact are rescaled at the end.
         let m = dir.abs().max_element();
-        if !(m > 0.0) || !m.is_finite() {
+        let root = if b < 0.0 && m > 0.0 && m.is_finite() {
+            let u = dir / m;
+            let bu = b / m;
+            let disc = bu * bu - u.length_squared() * c;
+            if disc >= 0.0 {
+                // Smaller root, cancellation-free: c / (-b + sqrt(disc)), in units of u.
+                Some((c / (libm::sqrtf(disc) - bu)) / m)
+            } else {
+                None
+            }
+        } else {
+            None
+        };
+        let toi = match root {
+            Some(t) if t <= max_toi => t,
+            // Rounding put the end inside although the roots say otherwise: enter at the end.
+            _ if ends_inside => max_toi,
+            _ => return None,
+        };
+        if !(toi >= 0.0) {
             return None;
         }
-        let u = dir / m;
-        let bu = b / m;
-        let a = u.length_squared();
-        let disc = bu * bu - a * c;
-        if !(disc >= 0.0) {
-            return None;
-        }
-        // Smaller root in the cancellation-free form c / (-b + sqrt(disc)), in units of u.
-        let toi = (c / (libm::sqrtf(disc) - bu)) / m;
-        if !(toi <= max_toi) {
-            return None;
-        }
-        let normal = (w + dir * toi).try_normalize().unwrap_or(-u.normalize_or(Vec3::Y));
+        let normal = (w + dir * toi).try_normalize().unwrap_or(-dir.normalize_or(Vec3::Y));
         Some(RayHit { toi, normal })
     }
 }
@@ -89,27 +102,27 @@ impl Shape for Sphere {
     #[inline(always)]
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
         let w = origin - self.center;
-        let c = w.length_squared() - self.radius * self.radius;
+        let r2 = self.radius * self.radius;
+        let c = w.length_squared() - r2;
         let b = w.dot(dir);
-        if c > 0.0 {
-            // Outside: the common misses are decided inline.
-            if b >= 0.0 {
-                return None; // not approaching
-            }
-            let a = dir.length_squared();
-            if a.is_finite() && a > 0.0 {
-                if b * b < a * c {
-                    return None; // the line passes beside the sphere
+        if c > 0.0 && max_toi.is_finite() {
+            // Outside, with a segment: decide on the end point actually reached (the same
+            // expression a particle's final position uses), so that no segment ends inside.
+            let end = ((origin + dir * max_toi) - self.center).length_squared() - r2;
+            if end > 0.0 {
+                if b >= 0.0 {
+                    return None; // not approaching
                 }
-                // f(t) = a t² + 2 b t + c > 0 at t = T with the vertex beyond T: both roots
-                // lie beyond the end of the segment.
-                let t = max_toi;
-                if -b > a * t && (a * t + 2.0 * b) * t + c > 0.0 {
+                let a = dir.length_squared();
+                // The line passes beside the sphere, or its closest approach is beyond the
+                // end (and the end is outside): no entry within the segment.
+                if a.is_finite() && (b * b < a * c || -b > a * max_toi) {
                     return None;
                 }
             }
+            return self.cast_approaching(w, c, b, dir, max_toi, end);
         }
-        self.cast_approaching(w, c, b, dir, max_toi)
+        self.cast_approaching(w, c, b, dir, max_toi, f32::INFINITY)
     }
 
     #[inline]
