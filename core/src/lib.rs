@@ -91,3 +91,8 @@ pub use stats::StepStats;
 pub use storage::{CellEntry, FixedStorage, PaperStorage, PoolEntry, PositionEntry, Storage};
 
 pub use glam;
+
+/// The README's examples, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+pub struct ReadmeDoctests;
