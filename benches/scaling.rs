@@ -1,10 +1,12 @@
 //! How the accelerated step (sampled culling, precise conversion) scales: with the number of
 //! particles (25k to 1M, among 64 spheres) and with the number of objects (1 to 256 spheres,
 //! 200k particles). Particles are scattered uniformly, so most are far from every object.
-//! Throughput is in particles, so the report gives the time per particle.
+//! Throughput is in particles, so the report gives the time per particle. The particle series
+//! also times the bare Euler step at each count, to separate the memory traffic of larger
+//! states from the collision work.
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
-use pentagrid::Conversion;
+use pentagrid::{integrate, Conversion};
 use pentagrid_benches::{leak, sampled, scattered, sphere_pipeline, spheres, DT};
 use std::hint::black_box;
 use std::time::Duration;
@@ -40,6 +42,16 @@ fn particles(c: &mut Criterion) {
                 );
             },
         );
+        group.bench_with_input(BenchmarkId::new("floor", n), &state, |b, state| {
+            b.iter_batched(
+                || state.clone(),
+                |mut s| {
+                    integrate(&mut black_box(&mut s).particles(), DT).expect("valid step");
+                    s
+                },
+                BatchSize::LargeInput,
+            );
+        });
     }
     group.finish();
 }
