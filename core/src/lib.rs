@@ -19,7 +19,8 @@
 //! - [`cone`]: the cone of a cell and its apex push-back.
 //! - [`shape`]: the [`Shape`](shape::Shape) trait and the built-in shapes.
 //! - [`scene`]: static-dispatch collections of colliders.
-//! - [`response`]: the exact test and the response, shared by both paths.
+//! - [`response`]: the exact test and the response, shared by both paths; [`events`]: hit
+//!   events into caller storage.
 //! - [`pipeline`]: the accelerated step; [`reference`]: brute force.
 //! - [`storage`]: caller-owned tables; [`stats`]: what a step did.
 //!
@@ -69,6 +70,7 @@ pub mod aabb;
 pub mod cone;
 pub mod direction;
 mod error;
+pub mod events;
 pub mod grid;
 pub mod particles;
 pub mod pipeline;
@@ -82,6 +84,7 @@ pub mod storage;
 pub use aabb::Aabb;
 pub use direction::{Conversion, Spherical};
 pub use error::{ConfigError, ShapeError, StepError};
+pub use events::{EventBuffer, EventSink, HitEvent, NoEvents};
 pub use grid::{DirectionWindow, Grid, PaperGrid};
 pub use particles::{integrate, Particles};
 pub use pipeline::{Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, Settings, MAX_OBJECTS, MAX_RAYS};

@@ -37,6 +37,7 @@
 //! lets a parallel driver reproduce that order exactly, hence the same bits.
 
 use crate::cone::Cone;
+use crate::events::{EventSink, NoEvents};
 use crate::grid::Grid;
 use crate::particles::Particles;
 use crate::response::{resolve, FirstTest};
@@ -375,6 +376,16 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
     ///
     /// Errors (nothing is changed): [`StepError::InvalidDt`].
     pub fn step(&mut self, particles: &mut Particles<'_>, dt: f32) -> Result<StepStats, StepError> {
+        self.step_with_events(particles, dt, &mut NoEvents)
+    }
+
+    /// [`Pipeline::step`], reporting every hit to `events` (see [`crate::events`]).
+    pub fn step_with_events<E: EventSink>(
+        &mut self,
+        particles: &mut Particles<'_>,
+        dt: f32,
+        events: &mut E,
+    ) -> Result<StepStats, StepError> {
         let frame = self.begin_frame(dt)?;
         let mut stats = StepStats::default();
         let n = particles.len();
@@ -383,8 +394,9 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             let end = (start + CHUNK).min(n);
             let mut missing = [(0u32, 0u32); CHUNK];
             let mut count = 0;
-            self.step_slice(
+            self.step_slice_with(
                 &frame,
+                start,
                 &mut particles.position[start..end],
                 &mut particles.velocity[start..end],
                 &mut stats,
@@ -394,13 +406,14 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
                     }
                     count += 1;
                 },
+                events,
             );
             // Cells first needed in this chunk, in particle order, then their particles.
             for &(i, key) in &missing[..count.min(CHUNK)] {
                 self.insert_cell(key, &mut stats);
                 let i = start + i as usize;
                 let (p, v) = (&mut particles.position[i], &mut particles.velocity[i]);
-                self.step_one(&frame, p, v, OnMiss::Exact, &mut stats);
+                self.step_one_with(&frame, i, p, v, OnMiss::Exact, &mut stats, events);
             }
             start = end;
         }
@@ -422,7 +435,23 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         position: &mut [Vec3],
         velocity: &mut [Vec3],
         stats: &mut StepStats,
+        missing: F,
+    ) {
+        self.step_slice_with(frame, 0, position, velocity, stats, missing, &mut NoEvents);
+    }
+
+    /// [`Pipeline::step_slice`] for a run that starts at particle `base` of the whole set
+    /// (events name particles by `base + index in the run`), reporting hits to `events`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_slice_with<F: FnMut(usize, u32), E: EventSink>(
+        &self,
+        frame: &Frame,
+        base: usize,
+        position: &mut [Vec3],
+        velocity: &mut [Vec3],
+        stats: &mut StepStats,
         mut missing: F,
+        events: &mut E,
     ) {
         let n = position.len().min(velocity.len());
         let mut start = 0;
@@ -475,7 +504,9 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
                 };
                 match class {
                     Class::Done => {}
-                    Class::Exact(work) => self.finish(frame, work, pos, vel, stats),
+                    Class::Exact(work) => {
+                        self.finish_with(frame, work, base + i, pos, vel, stats, events);
+                    }
                     Class::Missing(key) => missing(i, key),
                 }
             }
@@ -515,11 +546,27 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         on_miss: OnMiss,
         stats: &mut StepStats,
     ) -> Outcome {
+        self.step_one_with(frame, 0, position, velocity, on_miss, stats, &mut NoEvents)
+    }
+
+    /// [`Pipeline::step_one`] for particle `index`, reporting its hits to `events`.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_one_with<E: EventSink>(
+        &self,
+        frame: &Frame,
+        index: usize,
+        position: &mut Vec3,
+        velocity: &mut Vec3,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) -> Outcome {
         match self.classify(frame, position, velocity, on_miss, stats) {
             Class::Done => Outcome::Done,
             Class::Missing(key) => Outcome::Missing(key),
             Class::Exact(work) => {
-                self.finish(frame, work, position, velocity, stats);
+                self.finish_with(frame, work, index, position, velocity, stats, events);
                 Outcome::Done
             }
         }
@@ -640,32 +687,44 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         velocity: &mut Vec3,
         stats: &mut StepStats,
     ) {
-        if work.slot == ExactWork::ONE {
-            let first = FirstTest::One(work.travel as usize);
-            self.exact(frame, position, velocity, first, stats);
-            return;
-        }
-        let first = match self.cells.get(work.slot as usize) {
-            None => FirstTest::All,
-            Some(e) => {
-                let start = e.start as usize;
-                let list = self.pool.get(start..start + e.len as usize).unwrap_or(&[]);
-                FirstTest::Listed { list, travel: work.travel }
-            }
-        };
-        self.exact(frame, position, velocity, first, stats);
+        self.finish_with(frame, work, 0, position, velocity, stats, &mut NoEvents);
     }
 
+    /// [`Pipeline::finish`] for particle `index`, reporting its hits to `events`.
     #[inline]
-    fn exact(
+    #[allow(clippy::too_many_arguments)]
+    pub fn finish_with<E: EventSink>(
         &self,
         frame: &Frame,
+        work: ExactWork,
+        index: usize,
         position: &mut Vec3,
         velocity: &mut Vec3,
-        first: FirstTest<'_>,
         stats: &mut StepStats,
+        events: &mut E,
     ) {
-        let r = resolve(&self.scene, *position, *velocity, frame.dt, first, self.settings.max_bounces);
+        let first = if work.slot == ExactWork::ONE {
+            FirstTest::One(work.travel as usize)
+        } else {
+            match self.cells.get(work.slot as usize) {
+                None => FirstTest::All,
+                Some(e) => {
+                    let start = e.start as usize;
+                    let list = self.pool.get(start..start + e.len as usize).unwrap_or(&[]);
+                    FirstTest::Listed { list, travel: work.travel }
+                }
+            }
+        };
+        let r = resolve(
+            &self.scene,
+            *position,
+            *velocity,
+            frame.dt,
+            first,
+            self.settings.max_bounces,
+            index,
+            events,
+        );
         *position = r.position;
         *velocity = r.velocity;
         stats.object_tests += u64::from(r.tests);

@@ -10,6 +10,7 @@ use crate::pipeline::check_dt;
 use crate::response::{resolve, FirstTest};
 use crate::scene::Scene;
 use crate::stats::StepStats;
+use crate::events::{EventSink, NoEvents};
 use crate::StepError;
 
 /// Advance every particle by `dt`, testing every particle against every object.
@@ -32,12 +33,23 @@ pub fn step<S: Scene + ?Sized>(
     dt: f32,
     max_bounces: u32,
 ) -> Result<StepStats, StepError> {
+    step_with_events(scene, particles, dt, max_bounces, &mut NoEvents)
+}
+
+/// [`step`], reporting every hit to `events` (see [`crate::events`]).
+pub fn step_with_events<S: Scene + ?Sized, E: EventSink>(
+    scene: &S,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    max_bounces: u32,
+    events: &mut E,
+) -> Result<StepStats, StepError> {
     check_dt(dt)?;
     let max_bounces = max_bounces.max(1);
     let mut stats = StepStats::default();
     let (mut misses, mut invalid) = (0u64, 0u64);
     let tests_per_miss = scene.len() as u64;
-    for (p, v) in particles.position.iter_mut().zip(particles.velocity.iter_mut()) {
+    for (i, (p, v)) in particles.position.iter_mut().zip(particles.velocity.iter_mut()).enumerate() {
         // The common case inline: a finite first segment that hits nothing.
         let d = *v * dt;
         let end = *p + d;
@@ -53,7 +65,7 @@ pub fn step<S: Scene + ?Sized>(
             invalid += 1;
             continue;
         }
-        step_one(scene, p, v, dt, max_bounces, &mut stats);
+        step_one_with(scene, i, p, v, dt, max_bounces, &mut stats, events);
     }
     stats.particles += misses + invalid;
     stats.invalid += invalid;
@@ -79,13 +91,29 @@ pub fn step_one<S: Scene + ?Sized>(
     max_bounces: u32,
     stats: &mut StepStats,
 ) {
+    step_one_with(scene, 0, position, velocity, dt, max_bounces, stats, &mut NoEvents);
+}
+
+/// [`step_one`] for particle `index`, reporting its hits to `events`.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn step_one_with<S: Scene + ?Sized, E: EventSink>(
+    scene: &S,
+    index: usize,
+    position: &mut glam::Vec3,
+    velocity: &mut glam::Vec3,
+    dt: f32,
+    max_bounces: u32,
+    stats: &mut StepStats,
+    events: &mut E,
+) {
     stats.particles += 1;
     if !position.is_finite() || !velocity.is_finite() {
         stats.invalid += 1;
         return;
     }
     stats.out_of_bounds += 1;
-    let r = resolve(scene, *position, *velocity, dt, FirstTest::All, max_bounces);
+    let r = resolve(scene, *position, *velocity, dt, FirstTest::All, max_bounces, index, events);
     *position = r.position;
     *velocity = r.velocity;
     stats.object_tests += u64::from(r.tests);

@@ -17,6 +17,7 @@
 //! A segment with no hit ends at exactly `p + v dt`: the same expression the culled path uses,
 //! so a particle the accelerated path does not cull gets the reference's bits.
 
+use crate::events::{EventSink, HitEvent};
 use crate::scene::{keep_earliest, Scene};
 use crate::shape::RayHit;
 use crate::ShapeError;
@@ -147,15 +148,19 @@ fn first_hit<S: Scene + ?Sized>(
     best
 }
 
-/// Sweep one particle through the step, with up to `max_bounces` hits.
+/// Sweep one particle (index `index`) through the step, with up to `max_bounces` hits,
+/// reporting each hit to `events`.
 #[inline(always)]
-pub(crate) fn resolve<S: Scene + ?Sized>(
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink>(
     scene: &S,
     mut p: Vec3,
     mut v: Vec3,
     dt: f32,
     first: FirstTest<'_>,
     max_bounces: u32,
+    index: usize,
+    events: &mut E,
 ) -> Resolved {
     let mut remaining = dt;
     let mut hits = 0;
@@ -168,11 +173,22 @@ pub(crate) fn resolve<S: Scene + ?Sized>(
                 return Resolved { position: p + d, velocity: v, hits, tests };
             }
             Some((k, h)) => {
-                hits += 1;
                 let x = p + d * h.toi;
                 let n = h.normal;
+                let before = v;
                 p = x + n * skin(x);
                 v = scene.response(k).reflect(v, n);
+                events.hit(HitEvent {
+                    particle: index as u32,
+                    object: k as u32,
+                    bounce: hits,
+                    point: x,
+                    normal: n,
+                    velocity_before: before,
+                    velocity_after: v,
+                    time: dt - remaining * (1.0 - h.toi),
+                });
+                hits += 1;
                 remaining *= 1.0 - h.toi;
                 which = FirstTest::All;
                 if hits >= max_bounces || !(remaining > 0.0) {
