@@ -19,6 +19,13 @@ pub enum ShapeError {
     InvertedBox,
     /// A restitution outside `[0, 1]` or a negative friction.
     InvalidMaterial,
+    /// A slice's length does not match the dimensions given with it (a height field's
+    /// samples), or there are too few elements (fewer than 2 × 2 samples, no triangle).
+    SizeMismatch,
+    /// A triangle refers to a vertex index beyond the vertex slice.
+    IndexOutOfRange,
+    /// Caller-provided storage (a mesh's node array) is shorter than required.
+    StorageTooSmall,
 }
 
 impl fmt::Display for ShapeError {
@@ -31,6 +38,11 @@ impl fmt::Display for ShapeError {
             ShapeError::InvalidMaterial => {
                 "restitution must lie in [0, 1] and friction must be >= 0 (both finite)"
             }
+            ShapeError::SizeMismatch => {
+                "a slice's length does not match its stated dimensions, or it is too short"
+            }
+            ShapeError::IndexOutOfRange => "a triangle refers to a vertex beyond the vertex slice",
+            ShapeError::StorageTooSmall => "the caller-provided node storage is too short",
         })
     }
 }

@@ -389,18 +389,20 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         let frame = self.begin_frame(dt)?;
         let mut stats = StepStats::default();
         let n = particles.len();
+        let mut near = [(0u32, Vec3::ZERO); CHUNK];
+        let mut missing = [(0u32, 0u32); CHUNK];
         let mut start = 0;
         while start < n {
             let end = (start + CHUNK).min(n);
-            let mut missing = [(0u32, 0u32); CHUNK];
             let mut count = 0;
-            self.step_slice_with(
+            self.run_chunk(
                 &frame,
                 start,
                 &mut particles.position[start..end],
                 &mut particles.velocity[start..end],
+                &mut near,
                 &mut stats,
-                |i, key| {
+                &mut |i, key| {
                     if let Some(m) = missing.get_mut(count) {
                         *m = (i as u32, key);
                     }
@@ -454,67 +456,93 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         events: &mut E,
     ) {
         let n = position.len().min(velocity.len());
+        let mut near = [(0u32, Vec3::ZERO); CHUNK];
         let mut start = 0;
         while start < n {
             let end = (start + CHUNK).min(n);
-            let mut near = [(0u32, Vec3::ZERO); CHUNK];
-            let mut count = 0usize;
-            for (j, (pos, vel)) in
-                position[start..end].iter_mut().zip(&velocity[start..end]).enumerate()
-            {
-                let p = *pos;
-                let d = *vel * frame.dt;
-                let l2 = d.length_squared();
-                let (inside, pc) = self.grid.position_cell_unchecked(p);
-                let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);
-                let far = inside & (l2 < near_sq);
-                // Move every particle; the listed ones keep their start in `near`.
-                *pos = p + d;
-                near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
-                count += usize::from(!far);
-            }
-            let m = (end - start) as u64;
-            let listed = count.min(CHUNK);
-            stats.particles += m - listed as u64;
-            stats.far += m - listed as u64;
-            let mut nearest_misses = 0u64;
-            for &(tag, p) in &near[..listed] {
-                let i = start + (tag & 0x7FFF_FFFF) as usize;
-                let (pos, vel) = (&mut position[i], &mut velocity[i]);
-                *pos = p;
-                let (_, pc) = self.grid.position_cell_unchecked(p);
-                let pc = if tag >> 31 == 1 { OUTSIDE } else { pc };
-                let class = if pc == OUTSIDE {
-                    self.classify_outside(pos, vel, stats)
-                } else {
-                    let cell = self.positions.get(pc as usize).copied().unwrap_or(PositionEntry::EMPTY);
-                    let d = *vel * frame.dt;
-                    if self.settings.nearest_shortcut && d.length_squared() < cell.second_sq {
-                        // Only the nearest object is within reach (and `d` is finite). The
-                        // no-hit case is resolved here: the same `p + d` as `resolve`.
-                        let k = usize::from(cell.nearest);
-                        let hit = self.scene.cast_ray(k, *pos, d, 1.0);
-                        if hit.is_none_or(|h| !(h.normal.dot(d) < 0.0)) {
-                            nearest_misses += 1;
-                            *pos += d;
-                            continue;
-                        }
-                    }
-                    self.classify_near(frame, pc, cell, pos, vel, OnMiss::Defer, stats)
-                };
-                match class {
-                    Class::Done => {}
-                    Class::Exact(work) => {
-                        self.finish_with(frame, work, base + i, pos, vel, stats, events);
-                    }
-                    Class::Missing(key) => missing(i, key),
-                }
-            }
-            stats.particles += nearest_misses;
-            stats.nearest_only += nearest_misses;
-            stats.object_tests += nearest_misses;
+            self.run_chunk(
+                frame,
+                base + start,
+                &mut position[start..end],
+                &mut velocity[start..end],
+                &mut near,
+                stats,
+                &mut |i, key| missing(start + i, key),
+                events,
+            );
             start = end;
         }
+    }
+
+    /// One chunk (at most [`CHUNK`] particles) of [`Pipeline::step_slice_with`]; `missing`
+    /// gets indices within the chunk, events name particles `base + index`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn run_chunk<E: EventSink>(
+        &self,
+        frame: &Frame,
+        base: usize,
+        position: &mut [Vec3],
+        velocity: &mut [Vec3],
+        near: &mut [(u32, Vec3); CHUNK],
+        stats: &mut StepStats,
+        missing: &mut dyn FnMut(usize, u32),
+        events: &mut E,
+    ) {
+        let end = position.len().min(velocity.len()).min(CHUNK);
+        let mut count = 0usize;
+        for (j, (pos, vel)) in position[..end].iter_mut().zip(&velocity[..end]).enumerate() {
+            let p = *pos;
+            let d = *vel * frame.dt;
+            let l2 = d.length_squared();
+            let (inside, pc) = self.grid.position_cell_unchecked(p);
+            let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);
+            let far = inside & (l2 < near_sq);
+            // Move every particle; the listed ones keep their start in `near`.
+            *pos = p + d;
+            near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
+            count += usize::from(!far);
+        }
+        let m = end as u64;
+        let listed = count.min(CHUNK);
+        stats.particles += m - listed as u64;
+        stats.far += m - listed as u64;
+        let mut nearest_misses = 0u64;
+        for &(tag, p) in &near[..listed] {
+            let i = (tag & 0x7FFF_FFFF) as usize;
+            let (pos, vel) = (&mut position[i], &mut velocity[i]);
+            *pos = p;
+            let (_, pc) = self.grid.position_cell_unchecked(p);
+            let pc = if tag >> 31 == 1 { OUTSIDE } else { pc };
+            let class = if pc == OUTSIDE {
+                self.classify_outside(pos, vel, stats)
+            } else {
+                let cell = self.positions.get(pc as usize).copied().unwrap_or(PositionEntry::EMPTY);
+                let d = *vel * frame.dt;
+                if self.settings.nearest_shortcut && d.length_squared() < cell.second_sq {
+                    // Only the nearest object is within reach (and `d` is finite). The
+                    // no-hit case is resolved here: the same `p + d` as `resolve`.
+                    let k = usize::from(cell.nearest);
+                    let hit = self.scene.cast_ray(k, *pos, d, 1.0);
+                    if hit.is_none_or(|h| !(h.normal.dot(d) < 0.0)) {
+                        nearest_misses += 1;
+                        *pos += d;
+                        continue;
+                    }
+                }
+                self.classify_near(frame, pc, cell, pos, vel, OnMiss::Defer, stats)
+            };
+            match class {
+                Class::Done => {}
+                Class::Exact(work) => {
+                    self.finish_with(frame, work, base + i, pos, vel, stats, events);
+                }
+                Class::Missing(key) => missing(i, key),
+            }
+        }
+        stats.particles += nearest_misses;
+        stats.nearest_only += nearest_misses;
+        stats.object_tests += nearest_misses;
     }
 
     /// Start a step: validates `dt` and opens a new frame for the occupancy statistics.
@@ -721,6 +749,7 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             *velocity,
             frame.dt,
             first,
+            |p, d| self.reach(p, d),
             self.settings.max_bounces,
             index,
             events,
@@ -730,6 +759,24 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         stats.object_tests += u64::from(r.tests);
         stats.hits += u64::from(r.hits);
         stats.collisions += u64::from(r.hits > 0);
+    }
+
+    /// The objects a segment from `p` along `d` can reach, by its position cell's bounds
+    /// (used after a bounce, where the particle's 5-D cell no longer describes its motion).
+    #[inline]
+    fn reach(&self, p: Vec3, d: Vec3) -> FirstTest<'static> {
+        let (inside, pc) = self.grid.position_cell_unchecked(p);
+        let Some(cell) = self.positions.get(pc as usize).filter(|_| inside) else {
+            return FirstTest::All;
+        };
+        let l2 = d.length_squared();
+        if l2 < cell.near_sq {
+            FirstTest::Nothing
+        } else if self.settings.nearest_shortcut && l2 < cell.second_sq {
+            FirstTest::One(usize::from(cell.nearest))
+        } else {
+            FirstTest::All
+        }
     }
 
     /// Slot of `key` in the cell table.

@@ -113,7 +113,8 @@ pub fn step_one_with<S: Scene + ?Sized, E: EventSink>(
         return;
     }
     stats.out_of_bounds += 1;
-    let r = resolve(scene, *position, *velocity, dt, FirstTest::All, max_bounces, index, events);
+    let all = |_, _| FirstTest::All;
+    let r = resolve(scene, *position, *velocity, dt, FirstTest::All, all, max_bounces, index, events);
     *position = r.position;
     *velocity = r.velocity;
     stats.object_tests += u64::from(r.tests);

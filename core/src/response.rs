@@ -94,6 +94,8 @@ pub(crate) enum FirstTest<'a> {
     All,
     /// Only this object (the only one within reach).
     One(usize),
+    /// No object is within reach.
+    Nothing,
     /// Only the listed objects whose threshold is at most the particle's travel.
     Listed { list: &'a [crate::storage::PoolEntry], travel: f32 },
 }
@@ -127,6 +129,7 @@ fn first_hit<S: Scene + ?Sized>(
         FirstTest::All => {
             *tests += scene.sweep(0, p, d, &mut best);
         }
+        FirstTest::Nothing => {}
         FirstTest::One(k) => {
             *tests += 1;
             if let Some(h) = scene.cast_ray(k, p, d, 1.0) {
@@ -149,15 +152,18 @@ fn first_hit<S: Scene + ?Sized>(
 }
 
 /// Sweep one particle (index `index`) through the step, with up to `max_bounces` hits,
-/// reporting each hit to `events`.
+/// reporting each hit to `events`. The first segment is tested against `first`; each segment
+/// after a bounce, from `p` along `d`, against `later(p, d)` — which must include every object
+/// the segment can reach (the reference passes "all").
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink>(
+pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink, L: Fn(Vec3, Vec3) -> FirstTest<'static>>(
     scene: &S,
     mut p: Vec3,
     mut v: Vec3,
     dt: f32,
     first: FirstTest<'_>,
+    later: L,
     max_bounces: u32,
     index: usize,
     events: &mut E,
@@ -190,7 +196,7 @@ pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink>(
                 });
                 hits += 1;
                 remaining *= 1.0 - h.toi;
-                which = FirstTest::All;
+                which = later(p, v * remaining);
                 if hits >= max_bounces || !(remaining > 0.0) {
                     return Resolved { position: p, velocity: v, hits, tests };
                 }

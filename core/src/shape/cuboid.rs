@@ -1,6 +1,6 @@
 //! Solid axis-aligned box.
 
-use super::{finite3, RayHit, Shape};
+use super::{finite3, segment_misses_box, RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::ShapeError;
 use glam::Vec3;
@@ -11,6 +11,8 @@ use glam::Vec3;
 pub struct Cuboid {
     center: Vec3,
     half: Vec3,
+    /// `center - half` and `center + half`: the box the containment tests use.
+    bounds: Aabb,
 }
 
 impl Cuboid {
@@ -28,7 +30,11 @@ impl Cuboid {
         if !half.cmpgt(Vec3::ZERO).all() {
             return Err(ShapeError::NonPositiveSize);
         }
-        Ok(Cuboid { center, half })
+        let bounds = Aabb::new(center - half, center + half);
+        if !bounds.is_finite() {
+            return Err(ShapeError::NonFinite);
+        }
+        Ok(Cuboid { center, half, bounds })
     }
 
     /// A box from its two corners; `min < max` on every axis.
@@ -65,24 +71,29 @@ impl Cuboid {
 impl Shape for Cuboid {
     #[inline]
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        // Containment is decided on the world corners (`bounds`), the slabs on the centred
+        // frame; the end-point rule below makes the two agree where it matters.
+        let b = &self.bounds;
+        if max_toi.is_finite() && segment_misses_box(origin, dir * max_toi, b) {
+            return None; // the common case, inline
+        }
         let o = origin - self.center;
-        let h = self.half;
-        let inside = h - o.abs();
-        if inside.cmpge(Vec3::ZERO).all() {
+        if b.contains(origin) {
             // Inside or on the boundary: outward normal of the nearest face.
-            let (axis, _) = min_axis(inside);
+            let (axis, _) = min_axis(self.half - o.abs());
             let mut normal = Vec3::ZERO;
             normal[axis] = if o[axis] < 0.0 { -1.0 } else { 1.0 };
             return Some(RayHit { toi: 0.0, normal });
         }
         if max_toi.is_finite() {
             // A segment whose end point (as a particle computes it) is inside must hit.
-            let e = (origin + dir * max_toi) - self.center;
-            if (h - e.abs()).cmpge(Vec3::ZERO).all() {
+            let end = origin + dir * max_toi;
+            if b.contains(end) {
                 if let Some(hit) = self.slabs(o, dir, max_toi) {
                     return Some(hit);
                 }
-                let (axis, _) = min_axis(h - e.abs());
+                let e = end - self.center;
+                let (axis, _) = min_axis(self.half - e.abs());
                 let mut normal = Vec3::ZERO;
                 normal[axis] = if e[axis] < 0.0 { -1.0 } else { 1.0 };
                 return Some(RayHit { toi: max_toi, normal });
@@ -93,12 +104,12 @@ impl Shape for Cuboid {
 
     #[inline]
     fn local_aabb(&self) -> Aabb {
-        Aabb::new(self.center - self.half, self.center + self.half)
+        self.bounds
     }
 
     #[inline]
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
-        self.local_aabb().distance_to_aabb(region)
+        self.bounds.distance_to_aabb(region)
     }
 }
 

@@ -96,6 +96,17 @@ impl<S: Shape + ?Sized> Shape for &S {
     }
 }
 
+/// Whether the segment `origin + t d`, `t ∈ [0, 1]`, provably misses the closed box: its own
+/// bounding box is disjoint from `b` on some axis. Cheap (12 comparisons); `false` for NaN.
+#[inline(always)]
+pub(crate) fn segment_misses_box(origin: Vec3, d: Vec3, b: &Aabb) -> bool {
+    let end = origin + d;
+    let lo = origin.min(end);
+    let hi = origin.max(end);
+    (lo.x > b.max.x) | (lo.y > b.max.y) | (lo.z > b.max.z)
+        | (hi.x < b.min.x) | (hi.y < b.min.y) | (hi.z < b.min.z)
+}
+
 /// Validate a finite vector.
 #[inline]
 pub(crate) fn finite3(v: Vec3) -> Result<Vec3, crate::ShapeError> {

@@ -1,6 +1,6 @@
 //! A shape placed by a rigid transform.
 
-use super::{RayHit, Shape};
+use super::{segment_misses_box, RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use crate::ShapeError;
@@ -16,6 +16,8 @@ pub struct Transformed<S> {
     rotation: Quat,
     inverse: Quat,
     translation: Vec3,
+    /// World box of the placed shape, kept for cheap rejections.
+    bounds: Aabb,
 }
 
 /// An oriented box: a [`Cuboid`] centred at the origin, rotated and moved.
@@ -33,7 +35,15 @@ impl<S: Shape> Transformed<S> {
             return Err(ShapeError::ZeroNormal);
         }
         let rotation = rotation / len;
-        Ok(Transformed { shape, rotation, inverse: rotation.conjugate(), translation })
+        let mut t = Transformed {
+            shape,
+            rotation,
+            inverse: rotation.conjugate(),
+            translation,
+            bounds: Aabb::EVERYTHING,
+        };
+        t.bounds = t.world_aabb();
+        Ok(t)
     }
 
     /// The shape in its own frame.
@@ -95,6 +105,9 @@ impl Obb {
 impl<S: Shape> Shape for Transformed<S> {
     #[inline]
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        if max_toi.is_finite() && segment_misses_box(origin, dir * max_toi, &self.bounds) {
+            return None;
+        }
         let o = self.to_local(origin);
         let d = self.inverse * dir;
         self.shape
@@ -104,12 +117,12 @@ impl<S: Shape> Shape for Transformed<S> {
 
     #[inline]
     fn local_aabb(&self) -> Aabb {
-        self.world_aabb()
+        self.bounds
     }
 
     #[inline]
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
-        self.world_aabb().distance_to_aabb(region)
+        self.bounds.distance_to_aabb(region)
     }
 
     #[inline]
