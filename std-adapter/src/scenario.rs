@@ -70,7 +70,10 @@ pub mod paper {
         let sphere = Sphere::new(SPHERE_CENTER, SPHERE_RADIUS).expect("valid sphere");
         let ground = HalfSpace::new(Vec3::ZERO, Vec3::Y).expect("valid plane");
         let smoke = Response::new(0.3, 0.2).expect("valid response");
-        ([Collider::new(sphere, smoke)], [Collider::new(ground, smoke)])
+        (
+            [Collider::new(sphere, smoke)],
+            [Collider::new(ground, smoke)],
+        )
     }
 
     /// World bounds of the grid: 24 x 24 x 24 m around the plume.
@@ -160,7 +163,7 @@ impl Plume {
     pub fn perturb(&mut self, velocity: &mut [Vec3]) {
         for v in velocity {
             let speed = v.length();
-            if !(speed > 0.0) || !speed.is_finite() {
+            if speed <= 0.0 || !speed.is_finite() {
                 continue;
             }
             let mut s = self.frame.to_spherical(*v, self.conversion);

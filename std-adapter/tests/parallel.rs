@@ -1,0 +1,230 @@
+//! The parallel step gives the core's single-threaded bits and counters, for 1, 2, 3 and 8
+//! threads, frame after frame of the paper scene.
+
+use glam::Vec3;
+use pentagrid::scene::Scene;
+use pentagrid::shape::{HalfSpace, Sphere};
+use pentagrid::{
+    reference, Collider, Conversion, FixedStorage, PaperStorage, Particles, Pipeline, Response,
+    Settings, StepStats,
+};
+use pentagrid_std::experiment::Population;
+use pentagrid_std::parallel::{reference_step, ParallelStepper};
+use pentagrid_std::scenario::paper;
+
+fn bits(v: &[Vec3]) -> Vec<[u32; 3]> {
+    v.iter().map(|x| x.to_array().map(f32::to_bits)).collect()
+}
+
+/// A lattice of small spheres in the plume's path, above the ground: particles there are
+/// within reach of several objects, so they go through their 5-D cells.
+fn lattice() -> ([Collider<Sphere>; 9], [Collider<HalfSpace>; 1]) {
+    let r = Response::new(0.5, 0.1).unwrap();
+    let spheres = core::array::from_fn(|i| {
+        let (x, z) = ((i % 3) as f32 - 1.0, (i / 3) as f32 - 1.0);
+        Collider::new(
+            Sphere::new(Vec3::new(x * 0.9, 3.0, z * 0.9), 0.35).unwrap(),
+            r,
+        )
+    });
+    (
+        spheres,
+        [Collider::new(
+            HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
+            r,
+        )],
+    )
+}
+
+/// Steps `scene` for `frames` frames of the paper's plume with `Pipeline::step` and with the
+/// parallel stepper on `threads` threads (chunks of `chunk` particles), from the same
+/// states, with `C` cell slots and `L` pool entries, and compares everything after every
+/// frame. Returns the summed counters.
+fn same_as_core<S: Scene + Sync, const C: usize, const L: usize>(
+    scene: &S,
+    threads: usize,
+    chunk: usize,
+    frames: usize,
+    settings: Settings,
+) -> StepStats {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let mut storage_a = Box::new(FixedStorage::<4096, C, L>::new());
+    let mut storage_b = Box::new(FixedStorage::<4096, C, L>::new());
+    let grid = paper::grid(Conversion::Precise);
+    let mut core = Pipeline::new(grid, scene, settings, storage_a.as_storage()).unwrap();
+    let mut par = Pipeline::new(grid, scene, settings, storage_b.as_storage()).unwrap();
+    let mut pop = Population::new(vec![paper::plume()]);
+    let mut stepper = ParallelStepper::with_chunk_size(chunk);
+    let (mut pos, mut vel) = (Vec::new(), Vec::new());
+    let mut total = StepStats::default();
+    for frame in 1..=frames {
+        pop.advance();
+        pos.clone_from(&pop.position);
+        vel.clone_from(&pop.velocity);
+        let a = core
+            .step(
+                &mut Particles::new(&mut pop.position, &mut pop.velocity).unwrap(),
+                paper::DT,
+            )
+            .unwrap();
+        let b = pool
+            .install(|| {
+                stepper.step(
+                    &mut par,
+                    &mut Particles::new(&mut pos, &mut vel).unwrap(),
+                    paper::DT,
+                )
+            })
+            .unwrap();
+        assert_eq!(
+            a, b.stats,
+            "counters differ at frame {frame} with {threads} threads"
+        );
+        assert_eq!(a.accounted(), a.particles);
+        assert_eq!(
+            bits(&pop.position),
+            bits(&pos),
+            "positions differ at frame {frame} with {threads} threads"
+        );
+        assert_eq!(
+            bits(&pop.velocity),
+            bits(&vel),
+            "velocities differ at frame {frame} with {threads} threads"
+        );
+        assert_eq!(stepper.collided().count() as u64, a.collisions);
+        assert_eq!(core.cells_used(), par.cells_used());
+        assert_eq!(core.pool_used(), par.pool_used());
+        total.merge(&a);
+    }
+    assert!(total.collisions > 0, "the run must exercise the exact path");
+    total
+}
+
+fn sampled() -> Settings {
+    Settings::sampled(16, 0.1, 4).unwrap()
+}
+
+#[test]
+fn paper_scene_matches_the_core_on_1_2_3_and_8_threads() {
+    let scene = paper::scene();
+    for (threads, chunk) in [(1, 4096), (2, 4096), (3, 1000), (8, 777)] {
+        same_as_core::<_, 16384, 32768>(&scene, threads, chunk, 40, sampled());
+    }
+}
+
+#[test]
+fn lattice_scene_matches_the_core_on_1_2_3_and_8_threads() {
+    let scene = lattice();
+    for (threads, chunk) in [(1, 4096), (2, 2048), (3, 999), (8, 300)] {
+        let total = same_as_core::<_, 16384, 32768>(&scene, threads, chunk, 30, sampled());
+        assert!(
+            total.new_cells > 0 && total.candidates > 0 && total.culled > 0,
+            "{total:?}"
+        );
+    }
+}
+
+#[test]
+fn conservative_culling_matches_the_core() {
+    let total = same_as_core::<_, 16384, 32768>(
+        &lattice(),
+        3,
+        2048,
+        25,
+        Settings::conservative(4).unwrap(),
+    );
+    assert!(total.candidates > 0);
+}
+
+/// A tiny cell table and pool that fill up: which cells get an entry then depends on the
+/// order of insertion, and the parallel step must reproduce the core's.
+#[test]
+fn full_cell_table_matches_the_core() {
+    for (threads, chunk) in [(1, 4096), (2, 513), (3, 1000), (8, 129)] {
+        let total = same_as_core::<_, 64, 96>(&lattice(), threads, chunk, 25, sampled());
+        assert!(total.over_capacity > 0, "the table must fill up: {total:?}");
+        assert!(
+            total.pool_overflows > 0,
+            "the pool must overflow: {total:?}"
+        );
+    }
+}
+
+#[test]
+fn parallel_reference_matches_the_single_threaded_one() {
+    let scene = paper::scene();
+    let mut pop = Population::new(vec![paper::plume()]);
+    for _ in 0..12 {
+        pop.advance();
+    }
+    let (mut p1, mut v1) = (pop.position.clone(), pop.velocity.clone());
+    let a = reference::step(
+        &scene,
+        &mut Particles::new(&mut p1, &mut v1).unwrap(),
+        paper::DT,
+        4,
+    )
+    .unwrap();
+    for threads in [1, 2, 3, 8] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (mut p2, mut v2) = (pop.position.clone(), pop.velocity.clone());
+        let b: StepStats = pool
+            .install(|| {
+                reference_step(
+                    &scene,
+                    &mut Particles::new(&mut p2, &mut v2).unwrap(),
+                    paper::DT,
+                    4,
+                )
+            })
+            .unwrap();
+        assert_eq!(a, b);
+        assert_eq!(bits(&p1), bits(&p2));
+        assert_eq!(bits(&v1), bits(&v2));
+    }
+}
+
+#[test]
+fn errors_change_nothing() {
+    let scene = paper::scene();
+    let mut storage = Box::new(PaperStorage::new());
+    let mut pipe = Pipeline::new(
+        paper::grid(Conversion::Precise),
+        &scene,
+        Settings::default(),
+        storage.as_storage(),
+    )
+    .unwrap();
+    let mut pos = vec![Vec3::new(0.0, 4.0, 0.0); 3];
+    let mut vel = vec![Vec3::Y; 3];
+    let mut stepper = ParallelStepper::new();
+    for dt in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        assert!(stepper
+            .step(
+                &mut pipe,
+                &mut Particles::new(&mut pos, &mut vel).unwrap(),
+                dt
+            )
+            .is_err());
+        assert!(reference_step(
+            &scene,
+            &mut Particles::new(&mut pos, &mut vel).unwrap(),
+            dt,
+            4
+        )
+        .is_err());
+    }
+    let mut short = vec![Vec3::Y; 2];
+    let mut bad = Particles {
+        position: &mut pos,
+        velocity: &mut short,
+    };
+    assert!(stepper.step(&mut pipe, &mut bad, 0.1).is_err());
+    assert_eq!(pos, vec![Vec3::new(0.0, 4.0, 0.0); 3]);
+}
