@@ -1,0 +1,573 @@
+//! The `pentagrid` program: command-line options, the `paper` and `run` commands, and the
+//! files they write.
+
+use crate::experiment::{self, FrameView, Population};
+use crate::figures::{self, Camera, RenderInput};
+use crate::report::{thousands, FrameReport, Report};
+use crate::scenario::paper;
+use crate::scene_file::{self, culling_label, SceneConfig, SceneError};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use glam::Vec3;
+use pentagrid::scene::Scene;
+use pentagrid::{
+    CellEntry, Conversion, Culling, Grid, PaperStorage, Pipeline, PoolEntry, Settings, Storage,
+};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// Exit code of a usage error or an invalid scene file.
+pub const EXIT_INVALID: i32 = 2;
+/// Exit code of a failure while running or writing results.
+pub const EXIT_FAILURE: i32 = 1;
+
+/// Frames rendered by `paper` (as the paper's Figure 5).
+pub const PAPER_SNAPSHOTS: [usize; 4] = [10, 20, 30, 40];
+
+const AFTER_HELP: &str = "\
+Each frame, both paths step the same particle state: the accelerated path (5-D grid) is
+timed and its result kept; the brute-force reference (every particle against every object)
+steps a copy and is timed. Particles whose bits differ afterwards are the collisions the
+accelerated path missed. Both paths use the same worker threads (--threads). Times are
+wall-clock milliseconds per frame for the collision step alone (emission and perturbation
+are not timed).
+
+The last line printed is
+  summary: frames=N particles=N tested=N collisions=N missed=N speedup=X.XX
+with the LAST FRAME's figures (Table 1's last row): particles stepped in that frame,
+particles given an exact test, particles colliding, particles missed, and the brute-force
+time over the 5-D time of that frame.
+
+Exit codes: 0 success, 2 invalid options or scene file (nothing is written), 1 failure
+while running or writing.";
+
+/// Particle-versus-scene collision culling with a five-dimensional grid (Steigleder &
+/// Laschuk, 1997): reproduce the paper's experiment or run a scene file.
+#[derive(Debug, Parser)]
+#[command(name = "pentagrid", version, after_long_help = AFTER_HELP, after_help = "Run `pentagrid help <command>` or `--help` for details.")]
+pub struct Cli {
+    /// What to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Reproduce the paper's experiment: Table 1, Figures 4 and 5.
+    ///
+    /// A smoke plume rises from below a sphere over a ground plane; 5,000 particles are
+    /// emitted per frame (about 200,000 after 40 frames); the grid has 16x16x16 position
+    /// cells times 32x16 direction cells. Prints Table 1 (every fifth frame and the last)
+    /// beside the paper's published figures, and writes into --out: table1.csv (Table 1's
+    /// rows), frames.csv (every frame, same columns), table1.md (ours beside the paper's),
+    /// report.json (every counter and the time of each phase, per frame), fig4.png (time
+    /// per frame against particles, ours and the paper's) and fig5-frame10/20/30/40.png
+    /// (renders, colliding particles in red).
+    #[command(after_long_help = AFTER_HELP)]
+    Paper(PaperArgs),
+    /// Run a scene file.
+    ///
+    /// The file (TOML) sets the shapes (sphere, plane, box, obb) with their response, the
+    /// emitters (plume), the grid (size, bounds, direction window, conversion, table
+    /// sizes), the culling settings, the number of frames and dt; an invalid file is
+    /// reported with the field and line, and nothing is written. Prints Table 1 for the
+    /// scene and writes into --out: frames.csv (one row per frame, the columns of
+    /// table1.csv), report.json, fig4.png and the renders the file's camera.snapshots
+    /// list asks for (fig5-frameN.png).
+    #[command(after_long_help = AFTER_HELP)]
+    Run(RunArgs),
+}
+
+/// Options of both commands.
+#[derive(Debug, Args)]
+pub struct CommonArgs {
+    /// Worker threads for both paths (0: one per core). The results are the same bits
+    /// for any count; only the times change.
+    #[arg(long, short = 't', default_value_t = 1, value_name = "T")]
+    pub threads: usize,
+    /// Directory the result files are written into (created if needed; files of the same
+    /// names are replaced). Default: out/paper for `paper`, out/STEM for `run` (STEM: the scene file's name without extension).
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print only the summary line: no progress bar, no tables. (The progress bar is also
+    /// hidden when standard error is not a terminal.)
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+
+/// How a cell's cone is tested against the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CullingArg {
+    /// The paper's method: rays sampled inside the cone, distances lowered by an error
+    /// factor. May miss a collision that falls between rays.
+    Sampled,
+    /// Provably safe bounds: never misses a collision the reference finds.
+    Conservative,
+}
+
+/// How directions are converted to spherical angles when binning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ConversionArg {
+    /// libm's atan2/sin/cos.
+    Precise,
+    /// Polynomial approximations (error below 2.5e-5 rad; the cones are widened by it).
+    Fast,
+}
+
+/// Options of `paper`.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Frames to run (the paper ran 40; Table 1 shows every fifth frame and the last).
+    #[arg(long, short = 'n', default_value_t = paper::FRAMES as u32, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=2000))]
+    pub frames: u32,
+    /// Culling mode.
+    #[arg(long, value_enum, default_value_t = CullingArg::Sampled)]
+    pub culling: CullingArg,
+    /// Rays sampled per cone (sampled culling only), 1 to 1024.
+    #[arg(long, default_value_t = 16, value_name = "N")]
+    pub rays: u32,
+    /// Fraction by which sampled distances are lowered (sampled culling only), in [0, 1).
+    #[arg(long, default_value_t = 0.1, value_name = "E")]
+    pub error_factor: f32,
+    /// Most hits resolved per particle per step (>= 1).
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    pub max_bounces: u32,
+    /// Conversion used to bin directions.
+    #[arg(long, value_enum, default_value_t = ConversionArg::Precise)]
+    pub conversion: ConversionArg,
+    /// Test a particle that can reach only the nearest object of its position cell exactly
+    /// against that object, without binning its direction (the core's default). `false`
+    /// sends every particle within reach of an object through its 5-D cell, as in the paper.
+    /// Exact either way: this changes costs and the "tested" count, never the results.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    pub nearest_shortcut: bool,
+    /// Threads, output directory, quiet.
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// Options of `run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The scene file (TOML).
+    #[arg(value_name = "SCENE")]
+    pub scene: PathBuf,
+    /// Frames to run, instead of the file's `frames`.
+    #[arg(long, short = 'n', value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub frames: Option<u32>,
+    /// Threads, output directory, quiet.
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// Why a command failed.
+#[derive(Debug)]
+pub enum AppError {
+    /// Invalid options (exit code 2).
+    Usage(String),
+    /// Invalid scene file (exit code 2).
+    Scene(SceneError),
+    /// A failure while running or writing (exit code 1).
+    Failed(String),
+}
+
+impl AppError {
+    /// The process exit code.
+    #[must_use]
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            AppError::Usage(_) | AppError::Scene(_) => EXIT_INVALID,
+            AppError::Failed(_) => EXIT_FAILURE,
+        }
+    }
+}
+
+impl std::fmt::Display for AppError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AppError::Usage(m) | AppError::Failed(m) => f.write_str(m),
+            AppError::Scene(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for AppError {}
+
+/// Parse `args` (the program name first) and run; returns the exit code.
+pub fn main_with<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return e.exit_code();
+        }
+    };
+    let result = match cli.command {
+        Command::Paper(a) => run_paper(&a),
+        Command::Run(a) => run_scene_file(&a),
+    };
+    match result {
+        Ok(summary) => {
+            say(&summary);
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+/// Print a line on standard output; a closed pipe is not an error worth a panic.
+fn say(line: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
+}
+
+fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, AppError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| AppError::Failed(format!("cannot start {threads} worker threads: {e}")))
+}
+
+/// Progress bar on standard error, hidden when quiet or not a terminal.
+fn progress(frames: usize, quiet: bool) -> indicatif::ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(frames as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} frame {pos}/{len}  {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// A frame to render, captured during the run.
+struct Snapshot {
+    frame: usize,
+    position: Vec<Vec3>,
+    collided: Vec<usize>,
+    missed: Vec<usize>,
+}
+
+/// Run the experiment with a progress bar, capturing the frames in `snapshots`.
+fn drive<S, const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
+    pool: &rayon::ThreadPool,
+    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+    population: &mut Population,
+    frames: usize,
+    dt: f32,
+    snapshots: &[usize],
+    quiet: bool,
+) -> Result<(Vec<FrameReport>, Vec<Snapshot>), AppError>
+where
+    S: Scene + Sync + Send,
+{
+    let bar = progress(frames, quiet);
+    let mut shots = Vec::new();
+    let reports = pool
+        .install(|| {
+            experiment::run(pipeline, population, frames, dt, |v: FrameView<'_>| {
+                bar.inc(1);
+                bar.set_message(format!(
+                    "{} particles, {:.1}x",
+                    thousands(v.report.particles),
+                    v.report.speedup
+                ));
+                if snapshots.contains(&v.report.frame) {
+                    shots.push(Snapshot {
+                        frame: v.report.frame,
+                        position: v.position.to_vec(),
+                        collided: v.collided.to_vec(),
+                        missed: v.missed.to_vec(),
+                    });
+                }
+            })
+        })
+        .map_err(|e| AppError::Failed(format!("step failed: {e}")))?;
+    bar.finish_and_clear();
+    Ok((reports, shots))
+}
+
+/// The `paper` command; returns the summary line.
+pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
+    let culling = match a.culling {
+        CullingArg::Sampled => Culling::Sampled {
+            rays: a.rays,
+            error_factor: a.error_factor,
+        },
+        CullingArg::Conservative => Culling::Conservative,
+    };
+    let settings = Settings::new(culling, a.max_bounces)
+        .map_err(|e| AppError::Usage(e.to_string()))?
+        .with_nearest_shortcut(a.nearest_shortcut);
+    let conversion = match a.conversion {
+        ConversionArg::Precise => Conversion::Precise,
+        ConversionArg::Fast => Conversion::Fast,
+    };
+    let pool = thread_pool(a.common.threads)?;
+    let threads = pool.current_num_threads();
+    let out = a
+        .common
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/paper"));
+
+    let scene = paper::scene();
+    let mut storage = Box::new(PaperStorage::new());
+    let mut pipeline = Pipeline::new(
+        paper::grid(conversion),
+        &scene,
+        settings,
+        storage.as_storage(),
+    )
+    .map_err(|e| AppError::Failed(e.to_string()))?;
+    let mut population = Population::new(vec![paper::plume()]);
+    if !a.common.quiet {
+        say(&format!(
+            "pentagrid paper: {} frames, {} particles emitted per frame, grid 16x16x16 x 32x16, {}, {} thread(s)",
+            a.frames,
+            thousands(paper::PER_FRAME as u64),
+            culling_label(&settings),
+            threads
+        ));
+    }
+    let (frames, shots) = drive(
+        &pool,
+        &mut pipeline,
+        &mut population,
+        a.frames as usize,
+        paper::DT,
+        &PAPER_SNAPSHOTS,
+        a.common.quiet,
+    )?;
+    let report = Report {
+        scene: "paper".into(),
+        threads,
+        grid: [16, 16, 16, 32, 16],
+        culling: culling_label(&settings),
+        dt: paper::DT,
+        frames,
+    };
+
+    create_dir(&out)?;
+    let mut written = Vec::new();
+    write(&out, "table1.csv", &report.table1_csv(), &mut written)?;
+    write(&out, "table1.md", &report.table1_markdown(), &mut written)?;
+    write(&out, "frames.csv", &report.frames_csv(), &mut written)?;
+    write(&out, "report.json", &report.to_json(), &mut written)?;
+    figure(&out, "fig4.png", &mut written, |p| {
+        figures::fig4(
+            p,
+            &report.frames,
+            "Figure 4: time per frame against particles",
+            true,
+        )
+    })?;
+    for s in &shots {
+        render(&out, &scene, &Camera::PAPER, s, &mut written)?;
+    }
+    if !a.common.quiet {
+        say("\nTable 1: ours beside the paper's published figures\n");
+        say(report.table1_text(true).trim_end());
+        say("\nPhases of the 5-D step (ms) and counters:\n");
+        say(report.phases_text().trim_end());
+        say(&format!("\n{}", report.totals_line()));
+        say(&format!("wrote {}: {}", out.display(), written.join(", ")));
+    }
+    Ok(report.summary_line())
+}
+
+/// The `run` command; returns the summary line.
+pub fn run_scene_file(a: &RunArgs) -> Result<String, AppError> {
+    let path = a.scene.to_string_lossy().into_owned();
+    let mut config = scene_file::load(&path).map_err(AppError::Scene)?;
+    if let Some(n) = a.frames {
+        config.frames = n as usize;
+    }
+    let particles = config
+        .emitters
+        .iter()
+        .map(|e| e.per_frame as u64)
+        .sum::<u64>()
+        * config.frames as u64;
+    if particles > scene_file::MAX_PARTICLES {
+        return Err(AppError::Usage(format!(
+            "--frames {}: the run would create {particles} particles, more than {}",
+            config.frames,
+            scene_file::MAX_PARTICLES
+        )));
+    }
+    let pool = thread_pool(a.common.threads)?;
+    let out = a.common.out.clone().unwrap_or_else(|| {
+        let stem = a
+            .scene
+            .file_stem()
+            .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned());
+        Path::new("out").join(stem)
+    });
+    match config.grid_size {
+        [8, 8, 8, 16, 8] => {
+            run_config::<8, 8, 8, 16, 8>(&config, &path, &pool, &out, a.common.quiet)
+        }
+        [16, 16, 16, 32, 16] => {
+            run_config::<16, 16, 16, 32, 16>(&config, &path, &pool, &out, a.common.quiet)
+        }
+        [32, 32, 32, 32, 16] => {
+            run_config::<32, 32, 32, 32, 16>(&config, &path, &pool, &out, a.common.quiet)
+        }
+        [32, 32, 32, 64, 32] => {
+            run_config::<32, 32, 32, 64, 32>(&config, &path, &pool, &out, a.common.quiet)
+        }
+        other => Err(AppError::Failed(format!(
+            "grid {other:?} is not compiled in"
+        ))),
+    }
+}
+
+fn run_config<
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+>(
+    config: &SceneConfig,
+    path: &str,
+    pool: &rayon::ThreadPool,
+    out: &Path,
+    quiet: bool,
+) -> Result<String, AppError> {
+    let grid = Grid::<NX, NY, NZ, NU, NV>::new(config.bounds, config.window, config.conversion)
+        .map_err(|e| AppError::Failed(e.to_string()))?;
+    let scene: &[pentagrid::Collider<pentagrid::shape::AnyShape>] = &config.colliders;
+    let mut near = vec![Default::default(); Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
+    let mut cells: Vec<CellEntry> = (0..config.cell_slots).map(|_| CellEntry::EMPTY).collect();
+    let mut pool_entries = vec![PoolEntry::EMPTY; config.pool_entries];
+    let storage = Storage::new(&mut near, &mut cells, &mut pool_entries);
+    let mut pipeline = Pipeline::new(grid, scene, config.settings, storage)
+        .map_err(|e| AppError::Failed(e.to_string()))?;
+    let mut population = Population::new(config.emitters.clone());
+    let threads = pool.current_num_threads();
+    if !quiet {
+        let per_frame: u64 = config.emitters.iter().map(|e| e.per_frame as u64).sum();
+        let [nx, ny, nz, nu, nv] = config.grid_size;
+        say(&format!(
+            "pentagrid run {path}: {} frames, {} objects, {} particles emitted per frame, grid {nx}x{ny}x{nz} x {nu}x{nv}, {}, {} thread(s)",
+            config.frames,
+            config.colliders.len(),
+            thousands(per_frame),
+            config.culling_label(),
+            threads
+        ));
+    }
+    let snapshots: Vec<usize> = config.snapshots.clone();
+    let (frames, shots) = drive(
+        pool,
+        &mut pipeline,
+        &mut population,
+        config.frames,
+        config.dt,
+        &snapshots,
+        quiet,
+    )?;
+    let report = Report {
+        scene: path.to_string(),
+        threads,
+        grid: config.grid_size,
+        culling: config.culling_label(),
+        dt: config.dt,
+        frames,
+    };
+    let framing = Camera::framing(config.bounds.min, config.bounds.max);
+    let camera = match config.camera {
+        None => framing,
+        Some(o) => Camera {
+            eye: o.eye.unwrap_or(framing.eye),
+            target: o.target.unwrap_or(framing.target),
+            fov_deg: o.fov_deg.unwrap_or(framing.fov_deg),
+        },
+    };
+
+    create_dir(out)?;
+    let mut written = Vec::new();
+    write(out, "frames.csv", &report.frames_csv(), &mut written)?;
+    write(out, "report.json", &report.to_json(), &mut written)?;
+    figure(out, "fig4.png", &mut written, |p| {
+        figures::fig4(
+            p,
+            &report.frames,
+            &format!("time per frame against particles: {path}"),
+            false,
+        )
+    })?;
+    for s in &shots {
+        render(out, scene, &camera, s, &mut written)?;
+    }
+    if !quiet {
+        say("\nTable 1 for this scene (every fifth frame and the last):\n");
+        say(report.table1_text(false).trim_end());
+        say("\nPhases of the 5-D step (ms) and counters:\n");
+        say(report.phases_text().trim_end());
+        say(&format!("\n{}", report.totals_line()));
+        say(&format!("wrote {}: {}", out.display(), written.join(", ")));
+    }
+    Ok(report.summary_line())
+}
+
+fn create_dir(out: &Path) -> Result<(), AppError> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| AppError::Failed(format!("cannot create {}: {e}", out.display())))
+}
+
+fn write(out: &Path, name: &str, text: &str, written: &mut Vec<String>) -> Result<(), AppError> {
+    let p = out.join(name);
+    std::fs::write(&p, text)
+        .map_err(|e| AppError::Failed(format!("cannot write {}: {e}", p.display())))?;
+    written.push(name.to_string());
+    Ok(())
+}
+
+fn figure(
+    out: &Path,
+    name: &str,
+    written: &mut Vec<String>,
+    draw: impl FnOnce(&Path) -> Result<(), figures::FigureError>,
+) -> Result<(), AppError> {
+    draw(&out.join(name)).map_err(|e| AppError::Failed(format!("{name}: {e}")))?;
+    written.push(name.to_string());
+    Ok(())
+}
+
+fn render<S: Scene + ?Sized>(
+    out: &Path,
+    scene: &S,
+    camera: &Camera,
+    s: &Snapshot,
+    written: &mut Vec<String>,
+) -> Result<(), AppError> {
+    let caption = format!(
+        "frame {}: {} particles, {} colliding (red), {} missed (yellow)",
+        s.frame,
+        thousands(s.position.len() as u64),
+        thousands(s.collided.len() as u64),
+        thousands(s.missed.len() as u64)
+    );
+    let input = RenderInput {
+        position: &s.position,
+        collided: &s.collided,
+        missed: &s.missed,
+        caption: &caption,
+    };
+    let name = format!("fig5-frame{}.png", s.frame);
+    figure(out, &name, written, |p| {
+        figures::fig5(p, scene, camera, &input)
+    })
+}
