@@ -1,7 +1,11 @@
 //! Solid capsule: the points within a radius of a segment.
+#![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-aware comparisons: a NaN takes the safe branch
 
 use super::csg::{convex_spans, RaySpans, SpanList};
-use super::geom::{ball_roots, center_bound, checked_hit, closest_on_segment, pad_box, quadratic_roots, slab_interval, unit_scale};
+use super::geom::{
+    ball_roots, center_bound, checked_hit, closest_on_segment, pad_box, quadratic_roots, slab_interval,
+    unit_scale,
+};
 use super::{finite3, RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;

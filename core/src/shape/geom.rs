@@ -1,4 +1,5 @@
 //! Small geometric helpers shared by the shapes (crate-private).
+#![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-aware comparisons: a NaN takes the safe branch
 
 use super::RayHit;
 use glam::Vec3;
@@ -20,7 +21,7 @@ pub(crate) fn unit_scale(dir: Vec3) -> Option<(Vec3, f32)> {
 /// (`fallback` when `normal` cannot be normalised).
 #[inline]
 pub(crate) fn checked_hit(toi: f32, normal: Vec3, fallback: Vec3, max_toi: f32) -> Option<RayHit> {
-    if !(toi >= 0.0 && toi <= max_toi) || !toi.is_finite() {
+    if !(toi >= 0.0 && toi <= max_toi && toi.is_finite()) {
         return None;
     }
     let normal = normal.try_normalize().or_else(|| fallback.try_normalize()).unwrap_or(Vec3::Y);
@@ -72,11 +73,7 @@ pub(crate) fn quadratic_roots(a: f32, b: f32, c: f32) -> Option<(f32, f32)> {
 #[inline]
 pub(crate) fn slab_interval(oa: f32, ua: f32, lo: f32, hi: f32) -> Option<(f32, f32)> {
     if ua == 0.0 {
-        return if oa >= lo && oa <= hi {
-            Some((f32::NEG_INFINITY, f32::INFINITY))
-        } else {
-            None
-        };
+        return if oa >= lo && oa <= hi { Some((f32::NEG_INFINITY, f32::INFINITY)) } else { None };
     }
     let t0 = (lo - oa) / ua;
     let t1 = (hi - oa) / ua;

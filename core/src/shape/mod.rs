@@ -19,15 +19,28 @@
 //! (`dir · normal < 0`), so a particle that starts inside a solid is turned outward and is
 //! never trapped; the sampled cone test uses `t = 0` hits to see that a cone's apex is inside.
 
+mod capsule;
+mod csg;
 mod cuboid;
+mod cylinder;
+mod geom;
 mod half_space;
+mod height_field;
+mod sdf;
 mod sphere;
 mod transformed;
+mod tri_mesh;
 
+pub use capsule::Capsule;
+pub use csg::{Difference, Intersection, RaySpans, Span, SpanList, Union, MAX_SPANS};
 pub use cuboid::Cuboid;
+pub use cylinder::Cylinder;
 pub use half_space::HalfSpace;
+pub use height_field::HeightField;
+pub use sdf::{Sdf, SphereTraced};
 pub use sphere::Sphere;
 pub use transformed::{Obb, Transformed};
+pub use tri_mesh::{BvhNode, MeshMode, TriMesh};
 
 use crate::aabb::Aabb;
 use crate::cone::Cone;
@@ -129,6 +142,10 @@ pub enum AnyShape {
     Cuboid(Cuboid),
     /// An oriented box.
     Obb(Obb),
+    /// A capsule.
+    Capsule(Capsule),
+    /// A cylinder.
+    Cylinder(Cylinder),
 }
 
 macro_rules! any_dispatch {
@@ -138,6 +155,8 @@ macro_rules! any_dispatch {
             AnyShape::Sphere($s) => $e,
             AnyShape::Cuboid($s) => $e,
             AnyShape::Obb($s) => $e,
+            AnyShape::Capsule($s) => $e,
+            AnyShape::Cylinder($s) => $e,
         }
     };
 }
