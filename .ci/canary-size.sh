@@ -79,6 +79,12 @@ if [[ -n "$objdump_tool" ]]; then
         frame=$((frame + imm))
     done
     printf '  %-28s %8d  (%s KiB: storage, particles and locals)\n' "reset handler stack frame" "$frame" "$(kib "$frame")"
+    # The stack starts at the top of the RAM that link.x declares; the frame must fit in it.
+    ram=$(awk '/^ *RAM *:/ { for (i = 1; i <= NF; i++) if ($i ~ /^[0-9]+K,?$/) { sub(/K,?$/, "", $i); print $i * 1024 } }' link.x)
+    if [[ -n "$ram" ]] && ((frame >= ram)); then
+        echo "canary: the reset handler's frame ($frame B) does not fit the $ram B of RAM in link.x" >&2
+        exit 1
+    fi
 fi
 
 # The memory the canary asks for, as the host build computes it (same layout on both).
