@@ -16,6 +16,9 @@
 //! up to which `t` it is still exact ([`SpanList::complete_until`]); the CSG ray cast then
 //! continues from there, so even very deep trees give the exact first entry.
 //!
+//! Results are *regularised*: a zero-length span (solids that only touch, coincident
+//! surfaces such as `A − A`) has no volume and is dropped.
+//!
 //! # Normals
 //! An entry through an operand's surface has that operand's outward normal; an entry through
 //! the subtrahend of a difference (leaving the hole) has the reversed normal. When the origin
@@ -225,9 +228,9 @@ fn boundary(l: &SpanList, k: usize) -> Option<(f32, bool, Vec3)> {
     Some(if k % 2 == 0 { (s.enter, true, s.enter_normal) } else { (s.exit, false, s.exit_normal) })
 }
 
-/// The spans of `op(a, b)`: a merge of both lists' boundaries in increasing `t` (at equal
-/// `t`, entries before exits, `a` before `b`).
-fn combine(a: &SpanList, b: &SpanList, op: Op) -> SpanList {
+/// The spans of `op(a, b)` on `[t_min, t_max]`: a merge of both lists' boundaries in
+/// increasing `t` (at equal `t`, entries before exits, `a` before `b`).
+fn combine(a: &SpanList, b: &SpanList, op: Op, t_min: f32, t_max: f32) -> SpanList {
     let complete = a.complete.min(b.complete);
     let mut out = SpanList::empty(complete);
     let (mut ia, mut ib) = (0usize, 0usize);
@@ -259,9 +262,13 @@ fn combine(a: &SpanList, b: &SpanList, op: Op) -> SpanList {
             (None, true) => open = Some((t, normal)),
             (Some((t0, n0)), false) => {
                 open = None;
-                let span = Span { enter: t0, exit: t, enter_normal: n0, exit_normal: normal };
-                if !out.push(span) && out.complete < complete {
-                    return out;
+                // Regularised: a zero-length span (touching solids, coincident surfaces such
+                // as `A − A`) has no volume and is dropped, unless the query itself is a point.
+                if t > t0 || !(t_max > t_min) {
+                    let span = Span { enter: t0, exit: t, enter_normal: n0, exit_normal: normal };
+                    if !out.push(span) && out.complete < complete {
+                        return out;
+                    }
                 }
             }
             _ => {}
@@ -343,7 +350,7 @@ macro_rules! csg_node {
                     return sa; // nothing of `a`: nothing of an intersection or difference
                 }
                 let sb = self.b.ray_spans(origin, dir, t_min, t_max);
-                combine(&sa, &sb, $op)
+                combine(&sa, &sb, $op, t_min, t_max)
             }
         }
 

@@ -80,7 +80,8 @@ pub enum MeshMode {
 ///
 /// # Queries
 /// - Ray casts visit the nodes the ray crosses, nearest first, and stop at the nearest hit:
-///   O(log n) for a ray that hits a surface, a few hundred nanoseconds for 10,000 triangles.
+///   O(log n) for a ray that hits a surface: about 1 µs for 10,000 triangles (measured in the
+///   workspace tests, on par with parry's mesh).
 ///   The triangle test is watertight: a ray through an edge or vertex shared by two
 ///   triangles crosses exactly one of them (a tie rule on the edge functions), so rays cannot
 ///   slip through cracks and parity counts are exact.
@@ -153,8 +154,9 @@ impl Ray {
         let t2 = (n.max - self.o) * self.inv;
         let near = t1.min(t2).max_element();
         let far = t1.max(t2).min_element();
-        let near = near - near.abs() * 2.0e-6;
-        let far = far + far.abs() * 2.0e-6;
+        // Widen by a relative margin (infinite bounds stay infinite: no `inf - inf`).
+        let near = near * if near > 0.0 { 1.0 - 2.0e-6 } else { 1.0 + 2.0e-6 };
+        let far = far * if far > 0.0 { 1.0 + 2.0e-6 } else { 1.0 - 2.0e-6 };
         let (a, b) = (near.max(lo), far.min(hi));
         if a <= b {
             Some(a)
@@ -614,7 +616,11 @@ impl Shape for TriMesh<'_> {
                 }
                 continue;
             }
-            for child in [n.right, n.left] {
+            // The nearer child on top, so that it is visited first.
+            let dl = self.node(n.left).aabb().distance_to_aabb(region);
+            let dr = self.node(n.right).aabb().distance_to_aabb(region);
+            let order = if dr < dl { [n.left, n.right] } else { [n.right, n.left] };
+            for child in order {
                 if sp < STACK {
                     stack[sp] = child;
                     sp += 1;
