@@ -45,7 +45,7 @@ use pentagrid::shape::{
     RaySpans, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
 };
 use pentagrid::Aabb;
-use pentagrid_tests::{axis_direction, log_uniform, random_rotation, unit_vector, Rng};
+use pentagrid_std::scenario::Rng;
 use std::time::Instant;
 
 /// Relative toi tolerance (of the hit distance).
@@ -72,6 +72,37 @@ fn gv(v: PVec) -> Vec3 {
 
 fn d3(v: Vec3) -> DVec3 {
     v.as_dvec3()
+}
+
+// ---------------------------------------------------------------------------------------
+// Seeded random geometry
+
+/// Uniform in `[lo, hi)` on a logarithmic scale (`0 < lo < hi`).
+fn log_uniform(rng: &mut Rng, lo: f32, hi: f32) -> f32 {
+    let (a, b) = (lo.ln(), hi.ln());
+    (a + (b - a) * rng.unit()).exp().clamp(lo, hi)
+}
+
+/// A uniformly distributed unit vector.
+fn unit_vector(rng: &mut Rng) -> Vec3 {
+    let z = rng.range(-1.0, 1.0);
+    let phi = rng.range(0.0, core::f32::consts::TAU);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    Vec3::new(r * phi.cos(), r * phi.sin(), z).normalize()
+}
+
+/// A uniformly distributed rotation (Shoemake's method).
+fn random_rotation(rng: &mut Rng) -> Quat {
+    let (u1, u2, u3) = (rng.unit(), rng.unit(), rng.unit());
+    let tau = core::f32::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    Quat::from_xyzw(a * (tau * u2).sin(), a * (tau * u2).cos(), b * (tau * u3).sin(), b * (tau * u3).cos())
+        .normalize()
+}
+
+/// One of the six axis directions.
+fn axis_direction(rng: &mut Rng) -> Vec3 {
+    [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z][(rng.next_u64() % 6) as usize]
 }
 
 // ---------------------------------------------------------------------------------------
