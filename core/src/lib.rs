@@ -21,7 +21,7 @@
 //! - [`scene`]: static-dispatch collections of colliders.
 //! - [`response`]: the exact test and the response, shared by both paths; [`events`]: hit
 //!   events into caller storage.
-//! - [`pipeline`]: the accelerated step; [`reference`]: brute force.
+//! - [`pipeline`]: the accelerated step; [`reference`](mod@reference): brute force.
 //! - [`storage`]: caller-owned tables; [`stats`]: what a step did.
 //!
 //! ## Example
@@ -62,6 +62,8 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 #![deny(rustdoc::broken_intra_doc_links)]
+// Comparisons are written `!(a < b)` on purpose where NaN must take the "no" branch.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 #[cfg(test)]
 extern crate std;
