@@ -59,7 +59,9 @@ pub struct CellEntry {
 }
 
 impl CellEntry {
-    /// An empty slot, for initialising storage.
+    /// An empty slot, for initialising storage (`[CellEntry::EMPTY; N]`: each use is a fresh
+    /// value, which is what the atomic stamp needs).
+    #[allow(clippy::declare_interior_mutable_const)]
     pub const EMPTY: CellEntry = CellEntry {
         key: EMPTY,
         t_min: 0.0,

@@ -447,7 +447,7 @@ impl<'a> TriMesh<'a> {
                 let [a, b, c] = self.triangle(n.left);
                 let q = closest_on_triangle(p, a, b, c);
                 let d = (q - p).length_squared();
-                if best.map_or(true, |b| d < b.0) {
+                if best.is_none_or(|b| d < b.0) {
                     best = Some((d, q, n.left));
                 }
                 continue;
