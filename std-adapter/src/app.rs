@@ -3,6 +3,7 @@
 
 use crate::experiment::{self, FrameView, Population};
 use crate::figures::{self, Camera, RenderInput};
+use crate::parallel::StepMode;
 use crate::report::{thousands, FrameReport, Report};
 use crate::scenario::paper;
 use crate::scene_file::{self, culling_label, SceneConfig, SceneError};
@@ -60,7 +61,8 @@ pub enum Command {
     /// cells times 32x16 direction cells. Prints Table 1 (every fifth frame and the last)
     /// beside the paper's published figures, and writes into --out: table1.csv (Table 1's
     /// rows), frames.csv (every frame, same columns), table1.md (ours beside the paper's),
-    /// report.json (every counter and the time of each phase, per frame), fig4.png (time
+    /// phases.csv and report.json (every counter and the time of each
+    /// phase, per frame), fig4.png (time
     /// per frame against particles, ours and the paper's) and fig5-frame10/20/30/40.png
     /// (renders, colliding particles in red).
     #[command(after_long_help = AFTER_HELP)]
@@ -72,7 +74,7 @@ pub enum Command {
     /// sizes), the culling settings, the number of frames and dt; an invalid file is
     /// reported with the field and line, and nothing is written. Prints Table 1 for the
     /// scene and writes into --out: frames.csv (one row per frame, the columns of
-    /// table1.csv), report.json, fig4.png and the renders the file's camera.snapshots
+    /// table1.csv), phases.csv, report.json, fig4.png and the renders the file's camera.snapshots
     /// list asks for (fig5-frameN.png).
     #[command(after_long_help = AFTER_HELP)]
     Run(RunArgs),
@@ -93,6 +95,21 @@ pub struct CommonArgs {
     /// hidden when standard error is not a terminal.)
     #[arg(long, short = 'q')]
     pub quiet: bool,
+    /// Time the exact tests and the fallbacks in passes of their own instead of inside the
+    /// classify pass (as the core's own step runs them), so that the phases table and
+    /// report.json show them apart. Same results; the 5-D time grows a little.
+    #[arg(long)]
+    pub phases: bool,
+}
+
+impl CommonArgs {
+    fn mode(&self) -> StepMode {
+        if self.phases {
+            StepMode::Phased
+        } else {
+            StepMode::Fused
+        }
+    }
 }
 
 /// How a cell's cone is tested against the scene.
@@ -265,31 +282,38 @@ fn drive<S, const NX: usize, const NY: usize, const NZ: usize, const NU: usize, 
     frames: usize,
     dt: f32,
     snapshots: &[usize],
-    quiet: bool,
+    common: &CommonArgs,
 ) -> Result<(Vec<FrameReport>, Vec<Snapshot>), AppError>
 where
     S: Scene + Sync + Send,
 {
-    let bar = progress(frames, quiet);
+    let bar = progress(frames, common.quiet);
     let mut shots = Vec::new();
     let reports = pool
         .install(|| {
-            experiment::run(pipeline, population, frames, dt, |v: FrameView<'_>| {
-                bar.inc(1);
-                bar.set_message(format!(
-                    "{} particles, {:.1}x",
-                    thousands(v.report.particles),
-                    v.report.speedup
-                ));
-                if snapshots.contains(&v.report.frame) {
-                    shots.push(Snapshot {
-                        frame: v.report.frame,
-                        position: v.position.to_vec(),
-                        collided: v.collided.to_vec(),
-                        missed: v.missed.to_vec(),
-                    });
-                }
-            })
+            experiment::run(
+                pipeline,
+                population,
+                frames,
+                dt,
+                common.mode(),
+                |v: FrameView<'_>| {
+                    bar.inc(1);
+                    bar.set_message(format!(
+                        "{} particles, {:.1}x",
+                        thousands(v.report.particles),
+                        v.report.speedup
+                    ));
+                    if snapshots.contains(&v.report.frame) {
+                        shots.push(Snapshot {
+                            frame: v.report.frame,
+                            position: v.position.to_vec(),
+                            collided: v.collided.to_vec(),
+                            missed: v.missed.to_vec(),
+                        });
+                    }
+                },
+            )
         })
         .map_err(|e| AppError::Failed(format!("step failed: {e}")))?;
     bar.finish_and_clear();
@@ -346,13 +370,14 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
         a.frames as usize,
         paper::DT,
         &PAPER_SNAPSHOTS,
-        a.common.quiet,
+        &a.common,
     )?;
     let report = Report {
         scene: "paper".into(),
         threads,
         grid: [16, 16, 16, 32, 16],
         culling: culling_label(&settings),
+        mode: a.common.mode(),
         dt: paper::DT,
         frames,
     };
@@ -362,6 +387,7 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
     write(&out, "table1.csv", &report.table1_csv(), &mut written)?;
     write(&out, "table1.md", &report.table1_markdown(), &mut written)?;
     write(&out, "frames.csv", &report.frames_csv(), &mut written)?;
+    write(&out, "phases.csv", &report.phases_csv(), &mut written)?;
     write(&out, "report.json", &report.to_json(), &mut written)?;
     figure(&out, "fig4.png", &mut written, |p| {
         figures::fig4(
@@ -377,7 +403,7 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
     if !a.common.quiet {
         say("\nTable 1: ours beside the paper's published figures\n");
         say(report.table1_text(true).trim_end());
-        say("\nPhases of the 5-D step (ms) and counters:\n");
+        say(&format!("\n{}\n", phases_title(report.mode)));
         say(report.phases_text().trim_end());
         say(&format!("\n{}", report.totals_line()));
         say(&format!("wrote {}: {}", out.display(), written.join(", ")));
@@ -414,17 +440,15 @@ pub fn run_scene_file(a: &RunArgs) -> Result<String, AppError> {
         Path::new("out").join(stem)
     });
     match config.grid_size {
-        [8, 8, 8, 16, 8] => {
-            run_config::<8, 8, 8, 16, 8>(&config, &path, &pool, &out, a.common.quiet)
-        }
+        [8, 8, 8, 16, 8] => run_config::<8, 8, 8, 16, 8>(&config, &path, &pool, &out, &a.common),
         [16, 16, 16, 32, 16] => {
-            run_config::<16, 16, 16, 32, 16>(&config, &path, &pool, &out, a.common.quiet)
+            run_config::<16, 16, 16, 32, 16>(&config, &path, &pool, &out, &a.common)
         }
         [32, 32, 32, 32, 16] => {
-            run_config::<32, 32, 32, 32, 16>(&config, &path, &pool, &out, a.common.quiet)
+            run_config::<32, 32, 32, 32, 16>(&config, &path, &pool, &out, &a.common)
         }
         [32, 32, 32, 64, 32] => {
-            run_config::<32, 32, 32, 64, 32>(&config, &path, &pool, &out, a.common.quiet)
+            run_config::<32, 32, 32, 64, 32>(&config, &path, &pool, &out, &a.common)
         }
         other => Err(AppError::Failed(format!(
             "grid {other:?} is not compiled in"
@@ -443,8 +467,9 @@ fn run_config<
     path: &str,
     pool: &rayon::ThreadPool,
     out: &Path,
-    quiet: bool,
+    common: &CommonArgs,
 ) -> Result<String, AppError> {
+    let quiet = common.quiet;
     let grid = Grid::<NX, NY, NZ, NU, NV>::new(config.bounds, config.window, config.conversion)
         .map_err(|e| AppError::Failed(e.to_string()))?;
     let scene: &[pentagrid::Collider<pentagrid::shape::AnyShape>] = &config.colliders;
@@ -476,13 +501,14 @@ fn run_config<
         config.frames,
         config.dt,
         &snapshots,
-        quiet,
+        common,
     )?;
     let report = Report {
         scene: path.to_string(),
         threads,
         grid: config.grid_size,
         culling: config.culling_label(),
+        mode: common.mode(),
         dt: config.dt,
         frames,
     };
@@ -499,6 +525,7 @@ fn run_config<
     create_dir(out)?;
     let mut written = Vec::new();
     write(out, "frames.csv", &report.frames_csv(), &mut written)?;
+    write(out, "phases.csv", &report.phases_csv(), &mut written)?;
     write(out, "report.json", &report.to_json(), &mut written)?;
     figure(out, "fig4.png", &mut written, |p| {
         figures::fig4(
@@ -514,12 +541,21 @@ fn run_config<
     if !quiet {
         say("\nTable 1 for this scene (every fifth frame and the last):\n");
         say(report.table1_text(false).trim_end());
-        say("\nPhases of the 5-D step (ms) and counters:\n");
+        say(&format!("\n{}\n", phases_title(report.mode)));
         say(report.phases_text().trim_end());
         say(&format!("\n{}", report.totals_line()));
         say(&format!("wrote {}: {}", out.display(), written.join(", ")));
     }
     Ok(report.summary_line())
+}
+
+fn phases_title(mode: StepMode) -> &'static str {
+    match mode {
+        StepMode::Fused => {
+            "Phases of the 5-D step (ms; the exact tests run inside classify, --phases times them apart) and counters:"
+        }
+        StepMode::Phased => "Phases of the 5-D step (ms) and counters:",
+    }
 }
 
 fn create_dir(out: &Path) -> Result<(), AppError> {

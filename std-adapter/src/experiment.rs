@@ -6,7 +6,7 @@
 //! Both paths run on the current rayon pool ([`crate::parallel`]), so a speed-up compares
 //! like with like at any thread count.
 
-use crate::parallel::{reference_step, ParallelStepper};
+use crate::parallel::{reference_step, ParallelStepper, StepMode};
 use crate::report::{Counters, FrameReport};
 use crate::scenario::Plume;
 use glam::Vec3;
@@ -92,8 +92,9 @@ pub struct FrameView<'a> {
     pub missed: &'a [usize],
 }
 
-/// Run `frames` frames of the experiment on the current rayon pool; `observe` sees each
-/// frame as it ends. Returns one report per frame.
+/// Run `frames` frames of the experiment on the current rayon pool, the accelerated path
+/// split into passes as `mode` says; `observe` sees each frame as it ends. Returns one
+/// report per frame.
 ///
 /// Errors: [`StepError::InvalidDt`] (before anything runs).
 pub fn run<S, const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
@@ -101,6 +102,7 @@ pub fn run<S, const NX: usize, const NY: usize, const NZ: usize, const NU: usize
     population: &mut Population,
     frames: usize,
     dt: f32,
+    mode: StepMode,
     mut observe: impl FnMut(FrameView<'_>),
 ) -> Result<Vec<FrameReport>, StepError>
 where
@@ -110,10 +112,9 @@ where
         return Err(StepError::InvalidDt);
     }
     let max_bounces = pipeline.settings().max_bounces();
-    let mut stepper = ParallelStepper::new();
+    let mut stepper = ParallelStepper::new().with_mode(mode);
     let mut reports = Vec::with_capacity(frames);
     let (mut ref_pos, mut ref_vel) = (Vec::new(), Vec::new());
-    let mut collided = Vec::new();
     let mut missed = Vec::new();
     for frame in 1..=frames {
         population.advance();
@@ -138,8 +139,7 @@ where
         missed.extend((0..position.len()).filter(|&i| {
             bits(position[i]) != bits(ref_pos[i]) || bits(velocity[i]) != bits(ref_vel[i])
         }));
-        collided.clear();
-        collided.extend(stepper.collided());
+        let collided = stepper.collided();
 
         let report = FrameReport::new(
             frame,

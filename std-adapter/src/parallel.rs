@@ -2,28 +2,28 @@
 //! single-threaded [`Pipeline::step`], whatever the thread count.
 //!
 //! # How
-//! The core splits a particle's step into a cheap part, [`Pipeline::classify`] (`&self`, so
-//! any number of threads may run it), and the exact test and response,
-//! [`Pipeline::finish`]. The only step that changes the pipeline is
-//! [`Pipeline::insert_cell`] (computing a newly occupied cell's cone), and which cells get an
-//! entry when the table fills up depends on the order of the insertions. [`ParallelStepper`]
-//! reproduces the single-threaded order exactly:
+//! The only part of a step that changes the pipeline is [`Pipeline::insert_cell`] (computing
+//! a newly occupied 5-D cell's cone), and which cells get an entry when the table fills up
+//! depends on the order of the insertions. Everything else takes `&self`, so any number of
+//! threads may run it on disjoint particles. [`ParallelStepper`] reproduces the
+//! single-threaded order of insertions exactly:
 //!
-//! 1. **classify** (parallel, chunks of particles): every particle is classified with
-//!    [`OnMiss::Defer`]. Culled particles are moved; particles needing an exact test are
-//!    queued in their chunk; particles whose cell has no entry yet are queued, with the
-//!    cell's key, in their chunk, in particle order.
+//! 1. **classify** (parallel, chunks of particles): every particle is binned and culled;
+//!    a particle whose cell has no entry yet is left untouched and queued in its chunk, with
+//!    the cell's key, in particle order. In [`StepMode::Fused`] (the default) this pass also
+//!    runs the exact tests and responses ([`Pipeline::step_slice_with`], the core's fast
+//!    path); in [`StepMode::Phased`] it only queues them ([`Pipeline::classify`]).
 //! 2. **cones** (sequential): the queued keys are inserted chunk by chunk, so in particle
 //!    order: the order in which [`Pipeline::step`] meets them. A key already inserted is a
 //!    no-op, as it is there.
-//! 3. **classify again** (parallel): the deferred particles are classified with
+//! 3. **deferred** (parallel): the queued particles are stepped again with
 //!    [`OnMiss::Exact`]. A deferred particle's cell is in the table now exactly when the
 //!    single-threaded step found it there (a cell that failed to fit stays out: the table
 //!    never shrinks), so it gets the same category.
-//! 4. **exact** and 5. **fallbacks** (parallel): [`Pipeline::finish`] for the queued
-//!    candidates, then for the particles tested against every object. Each particle's
-//!    result depends only on its own state and its cell's entry, and entries never move, so
-//!    the order does not matter.
+//! 4. **exact** and 5. **fallbacks** ([`StepMode::Phased`] only, parallel):
+//!    [`Pipeline::finish`] for the queued candidates, then for the particles tested against
+//!    every object. Each particle's result depends only on its own state and its cell's
+//!    entry, and entries never move, so the order does not matter.
 //!
 //! Every counter of [`StepStats`] is a sum over particles (the per-frame occupancy mark is
 //! an atomic swap, so each occupied cell is counted once), and the per-chunk statistics are
@@ -32,6 +32,7 @@
 //! The stepper runs in the current rayon pool: wrap calls in [`rayon::ThreadPool::install`]
 //! to choose the thread count.
 
+use pentagrid::events::{EventSink, HitEvent};
 use pentagrid::scene::Scene;
 use pentagrid::{reference, Class, ExactWork, OnMiss, Particles, Pipeline, StepError, StepStats};
 use rayon::prelude::*;
@@ -41,28 +42,47 @@ use std::time::Instant;
 /// Particles per work unit unless [`ParallelStepper::with_chunk_size`] says otherwise.
 pub const DEFAULT_CHUNK: usize = 4096;
 
+/// How a step is split into passes (the results are the same bits either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StepMode {
+    /// The exact tests run inside the classify pass, as in the core's own step: fastest;
+    /// their time is part of [`PhaseTimes::classify_ms`].
+    #[default]
+    Fused,
+    /// The exact tests are queued and run in passes of their own, so that
+    /// [`PhaseTimes::exact_ms`] and [`PhaseTimes::fallback_ms`] are measured (the queues cost
+    /// a little).
+    Phased,
+}
+
 /// Wall-clock time of each phase of one step, in milliseconds (see the
 /// [module docs](self) for the phases).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PhaseTimes {
-    /// Binning and culling: both classify passes (position cell, near test, direction
-    /// cell, cell lookup, cone threshold).
+    /// Binning and culling: the classify pass and the deferred particles' pass (position
+    /// cell, near test, direction cell, cell lookup, cone threshold). In
+    /// [`StepMode::Fused`] it includes the exact tests and responses too.
     pub classify_ms: f64,
     /// Cone queries: computing the entries of newly occupied cells ([`Pipeline::insert_cell`]).
     pub cones_ms: f64,
-    /// Exact tests and response of the candidates the cells' cones let through.
-    pub exact_ms: f64,
+    /// Exact tests and response of the candidates the position table or the cells' cones
+    /// let through ([`StepMode::Phased`] only).
+    pub exact_ms: Option<f64>,
     /// Exact tests and response against every object: particles outside the bounds or the
     /// direction window, in cells that did not fit the table, or whose cell's list did not
-    /// fit the pool.
-    pub fallback_ms: f64,
+    /// fit the pool ([`StepMode::Phased`] only).
+    pub fallback_ms: Option<f64>,
 }
 
 impl PhaseTimes {
     /// Sum of the phases.
     #[must_use]
     pub fn total_ms(&self) -> f64 {
-        self.classify_ms + self.cones_ms + self.exact_ms + self.fallback_ms
+        self.classify_ms
+            + self.cones_ms
+            + self.exact_ms.unwrap_or(0.0)
+            + self.fallback_ms.unwrap_or(0.0)
     }
 }
 
@@ -82,11 +102,11 @@ pub struct StepReport {
 struct Chunk {
     /// `(index in chunk, cell key)` of the particles whose cell had no entry.
     missing: Vec<(u32, u32)>,
-    /// Candidates to finish through their cell's object list.
+    /// Candidates to finish through their cell's object list ([`StepMode::Phased`]).
     exact: Vec<(u32, ExactWork)>,
-    /// Particles to finish against every object.
+    /// Particles to finish against every object ([`StepMode::Phased`]).
     fallback: Vec<(u32, ExactWork)>,
-    /// Particles counted in `collisions` this step (index in chunk), unsorted.
+    /// Particles that hit something this step (global index), unsorted.
     collided: Vec<u32>,
     stats: StepStats,
 }
@@ -99,12 +119,16 @@ impl Chunk {
         self.collided.clear();
         self.stats = StepStats::default();
     }
+}
 
-    fn queue(&mut self, i: u32, work: ExactWork) {
-        if work.is_fallback() {
-            self.fallback.push((i, work));
-        } else {
-            self.exact.push((i, work));
+/// Records the particles that hit something (their first hit of the step).
+struct FirstHits<'a>(&'a mut Vec<u32>);
+
+impl EventSink for FirstHits<'_> {
+    #[inline]
+    fn hit(&mut self, event: HitEvent) {
+        if event.bounce == 0 {
+            self.0.push(event.particle);
         }
     }
 }
@@ -122,17 +146,18 @@ impl Chunk {
 /// let mut storage = Box::new(PaperStorage::new());
 /// let mut pipeline = Pipeline::new(
 ///     paper::grid(Conversion::Precise), &scene, Settings::default(), storage.as_storage())?;
-/// let mut pos = vec![Vec3::new(0.0, 4.0, 0.0), Vec3::new(5.0, 1.0, 5.0)];
-/// let mut vel = vec![Vec3::new(0.0, 10.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+/// let mut pos = vec![Vec3::new(5.0, 1.0, 5.0), Vec3::new(0.0, 4.0, 0.0)];
+/// let mut vel = vec![Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, 10.0, 0.0)];
 /// let mut stepper = ParallelStepper::new();
 /// let report = stepper.step(&mut pipeline, &mut Particles::new(&mut pos, &mut vel)?, 0.1)?;
 /// assert_eq!(report.stats.collisions, 1);
-/// assert_eq!(stepper.collided().collect::<Vec<_>>(), vec![0]);
+/// assert_eq!(stepper.collided(), vec![1]);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Debug)]
 pub struct ParallelStepper {
     chunk: usize,
+    mode: StepMode,
     chunks: Vec<Chunk>,
     used: usize,
 }
@@ -144,27 +169,41 @@ impl Default for ParallelStepper {
 }
 
 impl ParallelStepper {
-    /// A stepper with [`DEFAULT_CHUNK`] particles per work unit.
+    /// A [`StepMode::Fused`] stepper with [`DEFAULT_CHUNK`] particles per work unit.
     #[must_use]
     pub fn new() -> ParallelStepper {
         ParallelStepper::with_chunk_size(DEFAULT_CHUNK)
     }
 
-    /// A stepper with `chunk` particles per work unit (at least 1). The results do not
-    /// depend on it; only the speed does.
+    /// A [`StepMode::Fused`] stepper with `chunk` particles per work unit (at least 1). The
+    /// results do not depend on it; only the speed does.
     #[must_use]
     pub fn with_chunk_size(chunk: usize) -> ParallelStepper {
         ParallelStepper {
             chunk: chunk.max(1),
+            mode: StepMode::Fused,
             chunks: Vec::new(),
             used: 0,
         }
+    }
+
+    /// The same stepper in `mode`.
+    #[must_use]
+    pub fn with_mode(mut self, mode: StepMode) -> ParallelStepper {
+        self.mode = mode;
+        self
     }
 
     /// Particles per work unit.
     #[must_use]
     pub fn chunk_size(&self) -> usize {
         self.chunk
+    }
+
+    /// How steps are split into passes.
+    #[must_use]
+    pub fn mode(&self) -> StepMode {
+        self.mode
     }
 
     /// Advance every particle by `dt`, as [`Pipeline::step`] would, on the current rayon
@@ -200,10 +239,11 @@ impl ParallelStepper {
             self.chunks.resize_with(count, Chunk::default);
         }
         self.used = count;
+        let mode = self.mode;
         let chunks = &mut self.chunks[..count];
         let mut phases = PhaseTimes::default();
 
-        // 1. Classify every particle; queue exact work and missing cells.
+        // 1. Classify every particle (and, fused, finish it); queue the missing cells.
         let t = Instant::now();
         {
             let pipe = &*pipeline;
@@ -212,13 +252,34 @@ impl ParallelStepper {
                 .par_chunks_mut(chunk)
                 .zip(particles.velocity.par_chunks_mut(chunk))
                 .zip(chunks.par_iter_mut())
-                .for_each(|((pos, vel), c)| {
+                .enumerate()
+                .for_each(|(k, ((pos, vel), c))| {
                     c.clear();
-                    for (i, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
-                        match pipe.classify(&frame, p, v, OnMiss::Defer, &mut c.stats) {
-                            Class::Done => {}
-                            Class::Exact(work) => c.queue(i as u32, work),
-                            Class::Missing(key) => c.missing.push((i as u32, key)),
+                    let Chunk {
+                        missing,
+                        exact,
+                        fallback,
+                        collided,
+                        stats,
+                    } = c;
+                    match mode {
+                        StepMode::Fused => pipe.step_slice_with(
+                            &frame,
+                            k * chunk,
+                            pos,
+                            vel,
+                            stats,
+                            |i, key| missing.push((i as u32, key)),
+                            &mut FirstHits(collided),
+                        ),
+                        StepMode::Phased => {
+                            for (i, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
+                                match pipe.classify(&frame, p, v, OnMiss::Defer, stats) {
+                                    Class::Done => {}
+                                    Class::Exact(work) => queue(exact, fallback, i as u32, work),
+                                    Class::Missing(key) => missing.push((i as u32, key)),
+                                }
+                            }
                         }
                     }
                 });
@@ -238,8 +299,8 @@ impl ParallelStepper {
         phases.cones_ms += ms(t);
 
         let pipe = &*pipeline;
-        // 3. Classify the deferred particles again; their cells are in the table now, or
-        // never will be (then they are tested against every object).
+        // 3. Step the deferred particles again; their cells are in the table now, or never
+        // will be (then they are tested against every object).
         if deferred {
             let t = Instant::now();
             particles
@@ -247,23 +308,37 @@ impl ParallelStepper {
                 .par_chunks_mut(chunk)
                 .zip(particles.velocity.par_chunks_mut(chunk))
                 .zip(chunks.par_iter_mut())
-                .for_each(|((pos, vel), c)| {
+                .enumerate()
+                .for_each(|(k, ((pos, vel), c))| {
                     let Chunk {
                         missing,
                         exact,
                         fallback,
+                        collided,
                         stats,
-                        ..
                     } = c;
                     for &(i, _) in missing.iter() {
                         let (p, v) = (&mut pos[i as usize], &mut vel[i as usize]);
-                        if let Class::Exact(work) =
-                            pipe.classify(&frame, p, v, OnMiss::Exact, stats)
-                        {
-                            if work.is_fallback() {
-                                fallback.push((i, work));
-                            } else {
-                                exact.push((i, work));
+                        match mode {
+                            StepMode::Fused => {
+                                let index = k * chunk + i as usize;
+                                let mut sink = FirstHits(collided);
+                                pipe.step_one_with(
+                                    &frame,
+                                    index,
+                                    p,
+                                    v,
+                                    OnMiss::Exact,
+                                    stats,
+                                    &mut sink,
+                                );
+                            }
+                            StepMode::Phased => {
+                                if let Class::Exact(work) =
+                                    pipe.classify(&frame, p, v, OnMiss::Exact, stats)
+                                {
+                                    queue(exact, fallback, i, work);
+                                }
                             }
                         }
                     }
@@ -272,43 +347,46 @@ impl ParallelStepper {
         }
 
         // 4. and 5. Exact tests and response: candidates, then fallbacks.
-        for which in [Queue::Exact, Queue::Fallback] {
-            let t = Instant::now();
-            particles
-                .position
-                .par_chunks_mut(chunk)
-                .zip(particles.velocity.par_chunks_mut(chunk))
-                .zip(chunks.par_iter_mut())
-                .for_each(|((pos, vel), c)| {
-                    let Chunk {
-                        exact,
-                        fallback,
-                        collided,
-                        stats,
-                        ..
-                    } = c;
-                    let queue = match which {
-                        Queue::Exact => exact,
-                        Queue::Fallback => fallback,
-                    };
-                    for &(i, work) in queue.iter() {
-                        let before = stats.collisions;
-                        pipe.finish(
-                            &frame,
-                            work,
-                            &mut pos[i as usize],
-                            &mut vel[i as usize],
+        if mode == StepMode::Phased {
+            for which in [Queue::Exact, Queue::Fallback] {
+                let t = Instant::now();
+                particles
+                    .position
+                    .par_chunks_mut(chunk)
+                    .zip(particles.velocity.par_chunks_mut(chunk))
+                    .zip(chunks.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(k, ((pos, vel), c))| {
+                        let Chunk {
+                            exact,
+                            fallback,
+                            collided,
                             stats,
-                        );
-                        if stats.collisions != before {
-                            collided.push(i);
+                            ..
+                        } = c;
+                        let queue = match which {
+                            Queue::Exact => exact,
+                            Queue::Fallback => fallback,
+                        };
+                        let mut sink = FirstHits(collided);
+                        for &(i, work) in queue.iter() {
+                            let (p, v) = (&mut pos[i as usize], &mut vel[i as usize]);
+                            pipe.finish_with(
+                                &frame,
+                                work,
+                                k * chunk + i as usize,
+                                p,
+                                v,
+                                stats,
+                                &mut sink,
+                            );
                         }
-                    }
-                });
-            let dt = ms(t);
-            match which {
-                Queue::Exact => phases.exact_ms += dt,
-                Queue::Fallback => phases.fallback_ms += dt,
+                    });
+                let dt = ms(t);
+                match which {
+                    Queue::Exact => phases.exact_ms = Some(dt),
+                    Queue::Fallback => phases.fallback_ms = Some(dt),
+                }
             }
         }
 
@@ -323,17 +401,29 @@ impl ParallelStepper {
         })
     }
 
-    /// Indices, ascending, of the particles counted in `collisions` by the last step.
-    pub fn collided(&self) -> impl Iterator<Item = usize> + '_ {
-        let chunk = self.chunk;
-        self.chunks[..self.used]
+    /// Indices, ascending, of the particles that hit something in the last step (those
+    /// counted in its `collisions`).
+    #[must_use]
+    pub fn collided(&self) -> Vec<usize> {
+        let mut all: Vec<usize> = self.chunks[..self.used]
             .iter()
-            .enumerate()
-            .flat_map(move |(k, c)| {
-                let mut local: Vec<u32> = c.collided.clone();
-                local.sort_unstable();
-                local.into_iter().map(move |i| k * chunk + i as usize)
-            })
+            .flat_map(|c| c.collided.iter().map(|&i| i as usize))
+            .collect();
+        all.sort_unstable();
+        all
+    }
+}
+
+fn queue(
+    exact: &mut Vec<(u32, ExactWork)>,
+    fallback: &mut Vec<(u32, ExactWork)>,
+    i: u32,
+    work: ExactWork,
+) {
+    if work.is_fallback() {
+        fallback.push((i, work));
+    } else {
+        exact.push((i, work));
     }
 }
 

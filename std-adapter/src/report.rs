@@ -19,7 +19,7 @@
 //! The JSON report ([`Report::to_json`]) holds every counter of the core and the time of
 //! each phase as well.
 
-use crate::parallel::PhaseTimes;
+use crate::parallel::{PhaseTimes, StepMode};
 use pentagrid::StepStats;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -27,6 +27,12 @@ use std::fmt::Write as _;
 /// The header of `table1.csv` and `frames.csv`.
 pub const CSV_HEADER: &str =
     "frames,total_particles,particles_tested,collisions,missed,time_5d_ms,time_brute_ms,speedup";
+
+/// The header of `phases.csv` ([`Report::phases_csv`]).
+pub const PHASES_HEADER: &str =
+    "frames,classify_ms,cones_ms,exact_ms,fallback_ms,time_5d_ms,time_brute_ms,\
+particles,invalid,far,nearest_only,culled,candidates,out_of_bounds,out_of_window,over_capacity,\
+occupied_cells,new_cells,pool_overflows,object_tests,collisions,hits";
 
 /// The core's counters of one step ([`StepStats`]), serialisable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -233,6 +239,8 @@ pub struct Report {
     pub grid: [usize; 5],
     /// Culling mode, as the command line or scene file spells it.
     pub culling: String,
+    /// How the accelerated step was split into passes (which phases were timed apart).
+    pub mode: StepMode,
     /// Time step, seconds.
     pub dt: f32,
     /// Per frame.
@@ -258,6 +266,45 @@ impl Report {
     #[must_use]
     pub fn frames_csv(&self) -> String {
         csv(self.frames.iter())
+    }
+
+    /// `phases.csv`: per frame, the time of each phase of the 5-D step (milliseconds; empty
+    /// where the mode did not time it apart) and every counter of the core.
+    #[must_use]
+    pub fn phases_csv(&self) -> String {
+        let mut s = String::from(PHASES_HEADER);
+        s.push('\n');
+        let opt = |t: Option<f64>| t.map_or_else(String::new, |t| format!("{t:.4}"));
+        for f in &self.frames {
+            let c = &f.counters;
+            let _ = writeln!(
+                s,
+                "{},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                f.frame,
+                f.phases.classify_ms,
+                f.phases.cones_ms,
+                opt(f.phases.exact_ms),
+                opt(f.phases.fallback_ms),
+                f.time_5d_ms,
+                f.time_brute_ms,
+                c.particles,
+                c.invalid,
+                c.far,
+                c.nearest_only,
+                c.culled,
+                c.candidates,
+                c.out_of_bounds,
+                c.out_of_window,
+                c.over_capacity,
+                c.occupied_cells,
+                c.new_cells,
+                c.pool_overflows,
+                c.object_tests,
+                c.collisions,
+                c.hits
+            );
+        }
+        s
     }
 
     /// Every figure of every frame, as pretty-printed JSON.
@@ -456,8 +503,12 @@ impl Report {
                 f.frame.to_string(),
                 format!("{:.2}", f.phases.classify_ms),
                 format!("{:.2}", f.phases.cones_ms),
-                format!("{:.2}", f.phases.exact_ms),
-                format!("{:.2}", f.phases.fallback_ms),
+                f.phases
+                    .exact_ms
+                    .map_or_else(|| "-".to_string(), |t| format!("{t:.2}")),
+                f.phases
+                    .fallback_ms
+                    .map_or_else(|| "-".to_string(), |t| format!("{t:.2}")),
                 thousands(c.far),
                 thousands(c.nearest_only),
                 thousands(c.culled),
@@ -553,6 +604,7 @@ mod tests {
             threads: 1,
             grid: [16, 16, 16, 32, 16],
             culling: "sampled".into(),
+            mode: StepMode::Fused,
             dt: 0.1,
             frames: (1..=12).map(f).collect(),
         };

@@ -1,6 +1,7 @@
 //! The `pentagrid` program end to end: the paper run and its files, scene files, errors.
 
-use pentagrid_std::report::{Report, CSV_HEADER};
+use pentagrid_std::parallel::StepMode;
+use pentagrid_std::report::{Report, CSV_HEADER, PHASES_HEADER};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -148,10 +149,18 @@ fn paper_run_writes_every_file() {
         "the paper's row: {md}"
     );
 
+    let phases = std::fs::read_to_string(out.join("phases.csv")).unwrap();
+    assert_eq!(phases.lines().next(), Some(PHASES_HEADER));
+    assert_eq!(phases.lines().count(), 11);
+    let columns = PHASES_HEADER.split(',').count();
+    assert!(phases.lines().all(|l| l.split(',').count() == columns));
+
     let report: Report =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report.frames.len(), 10);
     assert_eq!(report.grid, [16, 16, 16, 32, 16]);
+    assert_eq!(report.mode, StepMode::Fused);
+    assert_eq!(report.mode, StepMode::Fused);
     for f in &report.frames {
         assert_eq!(f.counters.particles, f.particles);
         let c = &f.counters;
@@ -243,6 +252,41 @@ fn paper_toml_gives_the_same_numbers_as_paper() {
     let (sa, sb) = (summary(&pa), summary(&pb));
     assert_eq!(sa[..5], sb[..5]);
     assert!(b.join("fig4.png").exists() && b.join("fig5-frame10.png").exists());
+}
+
+#[test]
+fn phases_flag_times_the_exact_tests_apart() {
+    let dir = tempdir();
+    let a = dir.path().join("fused");
+    let b = dir.path().join("phased");
+    let pa = pentagrid(&["paper", "-n", "12", "-q", "--out", a.to_str().unwrap()]);
+    let pb = pentagrid(&[
+        "paper",
+        "-n",
+        "12",
+        "-q",
+        "--phases",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(pa.status.success() && pb.status.success());
+    assert_eq!(
+        counts(&rows(&a.join("frames.csv"))),
+        counts(&rows(&b.join("frames.csv")))
+    );
+    let load = |d: &Path| -> Report {
+        serde_json::from_str(&std::fs::read_to_string(d.join("report.json")).unwrap()).unwrap()
+    };
+    let (ra, rb) = (load(&a), load(&b));
+    assert_eq!(rb.mode, StepMode::Phased);
+    assert!(ra.frames.iter().all(|f| f.phases.exact_ms.is_none()));
+    assert!(rb
+        .frames
+        .iter()
+        .all(|f| f.phases.exact_ms.is_some() && f.phases.fallback_ms.is_some()));
+    for (x, y) in ra.frames.iter().zip(&rb.frames) {
+        assert_eq!(x.counters, y.counters);
+    }
 }
 
 #[test]

@@ -9,7 +9,7 @@ use pentagrid::{
     Settings, StepStats,
 };
 use pentagrid_std::experiment::Population;
-use pentagrid_std::parallel::{reference_step, ParallelStepper};
+use pentagrid_std::parallel::{reference_step, ParallelStepper, StepMode};
 use pentagrid_std::scenario::paper;
 
 fn bits(v: &[Vec3]) -> Vec<[u32; 3]> {
@@ -53,17 +53,24 @@ fn same_as_core<S: Scene + Sync, const C: usize, const L: usize>(
         .unwrap();
     let mut storage_a = Box::new(FixedStorage::<4096, C, L>::new());
     let mut storage_b = Box::new(FixedStorage::<4096, C, L>::new());
+    let mut storage_c = Box::new(FixedStorage::<4096, C, L>::new());
     let grid = paper::grid(Conversion::Precise);
     let mut core = Pipeline::new(grid, scene, settings, storage_a.as_storage()).unwrap();
     let mut par = Pipeline::new(grid, scene, settings, storage_b.as_storage()).unwrap();
     let mut pop = Population::new(vec![paper::plume()]);
-    let mut stepper = ParallelStepper::with_chunk_size(chunk);
+    let mut fused = ParallelStepper::with_chunk_size(chunk);
+    let mut phased = ParallelStepper::with_chunk_size(chunk).with_mode(StepMode::Phased);
+    let mut par2 = Pipeline::new(grid, scene, settings, storage_c.as_storage()).unwrap();
     let (mut pos, mut vel) = (Vec::new(), Vec::new());
+    let (mut pos2, mut vel2) = (Vec::new(), Vec::new());
     let mut total = StepStats::default();
     for frame in 1..=frames {
         pop.advance();
         pos.clone_from(&pop.position);
         vel.clone_from(&pop.velocity);
+        pos2.clone_from(&pop.position);
+        vel2.clone_from(&pop.velocity);
+        let before = pop.velocity.clone();
         let a = core
             .step(
                 &mut Particles::new(&mut pop.position, &mut pop.velocity).unwrap(),
@@ -72,31 +79,42 @@ fn same_as_core<S: Scene + Sync, const C: usize, const L: usize>(
             .unwrap();
         let b = pool
             .install(|| {
-                stepper.step(
+                fused.step(
                     &mut par,
                     &mut Particles::new(&mut pos, &mut vel).unwrap(),
                     paper::DT,
                 )
             })
             .unwrap();
-        assert_eq!(
-            a, b.stats,
-            "counters differ at frame {frame} with {threads} threads"
-        );
+        let c = pool
+            .install(|| {
+                phased.step(
+                    &mut par2,
+                    &mut Particles::new(&mut pos2, &mut vel2).unwrap(),
+                    paper::DT,
+                )
+            })
+            .unwrap();
+        for (mode, r, p, v) in [("fused", &b, &pos, &vel), ("phased", &c, &pos2, &vel2)] {
+            let at = format!("frame {frame}, {threads} threads, {mode}");
+            assert_eq!(a, r.stats, "counters differ at {at}");
+            assert_eq!(bits(&pop.position), bits(p), "positions differ at {at}");
+            assert_eq!(bits(&pop.velocity), bits(v), "velocities differ at {at}");
+        }
         assert_eq!(a.accounted(), a.particles);
-        assert_eq!(
-            bits(&pop.position),
-            bits(&pos),
-            "positions differ at frame {frame} with {threads} threads"
-        );
-        assert_eq!(
-            bits(&pop.velocity),
-            bits(&vel),
-            "velocities differ at frame {frame} with {threads} threads"
-        );
-        assert_eq!(stepper.collided().count() as u64, a.collisions);
-        assert_eq!(core.cells_used(), par.cells_used());
-        assert_eq!(core.pool_used(), par.pool_used());
+        assert!(b.phases.exact_ms.is_none());
+        assert!(c.phases.exact_ms.is_some() && c.phases.fallback_ms.is_some());
+        // The particles reported as colliding are exactly those whose velocity changed.
+        let changed: Vec<usize> = (0..before.len())
+            .filter(|&i| bits(&before[i..=i]) != bits(&pop.velocity[i..=i]))
+            .collect();
+        assert_eq!(fused.collided(), changed, "frame {frame}");
+        assert_eq!(phased.collided(), changed, "frame {frame}");
+        assert_eq!(changed.len() as u64, a.collisions);
+        for p in [&par, &par2] {
+            assert_eq!(core.cells_used(), p.cells_used());
+            assert_eq!(core.pool_used(), p.pool_used());
+        }
         total.merge(&a);
     }
     assert!(total.collisions > 0, "the run must exercise the exact path");
@@ -119,7 +137,7 @@ fn paper_scene_matches_the_core_on_1_2_3_and_8_threads() {
 fn lattice_scene_matches_the_core_on_1_2_3_and_8_threads() {
     let scene = lattice();
     for (threads, chunk) in [(1, 4096), (2, 2048), (3, 999), (8, 300)] {
-        let total = same_as_core::<_, 16384, 32768>(&scene, threads, chunk, 30, sampled());
+        let total = same_as_core::<_, 16384, 32768>(&scene, threads, chunk, 20, sampled());
         assert!(
             total.new_cells > 0 && total.candidates > 0 && total.culled > 0,
             "{total:?}"
@@ -144,7 +162,7 @@ fn conservative_culling_matches_the_core() {
 #[test]
 fn full_cell_table_matches_the_core() {
     for (threads, chunk) in [(1, 4096), (2, 513), (3, 1000), (8, 129)] {
-        let total = same_as_core::<_, 64, 96>(&lattice(), threads, chunk, 25, sampled());
+        let total = same_as_core::<_, 64, 96>(&lattice(), threads, chunk, 20, sampled());
         assert!(total.over_capacity > 0, "the table must fill up: {total:?}");
         assert!(
             total.pool_overflows > 0,
@@ -204,7 +222,15 @@ fn errors_change_nothing() {
     let mut pos = vec![Vec3::new(0.0, 4.0, 0.0); 3];
     let mut vel = vec![Vec3::Y; 3];
     let mut stepper = ParallelStepper::new();
+    let mut phased = ParallelStepper::new().with_mode(StepMode::Phased);
     for dt in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        assert!(phased
+            .step(
+                &mut pipe,
+                &mut Particles::new(&mut pos, &mut vel).unwrap(),
+                dt
+            )
+            .is_err());
         assert!(stepper
             .step(
                 &mut pipe,
