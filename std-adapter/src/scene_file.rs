@@ -271,17 +271,6 @@ impl fmt::Display for SceneError {
 
 impl std::error::Error for SceneError {}
 
-/// Where the renders look from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CameraSpecValue {
-    /// Eye position.
-    pub eye: Vec3,
-    /// Point looked at.
-    pub target: Vec3,
-    /// Vertical field of view, degrees.
-    pub fov_deg: f32,
-}
-
 /// A validated scene, ready to run.
 #[derive(Debug, Clone)]
 pub struct SceneConfig {
@@ -307,8 +296,8 @@ pub struct SceneConfig {
     pub colliders: Vec<Collider<AnyShape>>,
     /// The emitters, in order.
     pub emitters: Vec<Plume>,
-    /// The renders' camera, if the file sets one (fields left out are `None`-filled from
-    /// defaults by the caller).
+    /// The camera fields the file sets, if it has a `[camera]` table (the program frames
+    /// the grid bounds for the others).
     pub camera: Option<CameraOverrides>,
     /// Frames to render.
     pub snapshots: Vec<usize>,
