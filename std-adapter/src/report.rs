@@ -456,7 +456,15 @@ impl Report {
                 thousands(f.missed)
             );
         }
-        let _ = writeln!(s, "\nThe paper (Pentium 166 MHz, seconds per frame):\n");
+        let _ = writeln!(
+            s,
+            "\n*particles tested*: particles given an exact test (through the nearest-object \
+             shortcut, a cell's object list or a fallback); *collisions*: particles that hit \
+             an object; *missed*: particles whose state after the step differs from the \
+             brute-force reference's, from the same state; *speed-up*: brute-force time over \
+             5-D time. Times are one measurement of the collision step of that frame.\n"
+        );
+        let _ = writeln!(s, "The paper (Pentium 166 MHz, seconds per frame):\n");
         let _ = writeln!(
             s,
             "| frames | total particles | particles tested | collisions | time with 5-D (s) | time without (s) | speed-up |"
