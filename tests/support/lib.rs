@@ -1,1 +1,262 @@
-//! Shared helpers for the workspace integration tests.
+//! Shared helpers for the workspace integration tests: seeded random geometry, heap-backed
+//! pipeline storage, a mixed scene of every built-in shape, and bit-level comparisons.
+//!
+//! Everything here is deterministic: the same seed gives the same values on every run.
+
+use glam::{Quat, Vec3};
+use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
+use pentagrid::{Aabb, CellEntry, Collider, PoolEntry, PositionEntry, Response, Storage};
+
+pub use pentagrid_std::scenario::Rng;
+
+/// The bit patterns of a vector's components.
+#[must_use]
+pub fn bits(v: Vec3) -> [u32; 3] {
+    [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]
+}
+
+/// Whether two vectors are identical bit for bit (NaN payloads and signed zeros included).
+#[must_use]
+pub fn same_bits(a: Vec3, b: Vec3) -> bool {
+    bits(a) == bits(b)
+}
+
+/// Index of the first particle whose position or velocity differs in any bit.
+#[must_use]
+pub fn first_difference(pa: &[Vec3], va: &[Vec3], pb: &[Vec3], vb: &[Vec3]) -> Option<usize> {
+    assert_eq!(pa.len(), pb.len(), "position slices differ in length");
+    assert_eq!(va.len(), vb.len(), "velocity slices differ in length");
+    (0..pa.len()).find(|&i| !same_bits(pa[i], pb[i]) || !same_bits(va[i], vb[i]))
+}
+
+/// Uniform in `[lo, hi)` on a logarithmic scale (`0 < lo < hi`).
+pub fn log_uniform(rng: &mut Rng, lo: f32, hi: f32) -> f32 {
+    let (a, b) = (lo.ln(), hi.ln());
+    (a + (b - a) * rng.unit()).exp().clamp(lo, hi)
+}
+
+/// A uniformly distributed unit vector.
+pub fn unit_vector(rng: &mut Rng) -> Vec3 {
+    let z = rng.range(-1.0, 1.0);
+    let phi = rng.range(0.0, core::f32::consts::TAU);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    Vec3::new(r * phi.cos(), r * phi.sin(), z).normalize()
+}
+
+/// A uniformly distributed rotation (Shoemake's method).
+pub fn random_rotation(rng: &mut Rng) -> Quat {
+    let (u1, u2, u3) = (rng.unit(), rng.unit(), rng.unit());
+    let tau = core::f32::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    Quat::from_xyzw(
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+        b * (tau * u3).cos(),
+    )
+    .normalize()
+}
+
+/// A point uniformly distributed in the box.
+pub fn point_in(rng: &mut Rng, b: &Aabb) -> Vec3 {
+    Vec3::new(
+        rng.range(b.min.x, b.max.x),
+        rng.range(b.min.y, b.max.y),
+        rng.range(b.min.z, b.max.z),
+    )
+}
+
+/// One of the six axis directions, picked uniformly.
+pub fn axis_direction(rng: &mut Rng) -> Vec3 {
+    match rng.next_u64() % 6 {
+        0 => Vec3::X,
+        1 => Vec3::NEG_X,
+        2 => Vec3::Y,
+        3 => Vec3::NEG_Y,
+        4 => Vec3::Z,
+        _ => Vec3::NEG_Z,
+    }
+}
+
+/// A random response (restitution in `[0, 1]`, friction in `[0, 0.5]`).
+pub fn random_response(rng: &mut Rng) -> Response {
+    Response::new(rng.unit(), 0.5 * rng.unit()).expect("valid response")
+}
+
+/// The three pipeline tables on the heap, with chosen lengths.
+pub struct HeapStorage {
+    near: Vec<PositionEntry>,
+    cells: Vec<CellEntry>,
+    pool: Vec<PoolEntry>,
+}
+
+impl HeapStorage {
+    /// Tables of `near` position cells, `cells` cell slots and `pool` pool entries.
+    #[must_use]
+    pub fn new(near: usize, cells: usize, pool: usize) -> HeapStorage {
+        HeapStorage {
+            near: vec![PositionEntry::EMPTY; near],
+            cells: (0..cells).map(|_| CellEntry::EMPTY).collect(),
+            pool: vec![PoolEntry::EMPTY; pool],
+        }
+    }
+
+    /// Borrow as pipeline storage.
+    pub fn as_storage(&mut self) -> Storage<'_> {
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
+    }
+}
+
+/// A scene of every built-in shape kind, as owned vectors.
+#[derive(Debug, Clone, Default)]
+pub struct MixedScene {
+    /// Spheres.
+    pub spheres: Vec<Collider<Sphere>>,
+    /// Axis-aligned boxes.
+    pub cuboids: Vec<Collider<Cuboid>>,
+    /// Oriented boxes.
+    pub obbs: Vec<Collider<Obb>>,
+    /// Half-spaces.
+    pub planes: Vec<Collider<HalfSpace>>,
+}
+
+/// The borrowed form of [`MixedScene`] that implements [`pentagrid::Scene`]: object indices
+/// run through spheres, cuboids, oriented boxes, then planes.
+pub type MixedRef<'a> = (
+    &'a [Collider<Sphere>],
+    &'a [Collider<Cuboid>],
+    &'a [Collider<Obb>],
+    &'a [Collider<HalfSpace>],
+);
+
+/// How many objects of each kind [`MixedScene::random`] builds.
+#[derive(Debug, Clone, Copy)]
+pub struct Counts {
+    /// Spheres.
+    pub spheres: usize,
+    /// Axis-aligned boxes.
+    pub cuboids: usize,
+    /// Oriented boxes.
+    pub obbs: usize,
+    /// Half-spaces.
+    pub planes: usize,
+}
+
+impl MixedScene {
+    /// Random objects inside `region`: spheres and boxes of size up to a fifth of the
+    /// region (some thin), and planes through random points of the region with random
+    /// normals (the first plane, if any, is a ground `y = region.min.y + 1` facing up).
+    pub fn random(rng: &mut Rng, region: &Aabb, counts: Counts) -> MixedScene {
+        let size = (region.max - region.min).min_element();
+        let mut s = MixedScene::default();
+        for _ in 0..counts.spheres {
+            let c = point_in(rng, region);
+            let r = log_uniform(rng, 0.02 * size, 0.2 * size);
+            s.spheres.push(Collider::new(
+                Sphere::new(c, r).expect("sphere"),
+                random_response(rng),
+            ));
+        }
+        for _ in 0..counts.cuboids {
+            let c = point_in(rng, region);
+            let h = random_half_extents(rng, size);
+            s.cuboids.push(Collider::new(
+                Cuboid::new(c, h).expect("cuboid"),
+                random_response(rng),
+            ));
+        }
+        for _ in 0..counts.obbs {
+            let c = point_in(rng, region);
+            let h = random_half_extents(rng, size);
+            let q = random_rotation(rng);
+            s.obbs.push(Collider::new(
+                Obb::oriented(c, h, q).expect("obb"),
+                random_response(rng),
+            ));
+        }
+        for i in 0..counts.planes {
+            let (p, n) = if i == 0 {
+                (Vec3::new(0.0, region.min.y + 1.0, 0.0), Vec3::Y)
+            } else {
+                // Walls leaning inwards from the region's sides.
+                let n = (unit_vector(rng) * Vec3::new(1.0, 0.3, 1.0)).normalize_or(Vec3::X);
+                let c = region.center();
+                (c - n * (0.45 * size), n)
+            };
+            s.planes.push(Collider::new(
+                HalfSpace::new(p, n).expect("plane"),
+                random_response(rng),
+            ));
+        }
+        s
+    }
+
+    /// The scene as a [`pentagrid::Scene`].
+    #[must_use]
+    pub fn scene(&self) -> MixedRef<'_> {
+        (&self.spheres, &self.cuboids, &self.obbs, &self.planes)
+    }
+
+    /// Number of objects.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.spheres.len() + self.cuboids.len() + self.obbs.len() + self.planes.len()
+    }
+
+    /// Whether the scene has no objects.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Half-extents between 1% and 10% of `size`, one axis made thin a third of the time.
+fn random_half_extents(rng: &mut Rng, size: f32) -> Vec3 {
+    let mut h = Vec3::new(
+        log_uniform(rng, 0.01 * size, 0.1 * size),
+        log_uniform(rng, 0.01 * size, 0.1 * size),
+        log_uniform(rng, 0.01 * size, 0.1 * size),
+    );
+    if rng.unit() < 1.0 / 3.0 {
+        let axis = (rng.next_u64() % 3) as usize;
+        h[axis] = 0.002 * size;
+    }
+    h
+}
+
+/// Random particles: positions uniform in `region`, directions uniform on the sphere, speeds
+/// log-uniform in `speed` (a few percent of them at rest).
+pub fn random_particles(
+    rng: &mut Rng,
+    n: usize,
+    region: &Aabb,
+    speed: (f32, f32),
+) -> (Vec<Vec3>, Vec<Vec3>) {
+    let mut pos = Vec::with_capacity(n);
+    let mut vel = Vec::with_capacity(n);
+    for _ in 0..n {
+        pos.push(point_in(rng, region));
+        vel.push(random_velocity(rng, speed));
+    }
+    (pos, vel)
+}
+
+/// A random velocity: uniform direction, log-uniform speed; 2% at rest, 3% along an axis.
+pub fn random_velocity(rng: &mut Rng, speed: (f32, f32)) -> Vec3 {
+    let k = rng.next_u64() % 100;
+    let s = log_uniform(rng, speed.0, speed.1);
+    if k < 2 {
+        Vec3::ZERO
+    } else if k < 5 {
+        axis_direction(rng) * s
+    } else {
+        unit_vector(rng) * s
+    }
+}
+
+/// The free flight `p + v dt`, with the same operations as the pipeline's culled path.
+#[must_use]
+pub fn free_flight(p: Vec3, v: Vec3, dt: f32) -> Vec3 {
+    let d = v * dt;
+    p + d
+}
