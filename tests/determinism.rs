@@ -368,13 +368,11 @@ enum AdapterCheck {
     BitsOnly,
 }
 
-/// Known gap: for a particle at rest (`v == 0`) in a position cell that touches an object
-/// while a second object is out of reach, `Pipeline::step` (through `step_slice`'s
-/// nearest-object shortcut) counts it in `nearest_only` with one object test, while
-/// `Pipeline::classify` / `step_one` (which the std adapter uses) count it in `far` with none.
-/// The bits agree. The mixed scene has such particles, so there the adapter's counters are
-/// checked by the ignored test `mixed_adapter_counters` only, until the two paths agree.
-const ADAPTER_COUNTER_GAP: AdapterCheck = AdapterCheck::BitsOnly;
+/// Regression guard: a particle at rest (`v == 0`) in a position cell that touches an object,
+/// with a second object out of reach, was counted in `nearest_only` by `Pipeline::step` but in
+/// `far` by `Pipeline::classify` / `step_one` (which the std adapter uses); the two now check
+/// the nearest-object shortcut first, so counters are compared in full everywhere.
+const ADAPTER_COUNTER_GAP: AdapterCheck = AdapterCheck::Full;
 
 /// Compare `digest(Single)` with the golden, and every parallel driver with it; print the
 /// golden when regenerating.
@@ -689,7 +687,6 @@ fn mixed_fast() {
 
 /// The std adapter's counters on the mixed scene (see [`ADAPTER_COUNTER_GAP`]).
 #[test]
-#[ignore = "the adapter counts at-rest particles next to an object as `far`, Pipeline::step as `nearest_only`"]
 fn mixed_adapter_counters() {
     mixed_scene(
         "MIXED_PRECISE",

@@ -664,18 +664,19 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             stats.invalid += 1;
             return Class::Done;
         }
+        if self.settings.nearest_shortcut && l2 < cell.second_sq {
+            // Only the nearest object is within reach: one exact test is cheaper than
+            // binning the direction. (Checked before the at-rest case, in the same order as
+            // the first pass of `step_slice`, so both count a particle alike.)
+            stats.particles += 1;
+            stats.nearest_only += 1;
+            return Class::Exact(ExactWork { slot: ExactWork::ONE, travel: f32::from(cell.nearest) });
+        }
         if v == Vec3::ZERO {
             stats.particles += 1;
             stats.far += 1;
             *position = p + d;
             return Class::Done;
-        }
-        if self.settings.nearest_shortcut && l2 < cell.second_sq {
-            // Only the nearest object is within reach: one exact test is cheaper than
-            // binning the direction.
-            stats.particles += 1;
-            stats.nearest_only += 1;
-            return Class::Exact(ExactWork { slot: ExactWork::ONE, travel: f32::from(cell.nearest) });
         }
         let Some(dc) = self.grid.direction_cell(v) else {
             stats.particles += 1;
