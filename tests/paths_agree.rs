@@ -218,18 +218,31 @@ fn paper_scene_conservative_matches_reference_bits() {
 
 #[test]
 fn paper_scene_sampled_differs_only_by_culling() {
-    for (rays, e) in [(1, 0.1), (4, 0.1), (16, 0.1), (64, 0.0), (256, 0.3)] {
-        let settings = Settings::sampled(rays, e, BOUNCES).unwrap();
+    let cases = [
+        (1, 0.1, false),
+        (4, 0.1, false),
+        (16, 0.1, false),
+        (64, 0.0, false),
+        (256, 0.3, false),
+        (1, 0.1, true),
+        (16, 0.1, true),
+    ];
+    for (rays, e, shortcut) in cases {
+        let settings = Settings::sampled(rays, e, BOUNCES)
+            .unwrap()
+            .with_nearest_shortcut(shortcut);
         let steps = paper_run(settings, Conversion::Precise);
         let differ: usize = steps.iter().map(|s| s.1).sum();
         let missed: usize = steps.iter().map(|s| s.2).sum();
         let collisions: u64 = steps.iter().map(|s| s.0.collisions).sum();
+        let culled: u64 = steps.iter().map(|s| s.0.culled).sum();
         println!(
-            "paper, sampled {rays} rays, error factor {e}: {} frames, {collisions} collisions, \
-             {differ} particle-steps differ from the reference (all of them collided there), \
-             {missed} of them moved freely",
+            "paper, sampled {rays} rays, error factor {e}, nearest shortcut {shortcut}: {} frames, \
+             {culled} culled by cones, {collisions} collisions, {differ} particle-steps differ \
+             from the reference (all of them collided there), {missed} of them moved freely",
             steps.len()
         );
+        assert!(collisions > 10_000, "only {collisions} collisions");
     }
 }
 
