@@ -51,6 +51,9 @@ impl<'a> Particles<'a> {
 /// measured against.
 pub fn integrate(particles: &mut Particles<'_>, dt: f32) -> Result<(), StepError> {
     crate::pipeline::check_dt(dt)?;
+    if particles.position.len() != particles.velocity.len() {
+        return Err(StepError::LengthMismatch);
+    }
     for (p, v) in particles.position.iter_mut().zip(particles.velocity.iter()) {
         *p += *v * dt;
     }

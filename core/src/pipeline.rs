@@ -374,7 +374,8 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
     /// Advance every particle by `dt` seconds, resolving collisions. Single-threaded,
     /// allocation-free, O(particles) plus O(rays × objects) per newly occupied cell.
     ///
-    /// Errors (nothing is changed): [`StepError::InvalidDt`].
+    /// Errors (nothing is changed): [`StepError::InvalidDt`], and
+    /// [`StepError::LengthMismatch`] if the (public) slices differ in length.
     pub fn step(&mut self, particles: &mut Particles<'_>, dt: f32) -> Result<StepStats, StepError> {
         self.step_with_events(particles, dt, &mut NoEvents)
     }
@@ -386,6 +387,9 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         dt: f32,
         events: &mut E,
     ) -> Result<StepStats, StepError> {
+        if particles.position.len() != particles.velocity.len() {
+            return Err(StepError::LengthMismatch);
+        }
         let frame = self.begin_frame(dt)?;
         let mut stats = StepStats::default();
         let n = particles.len();

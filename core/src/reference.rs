@@ -45,6 +45,9 @@ pub fn step_with_events<S: Scene + ?Sized, E: EventSink>(
     events: &mut E,
 ) -> Result<StepStats, StepError> {
     check_dt(dt)?;
+    if particles.position.len() != particles.velocity.len() {
+        return Err(StepError::LengthMismatch);
+    }
     let max_bounces = max_bounces.max(1);
     let mut stats = StepStats::default();
     let (mut misses, mut invalid) = (0u64, 0u64);

@@ -28,7 +28,13 @@ impl HalfSpace {
     pub fn new(point: Vec3, normal: Vec3) -> Result<HalfSpace, ShapeError> {
         let point = finite3(point)?;
         let normal = finite3(normal)?;
-        let normal = normal.try_normalize().ok_or(ShapeError::ZeroNormal)?;
+        // Scale to a unit largest component first, so that squaring can neither underflow
+        // (tiny normals) nor overflow (huge ones).
+        let m = normal.abs().max_element();
+        if !(m >= f32::MIN_POSITIVE) {
+            return Err(ShapeError::ZeroNormal); // zero or denormal
+        }
+        let normal = (normal / m).try_normalize().ok_or(ShapeError::ZeroNormal)?;
         let offset = normal.dot(point);
         if !offset.is_finite() {
             return Err(ShapeError::NonFinite);

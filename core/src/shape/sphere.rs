@@ -73,9 +73,10 @@ impl Sphere {
         let m = dir.abs().max_element();
         let root = if b < 0.0 && m > 0.0 && m.is_finite() {
             let u = dir / m;
-            let bu = b / m;
+            // From the scaled direction, not b / m: w · dir itself may have overflowed.
+            let bu = w.dot(u);
             let disc = bu * bu - u.length_squared() * c;
-            if disc >= 0.0 {
+            if bu < 0.0 && disc >= 0.0 {
                 // Smaller root, cancellation-free: c / (-b + sqrt(disc)), in units of u.
                 Some((c / (libm::sqrtf(disc) - bu)) / m)
             } else {

@@ -30,11 +30,17 @@ impl<S: Shape> Transformed<S> {
         if !rotation.is_finite() || !translation.is_finite() {
             return Err(ShapeError::NonFinite);
         }
-        let len = rotation.length();
-        if !(len > 1.0e-6) {
+        // Scale to a unit largest component first (see `HalfSpace::new`), then normalise.
+        let m = glam::Vec4::from(rotation).abs().max_element();
+        if !(m > 0.0) {
             return Err(ShapeError::ZeroNormal);
         }
-        let rotation = rotation / len;
+        let scaled = rotation / m;
+        let len = scaled.length();
+        if !(len > 0.0) || !len.is_finite() {
+            return Err(ShapeError::ZeroNormal);
+        }
+        let rotation = scaled / len;
         let mut t = Transformed {
             shape,
             rotation,
