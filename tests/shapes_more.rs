@@ -41,8 +41,8 @@ use glam::{DVec3, Quat, Vec2, Vec3};
 use parry3d::math::{Pose, Rotation as PRot, Vector as PVec};
 use parry3d::query::{Ray, RayCast};
 use pentagrid::shape::{
-    BvhNode, Capsule, Cuboid, Cylinder, Difference, HeightField, Intersection, MeshMode, Obb, RayHit,
-    RaySpans, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
+    BvhNode, Capsule, Cuboid, Cylinder, Difference, HeightField, Intersection, MeshMode, Obb,
+    RayHit, RaySpans, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
 };
 use pentagrid::Aabb;
 use pentagrid_std::scenario::Rng;
@@ -96,13 +96,25 @@ fn random_rotation(rng: &mut Rng) -> Quat {
     let (u1, u2, u3) = (rng.unit(), rng.unit(), rng.unit());
     let tau = core::f32::consts::TAU;
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    Quat::from_xyzw(a * (tau * u2).sin(), a * (tau * u2).cos(), b * (tau * u3).sin(), b * (tau * u3).cos())
-        .normalize()
+    Quat::from_xyzw(
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+        b * (tau * u3).cos(),
+    )
+    .normalize()
 }
 
 /// One of the six axis directions.
 fn axis_direction(rng: &mut Rng) -> Vec3 {
-    [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z][(rng.next_u64() % 6) as usize]
+    [
+        Vec3::X,
+        Vec3::NEG_X,
+        Vec3::Y,
+        Vec3::NEG_Y,
+        Vec3::Z,
+        Vec3::NEG_Z,
+    ][(rng.next_u64() % 6) as usize]
 }
 
 // ---------------------------------------------------------------------------------------
@@ -124,7 +136,12 @@ const INSIDE: u64 = u64::MAX;
 
 impl Exact {
     fn inside() -> Exact {
-        Exact { toi: 0.0, normal: DVec3::ZERO, face: INSIDE, edge: false }
+        Exact {
+            toi: 0.0,
+            normal: DVec3::ZERO,
+            face: INSIDE,
+            edge: false,
+        }
     }
 }
 
@@ -152,7 +169,13 @@ trait Case {
     fn name(&self) -> String;
     fn pentagrid(&self, o: Vec3, d: Vec3, max: f32) -> Option<RayHit>;
     /// Parry's answer, or `None` when parry does not model this ray (see the module docs).
-    fn parry(&self, o: Vec3, d: Vec3, max: f32, exact: &Option<Exact>) -> Option<Option<(f32, Vec3)>>;
+    fn parry(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        max: f32,
+        exact: &Option<Exact>,
+    ) -> Option<Option<(f32, Vec3)>>;
     fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact>;
     fn scale(&self) -> f64;
     /// Origin, unit direction and a typical distance.
@@ -189,7 +212,14 @@ fn class(h: &Option<Exact>) -> u8 {
     }
 }
 
-fn band<C: Case + ?Sized>(c: &C, base: &Option<Exact>, o: DVec3, d: DVec3, max: f64, scale: f64) -> Band {
+fn band<C: Case + ?Sized>(
+    c: &C,
+    base: &Option<Exact>,
+    o: DVec3,
+    d: DVec3,
+    max: f64,
+    scale: f64,
+) -> Band {
     let mut b = Band::default();
     let dl = d.length();
     let mut probe = |h: Option<Exact>| {
@@ -200,7 +230,9 @@ fn band<C: Case + ?Sized>(c: &C, base: &Option<Exact>, o: DVec3, d: DVec3, max: 
             b.toi_spread = b.toi_spread.max((x.toi - y.toi).abs() * dl);
             if x.face != INSIDE && y.face != INSIDE {
                 b.face |= x.face != y.face;
-                b.normal_spread = b.normal_spread.max((x.normal - y.normal).abs().max_element());
+                b.normal_spread = b
+                    .normal_spread
+                    .max((x.normal - y.normal).abs().max_element());
             }
         }
     };
@@ -226,7 +258,13 @@ enum Verdict {
     Differs(&'static str),
 }
 
-fn compare(a: Option<(f64, DVec3)>, b: Option<(f64, DVec3)>, dl: f64, scale: f64, slack: f64) -> Verdict {
+fn compare(
+    a: Option<(f64, DVec3)>,
+    b: Option<(f64, DVec3)>,
+    dl: f64,
+    scale: f64,
+    slack: f64,
+) -> Verdict {
     compare_with(a, b, dl, scale, slack, slack)
 }
 
@@ -258,7 +296,13 @@ fn compare_with(
 }
 
 /// Whether the band explains a difference between `a` and `b`.
-fn excused(a: Option<(f64, DVec3)>, b: Option<(f64, DVec3)>, dl: f64, scale: f64, band: &Band) -> bool {
+fn excused(
+    a: Option<(f64, DVec3)>,
+    b: Option<(f64, DVec3)>,
+    dl: f64,
+    scale: f64,
+    band: &Band,
+) -> bool {
     if band.flips {
         return true;
     }
@@ -267,7 +311,11 @@ fn excused(a: Option<(f64, DVec3)>, b: Option<(f64, DVec3)>, dl: f64, scale: f64
         return true;
     }
     // A changed face leaves the normal ambiguous; the toi must still agree.
-    band.face && matches!(compare(a, b, dl, scale, 2.0 * spread), Verdict::Differs("normal"))
+    band.face
+        && matches!(
+            compare(a, b, dl, scale, 2.0 * spread),
+            Verdict::Differs("normal")
+        )
 }
 
 #[derive(Debug, Default)]
@@ -298,7 +346,10 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
         } else {
             (dist.max(1e-3) / d.length()) * rng.range(0.0, 2.0)
         };
-        assert!(o.is_finite() && d.is_finite() && d != Vec3::ZERO, "generator: {o:?} {d:?}");
+        assert!(
+            o.is_finite() && d.is_finite() && d != Vec3::ZERO,
+            "generator: {o:?} {d:?}"
+        );
         t.rays += 1;
         t.per_kind[kind as usize] += 1;
         let scale = c.scale().max(o.abs().max_element() as f64).max(1.0);
@@ -311,7 +362,9 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
             t.inside_hits += usize::from(h.toi == 0.0);
             let ok = h.toi.is_finite() && h.toi >= 0.0 && h.toi <= max.max(0.0);
             if !ok || (h.normal.length() - 1.0).abs() > 1e-5 {
-                t.failures.push(format!("{name}: invalid hit {h:?} o={o:?} d={d:?} max={max}"));
+                t.failures.push(format!(
+                    "{name}: invalid hit {h:?} o={o:?} d={d:?} max={max}"
+                ));
             }
         }
         let a = pg.map(|h| (h.toi as f64, d3(h.normal)));
@@ -329,7 +382,8 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
             if excused(a, e, dl, scale, &bb) {
                 t.excused_f64 += 1;
             } else {
-                t.failures.push(detail(what, "f64") + &format!(" band={bb:?}"));
+                t.failures
+                    .push(detail(what, "f64") + &format!(" band={bb:?}"));
             }
         }
         if let Some(p) = pp {
@@ -351,7 +405,8 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
                 } else if pentagrid_exact && c.parry_defects() > 0.0 {
                     t.parry_off += 1;
                 } else {
-                    t.failures.push(detail(what, "parry") + &format!(" band={bb:?}"));
+                    t.failures
+                        .push(detail(what, "parry") + &format!(" band={bb:?}"));
                 }
             }
         }
@@ -377,23 +432,40 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
     );
     assert!(t.rays >= 10_000);
     let off = t.parry_off as f64 / t.parry_compared.max(1) as f64;
-    assert!(off <= cases[0].parry_defects(), "{name}: parry off on {} rays", t.parry_off);
+    assert!(
+        off <= cases[0].parry_defects(),
+        "{name}: parry off on {} rays",
+        t.parry_off
+    );
     assert!(
         t.failures.is_empty(),
         "{} failures, the first ones:\n{}",
         t.failures.len(),
         t.failures[..t.failures.len().min(8)].join("\n")
     );
-    assert!(t.hits > t.rays / 5 && t.hits < t.rays * 95 / 100, "{name}: {} hits of {}", t.hits, t.rays);
+    assert!(
+        t.hits > t.rays / 5 && t.hits < t.rays * 95 / 100,
+        "{name}: {} hits of {}",
+        t.hits,
+        t.rays
+    );
     let f64_frac = t.excused_f64 as f64 / t.rays as f64;
-    assert!(f64_frac < MAX_EXCUSED_F64, "{name}: {} excused vs f64", t.excused_f64);
+    assert!(
+        f64_frac < MAX_EXCUSED_F64,
+        "{name}: {} excused vs f64",
+        t.excused_f64
+    );
     let parry_frac = (t.excused_parry + t.excused_edge) as f64 / t.parry_compared.max(1) as f64;
     assert!(
         parry_frac < cases[0].parry_excused(),
         "{name}: {} excused vs parry",
         t.excused_parry + t.excused_edge
     );
-    assert!(t.parry_compared >= t.rays / 2, "{name}: only {} compared with parry", t.parry_compared);
+    assert!(
+        t.parry_compared >= t.rays / 2,
+        "{name}: only {} compared with parry",
+        t.parry_compared
+    );
     t
 }
 
@@ -404,7 +476,11 @@ fn graze(rng: &mut Rng) -> f32 {
 }
 
 fn random_point(rng: &mut Rng, b: &Aabb) -> Vec3 {
-    Vec3::new(rng.range(b.min.x, b.max.x), rng.range(b.min.y, b.max.y), rng.range(b.min.z, b.max.z))
+    Vec3::new(
+        rng.range(b.min.x, b.max.x),
+        rng.range(b.min.y, b.max.y),
+        rng.range(b.min.z, b.max.z),
+    )
 }
 
 /// A ray from outside towards `target`, with a unit direction.
@@ -471,8 +547,16 @@ struct CapsuleCase {
 
 impl CapsuleCase {
     fn random(rng: &mut Rng) -> CapsuleCase {
-        let a = Vec3::new(rng.symmetric(10.0), rng.symmetric(10.0), rng.symmetric(10.0));
-        let len = if rng.unit() < 0.1 { 0.0 } else { log_uniform(rng, 0.05, 8.0) };
+        let a = Vec3::new(
+            rng.symmetric(10.0),
+            rng.symmetric(10.0),
+            rng.symmetric(10.0),
+        );
+        let len = if rng.unit() < 0.1 {
+            0.0
+        } else {
+            log_uniform(rng, 0.05, 8.0)
+        };
         let b = a + unit_vector(rng) * len;
         let r = log_uniform(rng, 0.05, 3.0);
         CapsuleCase {
@@ -486,7 +570,11 @@ impl CapsuleCase {
 fn seg_closest(a: DVec3, b: DVec3, p: DVec3) -> DVec3 {
     let ab = b - a;
     let l2 = ab.length_squared();
-    let s = if l2 > 0.0 { ((p - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let s = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     a + ab * s
 }
 
@@ -508,7 +596,11 @@ fn side64(a: DVec3, e: DVec3, r: f64, o: DVec3, d: DVec3) -> Option<(f64, f64)> 
     let dr = d - e * d.dot(e);
     let (qa, qb, qc) = (dr.length_squared(), wr.dot(dr), wr.length_squared() - r * r);
     if qa < 1e-30 {
-        return if qc <= 0.0 { Some((f64::NEG_INFINITY, f64::INFINITY)) } else { None };
+        return if qc <= 0.0 {
+            Some((f64::NEG_INFINITY, f64::INFINITY))
+        } else {
+            None
+        };
     }
     let disc = qb * qb - qa * qc;
     if disc < 0.0 {
@@ -520,7 +612,11 @@ fn side64(a: DVec3, e: DVec3, r: f64, o: DVec3, d: DVec3) -> Option<(f64, f64)> 
 
 fn slab64(oa: f64, da: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
     if da == 0.0 {
-        return if oa >= lo && oa <= hi { Some((f64::NEG_INFINITY, f64::INFINITY)) } else { None };
+        return if oa >= lo && oa <= hi {
+            Some((f64::NEG_INFINITY, f64::INFINITY))
+        } else {
+            None
+        };
     }
     let (t0, t1) = ((lo - oa) / da, (hi - oa) / da);
     Some((t0.min(t1), t0.max(t1)))
@@ -534,18 +630,24 @@ impl Case for CapsuleCase {
         self.shape.cast_local_ray(o, d, max)
     }
     fn parry(&self, o: Vec3, d: Vec3, max: f32, _: &Option<Exact>) -> Option<Option<(f32, Vec3)>> {
-        let h = self.parry.cast_ray_and_get_normal(&Pose::IDENTITY, &Ray::new(pv(o), pv(d)), max, true);
+        let h =
+            self.parry
+                .cast_ray_and_get_normal(&Pose::IDENTITY, &Ray::new(pv(o), pv(d)), max, true);
         Some(h.map(|h| (h.time_of_impact, gv(h.normal))))
     }
     fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
-        let (a, b, r) = (d3(self.shape.a()), d3(self.shape.b()), self.shape.radius() as f64);
+        let (a, b, r) = (
+            d3(self.shape.a()),
+            d3(self.shape.b()),
+            self.shape.radius() as f64,
+        );
         if (o - seg_closest(a, b, o)).length() <= r {
             return Some(Exact::inside());
         }
         let mut best: Option<(f64, u64)> = None;
         let mut take = |iv: Option<(f64, f64)>, face: u64| {
             if let Some((t0, t1)) = iv {
-                if t0 <= t1 && t1 >= 0.0 && best.map_or(true, |(bt, _)| t0 < bt) {
+                if t0 <= t1 && t1 >= 0.0 && best.is_none_or(|(bt, _)| t0 < bt) {
                     best = Some((t0, face));
                 }
             }
@@ -553,9 +655,10 @@ impl Case for CapsuleCase {
         take(ball64(o - a, d, r), 0);
         take(ball64(o - b, d, r), 1);
         if let Some(e) = (b - a).try_normalize() {
-            if let (Some(s), Some(l)) =
-                (side64(a, e, r, o, d), slab64((o - a).dot(e), d.dot(e), 0.0, (b - a).length()))
-            {
+            if let (Some(s), Some(l)) = (
+                side64(a, e, r, o, d),
+                slab64((o - a).dot(e), d.dot(e), 0.0, (b - a).length()),
+            ) {
                 take(Some((s.0.max(l.0), s.1.min(l.1))), 2);
             }
         }
@@ -564,10 +667,20 @@ impl Case for CapsuleCase {
             return None;
         }
         let p = o + d * t;
-        Some(Exact { toi: t, normal: (p - seg_closest(a, b, p)).normalize(), face, edge: false })
+        Some(Exact {
+            toi: t,
+            normal: (p - seg_closest(a, b, p)).normalize(),
+            face,
+            edge: false,
+        })
     }
     fn scale(&self) -> f64 {
-        self.shape.a().abs().max(self.shape.b().abs()).max_element().max(self.shape.radius()) as f64
+        self.shape
+            .a()
+            .abs()
+            .max(self.shape.b().abs())
+            .max_element()
+            .max(self.shape.radius()) as f64
     }
     fn ray(&self, rng: &mut Rng, kind: Kind) -> (Vec3, Vec3, f32) {
         let s = self.shape;
@@ -591,11 +704,19 @@ struct CylinderCase {
 
 impl CylinderCase {
     fn random(rng: &mut Rng) -> CylinderCase {
-        let c = Vec3::new(rng.symmetric(10.0), rng.symmetric(10.0), rng.symmetric(10.0));
+        let c = Vec3::new(
+            rng.symmetric(10.0),
+            rng.symmetric(10.0),
+            rng.symmetric(10.0),
+        );
         let half = log_uniform(rng, 0.05, 4.0);
         let r = log_uniform(rng, 0.05, 3.0);
         // Axis-aligned for a third of them (exact caps), random otherwise.
-        let q = if rng.unit() < 0.33 { Quat::IDENTITY } else { random_rotation(rng) };
+        let q = if rng.unit() < 0.33 {
+            Quat::IDENTITY
+        } else {
+            random_rotation(rng)
+        };
         let e = q * Vec3::Y;
         let shape = Cylinder::new(c - e * half, c + e * half, r).unwrap();
         CylinderCase {
@@ -614,11 +735,17 @@ impl Case for CylinderCase {
         self.shape.cast_local_ray(o, d, max)
     }
     fn parry(&self, o: Vec3, d: Vec3, max: f32, _: &Option<Exact>) -> Option<Option<(f32, Vec3)>> {
-        let h = self.parry.cast_ray_and_get_normal(&self.pose, &Ray::new(pv(o), pv(d)), max, true);
+        let h = self
+            .parry
+            .cast_ray_and_get_normal(&self.pose, &Ray::new(pv(o), pv(d)), max, true);
         Some(h.map(|h| (h.time_of_impact, gv(h.normal))))
     }
     fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
-        let (a, b, r) = (d3(self.shape.a()), d3(self.shape.b()), self.shape.radius() as f64);
+        let (a, b, r) = (
+            d3(self.shape.a()),
+            d3(self.shape.b()),
+            self.shape.radius() as f64,
+        );
         let e = (b - a).normalize();
         let len = (b - a).length();
         let (h, rad) = ((o - a).dot(e), ((o - a) - e * (o - a).dot(e)).length());
@@ -642,10 +769,20 @@ impl Case for CylinderCase {
             let w = p - a;
             ((w - e * w.dot(e)).normalize(), 2)
         };
-        Some(Exact { toi: t0.max(0.0), normal, face, edge: false })
+        Some(Exact {
+            toi: t0.max(0.0),
+            normal,
+            face,
+            edge: false,
+        })
     }
     fn scale(&self) -> f64 {
-        self.shape.a().abs().max(self.shape.b().abs()).max_element().max(self.shape.radius()) as f64
+        self.shape
+            .a()
+            .abs()
+            .max(self.shape.b().abs())
+            .max_element()
+            .max(self.shape.radius()) as f64
     }
     /// Parry casts rays on cylinders by GJK (an iterative support-map method with a
     /// tolerance), not analytically.
@@ -670,12 +807,20 @@ impl Case for CylinderCase {
                 0 | 1 => (s.a().lerp(s.b(), rng.unit()) + radial * s.radius(), radial),
                 // A cap.
                 2 => {
-                    let (c, n) = if rng.unit() < 0.5 { (s.a(), -e) } else { (s.b(), e) };
+                    let (c, n) = if rng.unit() < 0.5 {
+                        (s.a(), -e)
+                    } else {
+                        (s.b(), e)
+                    };
                     (c + radial * (s.radius() * rng.unit().sqrt()), n)
                 }
                 // A rim, with a diagonal normal.
                 _ => {
-                    let (c, n) = if rng.unit() < 0.5 { (s.a(), -e) } else { (s.b(), e) };
+                    let (c, n) = if rng.unit() < 0.5 {
+                        (s.a(), -e)
+                    } else {
+                        (s.b(), e)
+                    };
                     (c + radial * s.radius(), (n + radial).normalize())
                 }
             }
@@ -710,7 +855,11 @@ impl HeightCase {
         );
         let origin = Vec3::new(rng.symmetric(8.0), rng.symmetric(3.0), rng.symmetric(8.0));
         let amp = log_uniform(rng, 0.1, 4.0);
-        let (fx, fz, ph) = (rng.range(0.2, 1.5), rng.range(0.2, 1.5), rng.range(0.0, 6.0));
+        let (fx, fz, ph) = (
+            rng.range(0.2, 1.5),
+            rng.range(0.2, 1.5),
+            rng.range(0.0, 6.0),
+        );
         let heights: Vec<f32> = (0..nx * nz)
             .map(|k| {
                 let (ix, iz) = ((k % nx) as f32, (k / nx) as f32);
@@ -722,11 +871,28 @@ impl HeightCase {
         let parry = parry3d::shape::HeightField::new(grid, PVec::new(size.x, 1.0, size.y));
         let center = origin + Vec3::new(size.x * 0.5, 0.0, size.y * 0.5);
         let depth = log_uniform(rng, 0.1, 3.0);
-        HeightCase { heights, nx, nz, origin, cell, depth, parry, pose: Pose::from_translation(pv(center)) }
+        HeightCase {
+            heights,
+            nx,
+            nz,
+            origin,
+            cell,
+            depth,
+            parry,
+            pose: Pose::from_translation(pv(center)),
+        }
     }
 
     fn shape(&self) -> HeightField<'_> {
-        HeightField::new(&self.heights, self.nx, self.nz, self.origin, self.cell, self.depth).unwrap()
+        HeightField::new(
+            &self.heights,
+            self.nx,
+            self.nz,
+            self.origin,
+            self.cell,
+            self.depth,
+        )
+        .unwrap()
     }
 
     fn h(&self, ix: usize, iz: usize) -> f64 {
@@ -734,7 +900,10 @@ impl HeightCase {
     }
 
     fn size(&self) -> (f64, f64) {
-        ((self.nx - 1) as f64 * self.cell.x as f64, (self.nz - 1) as f64 * self.cell.y as f64)
+        (
+            (self.nx - 1) as f64 * self.cell.x as f64,
+            (self.nz - 1) as f64 * self.cell.y as f64,
+        )
     }
 
     fn floor(&self) -> f64 {
@@ -760,7 +929,12 @@ impl HeightCase {
 
     fn inside64(&self, l: DVec3) -> bool {
         let (sx, sz) = self.size();
-        l.x >= 0.0 && l.x <= sx && l.z >= 0.0 && l.z <= sz && l.y >= self.floor() && l.y <= self.h64(l.x, l.z)
+        l.x >= 0.0
+            && l.x <= sx
+            && l.z >= 0.0
+            && l.z <= sz
+            && l.y >= self.floor()
+            && l.y <= self.h64(l.x, l.z)
     }
 
     /// The top triangles of cell (ix, iz), local f64 coordinates.
@@ -799,13 +973,21 @@ impl Case for HeightCase {
     fn pentagrid(&self, o: Vec3, d: Vec3, max: f32) -> Option<RayHit> {
         self.shape().cast_local_ray(o, d, max)
     }
-    fn parry(&self, o: Vec3, d: Vec3, max: f32, exact: &Option<Exact>) -> Option<Option<(f32, Vec3)>> {
+    fn parry(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        max: f32,
+        exact: &Option<Exact>,
+    ) -> Option<Option<(f32, Vec3)>> {
         // Parry's field is a surface: compare misses and entries through the top only.
         match exact {
             Some(e) if e.face >= 1 << 32 => return None,
             _ => {}
         }
-        let h = self.parry.cast_ray_and_get_normal(&self.pose, &Ray::new(pv(o), pv(d)), max, true);
+        let h = self
+            .parry
+            .cast_ray_and_get_normal(&self.pose, &Ray::new(pv(o), pv(d)), max, true);
         Some(h.map(|h| (h.time_of_impact, gv(h.normal))))
     }
     fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
@@ -817,7 +999,7 @@ impl Case for HeightCase {
         let floor = self.floor();
         let mut best: Option<(f64, DVec3, u64, bool)> = None;
         let mut take = |t: f64, n: DVec3, face: u64, edge: bool| {
-            if t >= 0.0 && t <= max && best.map_or(true, |b| t < b.0) {
+            if t >= 0.0 && t <= max && best.is_none_or(|b| t < b.0) {
                 best = Some((t, n, face, edge));
             }
         };
@@ -835,7 +1017,12 @@ impl Case for HeightCase {
             }
         }
         // Side walls (x = 0, x = sx, z = 0, z = sz) and the bottom.
-        let walls = [(0usize, 0.0, -1.0), (0, sx, 1.0), (2, 0.0, -1.0), (2, sz, 1.0)];
+        let walls = [
+            (0usize, 0.0, -1.0),
+            (0, sx, 1.0),
+            (2, 0.0, -1.0),
+            (2, sz, 1.0),
+        ];
         for (w, &(axis, at, sign)) in walls.iter().enumerate() {
             if d[axis] == 0.0 || d[axis] * sign >= 0.0 {
                 continue;
@@ -861,7 +1048,12 @@ impl Case for HeightCase {
                 take(t, DVec3::NEG_Y, (1 << 32) + 4, false);
             }
         }
-        best.map(|(toi, normal, face, edge)| Exact { toi, normal, face, edge })
+        best.map(|(toi, normal, face, edge)| Exact {
+            toi,
+            normal,
+            face,
+            edge,
+        })
     }
     fn scale(&self) -> f64 {
         let (sx, sz) = self.size();
@@ -884,14 +1076,23 @@ impl Case for HeightCase {
             let (x64, z64) = ((x as f64).clamp(e, sx - e), (z as f64).clamp(e, sz - e));
             let gx = (self.h64(x64 + e, z64) - self.h64(x64 - e, z64)) / (2.0 * e);
             let gz = (self.h64(x64, z64 + e) - self.h64(x64, z64 - e)) / (2.0 * e);
-            (self.origin + Vec3::new(x, y, z), Vec3::new(-gx as f32, 1.0, -gz as f32).normalize())
+            (
+                self.origin + Vec3::new(x, y, z),
+                Vec3::new(-gx as f32, 1.0, -gz as f32).normalize(),
+            )
         };
         let r = generic_ray(rng, kind, &bbox, &surface, &|p| s.contains(p));
         if kind == Kind::Grazing && rng.unit() < 0.3 {
             // Exactly at a sample, a cell edge or a diagonal, from above.
-            let (ix, iz) = ((rng.next_u64() as usize) % self.nx, (rng.next_u64() as usize) % self.nz);
-            let mut p =
-                Vec3::new(ix as f32 * self.cell.x, self.heights[iz * self.nx + ix], iz as f32 * self.cell.y);
+            let (ix, iz) = (
+                (rng.next_u64() as usize) % self.nx,
+                (rng.next_u64() as usize) % self.nz,
+            );
+            let mut p = Vec3::new(
+                ix as f32 * self.cell.x,
+                self.heights[iz * self.nx + ix],
+                iz as f32 * self.cell.y,
+            );
             if rng.unit() < 0.5 && ix + 1 < self.nx {
                 p.x += self.cell.x * 0.5;
             }
@@ -934,8 +1135,15 @@ fn terrain(nx: usize, nz: usize, rng: &mut Rng) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let mut v = Vec::new();
     for iz in 0..=nz {
         for ix in 0..=nx {
-            let (x, z) = (ix as f32 / nx as f32 * 10.0 - 5.0, iz as f32 / nz as f32 * 10.0 - 5.0);
-            v.push(Vec3::new(x, (x * 0.7).sin() * (z * 0.5).cos() + 0.1 * rng.symmetric(1.0), z));
+            let (x, z) = (
+                ix as f32 / nx as f32 * 10.0 - 5.0,
+                iz as f32 / nz as f32 * 10.0 - 5.0,
+            );
+            v.push(Vec3::new(
+                x,
+                (x * 0.7).sin() * (z * 0.5).cos() + 0.1 * rng.symmetric(1.0),
+                z,
+            ));
         }
     }
     let mut t = Vec::new();
@@ -959,31 +1167,63 @@ struct MeshCase<'a> {
 }
 
 impl<'a> MeshCase<'a> {
-    fn new(label: &'static str, shape: TriMesh<'a>, parry: &'a parry3d::shape::TriMesh) -> MeshCase<'a> {
+    fn new(
+        label: &'static str,
+        shape: TriMesh<'a>,
+        parry: &'a parry3d::shape::TriMesh,
+    ) -> MeshCase<'a> {
         let v = shape.vertices();
-        let tris = shape.indices().iter().map(|t| t.map(|k| d3(v[k as usize]))).collect();
-        MeshCase { label, shape, parry, tris, bbox: shape.local_aabb() }
+        let tris = shape
+            .indices()
+            .iter()
+            .map(|t| t.map(|k| d3(v[k as usize])))
+            .collect();
+        MeshCase {
+            label,
+            shape,
+            parry,
+            tris,
+            bbox: shape.local_aabb(),
+        }
     }
 
     fn inside64(&self, p: DVec3) -> bool {
         // Parity along a fixed, generic direction.
         let d = DVec3::new(0.573_1, 0.271_3, 0.773_9).normalize();
-        self.tris.iter().filter(|t| tri64(p, d, **t).is_some_and(|(t, _)| t > 0.0)).count() % 2 == 1
+        self.tris
+            .iter()
+            .filter(|t| tri64(p, d, **t).is_some_and(|(t, _)| t > 0.0))
+            .count()
+            % 2
+            == 1
     }
 }
 
 impl Case for MeshCase<'_> {
     fn name(&self) -> String {
-        format!("TriMesh ({}, {:?}, {} triangles)", self.label, self.shape.mode(), self.shape.len())
+        format!(
+            "TriMesh ({}, {:?}, {} triangles)",
+            self.label,
+            self.shape.mode(),
+            self.shape.len()
+        )
     }
     fn pentagrid(&self, o: Vec3, d: Vec3, max: f32) -> Option<RayHit> {
         self.shape.cast_local_ray(o, d, max)
     }
-    fn parry(&self, o: Vec3, d: Vec3, max: f32, exact: &Option<Exact>) -> Option<Option<(f32, Vec3)>> {
+    fn parry(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        max: f32,
+        exact: &Option<Exact>,
+    ) -> Option<Option<(f32, Vec3)>> {
         if exact.is_some_and(|e| e.face == INSIDE) {
             return None; // parry's mesh is a shell
         }
-        let h = self.parry.cast_ray_and_get_normal(&Pose::IDENTITY, &Ray::new(pv(o), pv(d)), max, true);
+        let h =
+            self.parry
+                .cast_ray_and_get_normal(&Pose::IDENTITY, &Ray::new(pv(o), pv(d)), max, true);
         Some(h.map(|h| (h.time_of_impact, gv(h.normal))))
     }
     fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
@@ -993,7 +1233,7 @@ impl Case for MeshCase<'_> {
         let mut best: Option<(f64, usize, f64)> = None;
         for (i, t) in self.tris.iter().enumerate() {
             if let Some((toi, m)) = tri64(o, d, *t) {
-                if toi >= 0.0 && toi <= max && best.map_or(true, |b| toi < b.0) {
+                if toi >= 0.0 && toi <= max && best.is_none_or(|b| toi < b.0) {
                     best = Some((toi, i, m));
                 }
             }
@@ -1002,7 +1242,12 @@ impl Case for MeshCase<'_> {
         let t = self.tris[i];
         let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
         let n = if n.dot(d) > 0.0 { -n } else { n };
-        Some(Exact { toi, normal: n, face: i as u64, edge: m < 1e-5 })
+        Some(Exact {
+            toi,
+            normal: n,
+            face: i as u64,
+            edge: m < 1e-5,
+        })
     }
     fn scale(&self) -> f64 {
         self.bbox.min.abs().max(self.bbox.max.abs()).max_element() as f64
@@ -1011,12 +1256,17 @@ impl Case for MeshCase<'_> {
         let v = self.shape.vertices();
         let idx = self.shape.indices();
         let size = (self.bbox.max - self.bbox.min).max_element();
-        let pick = |rng: &mut Rng| idx[(rng.next_u64() as usize) % idx.len()].map(|k| v[k as usize]);
+        let pick =
+            |rng: &mut Rng| idx[(rng.next_u64() as usize) % idx.len()].map(|k| v[k as usize]);
         match kind {
             Kind::Aimed => {
                 let [a, b, c] = pick(rng);
                 let (r1, r2) = (rng.unit(), rng.unit());
-                let (s, t) = if r1 + r2 > 1.0 { (1.0 - r1, 1.0 - r2) } else { (r1, r2) };
+                let (s, t) = if r1 + r2 > 1.0 {
+                    (1.0 - r1, 1.0 - r2)
+                } else {
+                    (r1, r2)
+                };
                 toward(rng, a + (b - a) * s + (c - a) * t, size)
             }
             Kind::Grazing => {
@@ -1052,7 +1302,11 @@ impl Case for MeshCase<'_> {
                 let dist = size * log_uniform(rng, 0.05, 2.0);
                 (target - u * dist, u, dist)
             }
-            Kind::Random => (random_point(rng, &self.bbox.padded(size)), unit_vector(rng), size),
+            Kind::Random => (
+                random_point(rng, &self.bbox.padded(size)),
+                unit_vector(rng),
+                size,
+            ),
         }
     }
 }
@@ -1097,16 +1351,29 @@ fn tri_mesh_matches_parry() {
     let (tv, tt) = torus(50, 100, &mut rng);
     let (gv_, gt) = terrain(50, 100, &mut rng);
     assert_eq!((tt.len(), gt.len()), (10_000, 10_000));
-    let parry_torus = parry3d::shape::TriMesh::new(tv.iter().copied().map(pv).collect(), tt.clone()).unwrap();
+    let parry_torus =
+        parry3d::shape::TriMesh::new(tv.iter().copied().map(pv).collect(), tt.clone()).unwrap();
     let parry_terrain =
         parry3d::shape::TriMesh::new(gv_.iter().copied().map(pv).collect(), gt.clone()).unwrap();
     let (mut n1, mut n2, mut n3) = (Vec::new(), Vec::new(), Vec::new());
     let solid = build_mesh(&tv, &tt, &mut n1, MeshMode::Solid);
     let shell = build_mesh(&tv, &tt, &mut n2, MeshMode::TwoSided);
     let ground = build_mesh(&gv_, &gt, &mut n3, MeshMode::TwoSided);
-    run(&[MeshCase::new("torus", solid, &parry_torus)], 10_000, 0x5EED_C302);
-    run(&[MeshCase::new("torus", shell, &parry_torus)], 10_000, 0x5EED_C303);
-    run(&[MeshCase::new("terrain", ground, &parry_terrain)], 10_000, 0x5EED_C304);
+    run(
+        &[MeshCase::new("torus", solid, &parry_torus)],
+        10_000,
+        0x5EED_C302,
+    );
+    run(
+        &[MeshCase::new("torus", shell, &parry_torus)],
+        10_000,
+        0x5EED_C303,
+    );
+    run(
+        &[MeshCase::new("terrain", ground, &parry_terrain)],
+        10_000,
+        0x5EED_C304,
+    );
 }
 
 /// The cost of one ray cast on a 10,000-triangle mesh, pentagrid and parry, printed.
@@ -1114,7 +1381,8 @@ fn tri_mesh_matches_parry() {
 fn tri_mesh_cast_cost() {
     let mut rng = Rng::new(0x5EED_C401);
     let (v, t) = torus(50, 100, &mut rng);
-    let parry = parry3d::shape::TriMesh::new(v.iter().copied().map(pv).collect(), t.clone()).unwrap();
+    let parry =
+        parry3d::shape::TriMesh::new(v.iter().copied().map(pv).collect(), t.clone()).unwrap();
     let mut nodes = Vec::new();
     let t0 = Instant::now();
     let solid = build_mesh(&v, &t, &mut nodes, MeshMode::Solid);
@@ -1140,7 +1408,10 @@ fn tri_mesh_cast_cost() {
         let mut hits = 0;
         for _ in 0..5 {
             let t0 = Instant::now();
-            hits = rays.iter().filter(|&&(o, d, m)| f(std::hint::black_box(o), d, m)).count();
+            hits = rays
+                .iter()
+                .filter(|&&(o, d, m)| f(std::hint::black_box(o), d, m))
+                .count();
             best = best.min(t0.elapsed().as_secs_f64() * 1e9 / rays.len() as f64);
         }
         (best, hits)
@@ -1148,7 +1419,9 @@ fn tri_mesh_cast_cost() {
     let (ns_solid, hits_solid) = time(&|o, d, m| solid.cast_local_ray(o, d, m).is_some());
     let (ns_shell, hits_shell) = time(&|o, d, m| shell.cast_local_ray(o, d, m).is_some());
     let (ns_parry, hits_parry) = time(&|o, d, m| {
-        parry.cast_ray_and_get_normal(&Pose::IDENTITY, &Ray::new(pv(o), pv(d)), m, true).is_some()
+        parry
+            .cast_ray_and_get_normal(&Pose::IDENTITY, &Ray::new(pv(o), pv(d)), m, true)
+            .is_some()
     });
     println!(
         "TriMesh cast cost, 10,000 triangles ({} rays, best of 5): solid {ns_solid:.0} ns/ray ({hits_solid} hits), \
@@ -1160,7 +1433,10 @@ fn tri_mesh_cast_cost() {
     assert!(hits_shell > rays.len() / 10);
     // O(log n): well under the cost of testing every triangle (~10 µs).
     if !cfg!(debug_assertions) {
-        assert!(ns_solid < 5_000.0 && ns_shell < 5_000.0, "{ns_solid} {ns_shell}");
+        assert!(
+            ns_solid < 5_000.0 && ns_shell < 5_000.0,
+            "{ns_solid} {ns_shell}"
+        );
     }
 }
 
@@ -1192,9 +1468,15 @@ fn tri_mesh_bounds_are_sound() {
         }
         let inside = (0..8).any(|i| mesh.contains(region.corner(i)));
         if inside {
-            assert_eq!(lb, 0.0, "region {region:?} reaches inside but the bound is {lb}");
+            assert_eq!(
+                lb, 0.0,
+                "region {region:?} reaches inside but the bound is {lb}"
+            );
         }
-        assert!(lb <= d_true + 1e-6, "bound {lb} above the vertex distance {d_true} for {region:?}");
+        assert!(
+            lb <= d_true + 1e-6,
+            "bound {lb} above the vertex distance {d_true} for {region:?}"
+        );
     }
     // Errors.
     let mut small = vec![BvhNode::EMPTY; TriMesh::nodes_needed(t.len()) - 1];
@@ -1289,14 +1571,24 @@ fn random_tree(rng: &mut Rng) -> Tree {
     let p = |rng: &mut Rng| c + unit_vector(rng) * rng.range(0.0, 1.0);
     let sphere = Sphere::new(p(rng), s(rng)).unwrap();
     let cyl = Transformed::new(
-        Cylinder::new(Vec3::new(0.0, -s(rng), 0.0), Vec3::new(0.0, s(rng), 0.0), s(rng) * 0.6).unwrap(),
+        Cylinder::new(
+            Vec3::new(0.0, -s(rng), 0.0),
+            Vec3::new(0.0, s(rng), 0.0),
+            s(rng) * 0.6,
+        )
+        .unwrap(),
         random_rotation(rng),
         p(rng),
     )
     .unwrap();
     let a = p(rng);
     let cap = Capsule::new(a, a + unit_vector(rng) * s(rng), s(rng) * 0.5).unwrap();
-    let obb = Obb::oriented(p(rng), Vec3::new(s(rng), s(rng), s(rng)) * 0.6, random_rotation(rng)).unwrap();
+    let obb = Obb::oriented(
+        p(rng),
+        Vec3::new(s(rng), s(rng), s(rng)) * 0.6,
+        random_rotation(rng),
+    )
+    .unwrap();
     Difference::new(Union::new(sphere, cyl), Intersection::new(cap, obb))
 }
 
@@ -1312,12 +1604,17 @@ fn random_tree2(rng: &mut Rng) -> Tree2 {
     let hole = Sphere::new(p(rng), s(rng) * 0.6).unwrap();
     let b = p(rng);
     let cap = Capsule::new(b, b + unit_vector(rng) * s(rng), s(rng) * 0.3).unwrap();
-    Union::new(Intersection::new(cube, ball), Difference::new(cyl, Union::new(hole, cap)))
+    Union::new(
+        Intersection::new(cube, ball),
+        Difference::new(cyl, Union::new(hole, cap)),
+    )
 }
 
 /// March `o + t d`, `t ∈ [0, t_end]`, in `steps` steps: the first sample inside.
 fn march<S: Member>(s: &S, o: Vec3, d: Vec3, t_end: f32, steps: usize) -> Option<f32> {
-    (0..=steps).map(|i| t_end * i as f32 / steps as f32).find(|&t| s.inside(o + d * t))
+    (0..=steps)
+        .map(|i| t_end * i as f32 / steps as f32)
+        .find(|&t| s.inside(o + d * t))
 }
 
 fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -> S, seed: u64) {
@@ -1339,7 +1636,11 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
         let target = random_point(&mut rng, &b);
         let d = (target - o).normalize_or(Vec3::X) * log_uniform(&mut rng, 0.1, 10.0);
         let t_end = 2.0 * size / d.length();
-        let max = if i % 2 == 0 { t_end } else { t_end * rng.range(0.1, 1.0) };
+        let max = if i % 2 == 0 {
+            t_end
+        } else {
+            t_end * rng.range(0.1, 1.0)
+        };
         let step = max / STEPS as f32;
         let got = s.cast_local_ray(o, d, max);
         let want = march(s, o, d, max, STEPS);
@@ -1350,7 +1651,9 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
             (None, None) => true,
             (Some(h), Some(t)) => {
                 let slack = step * 0.01 + t.abs() * 1e-6;
-                h.toi <= t + slack && h.toi >= t - step - slack && (h.toi == 0.0 || h.normal.dot(d) <= 1e-4)
+                h.toi <= t + slack
+                    && h.toi >= t - step - slack
+                    && (h.toi == 0.0 || h.normal.dot(d) <= 1e-4)
             }
             (Some(h), None) => {
                 // A span thinner than a step that the march stepped over: its midpoint (or a
@@ -1360,7 +1663,8 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
                 let mid = first.map_or(h.toi, |sp| (sp.enter + sp.exit) * 0.5);
                 let p = o + d * h.toi;
                 let ok = thin
-                    && (s.inside(o + d * mid) || (0..=8).any(|k| s.inside(p + d * (step * k as f32 / 8.0))));
+                    && (s.inside(o + d * mid)
+                        || (0..=8).any(|k| s.inside(p + d * (step * k as f32 / 8.0))));
                 if ok {
                     excused += 1;
                 }
@@ -1382,7 +1686,9 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
             }
         };
         if !ok {
-            failures.push(format!("{name}: o={o:?} d={d:?} max={max}: cast {got:?}, march {want:?}"));
+            failures.push(format!(
+                "{name}: o={o:?} d={d:?} max={max}: cast {got:?}, march {want:?}"
+            ));
         }
         // The spans agree with membership at their midpoints and just outside their ends.
         let l = s.ray_spans(o, d, 0.0, max);
@@ -1391,7 +1697,9 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
                 spans_checked += 1;
                 let mid = (sp.enter + sp.exit) * 0.5;
                 if !s.inside(o + d * mid) {
-                    failures.push(format!("{name}: span {sp:?} midpoint outside, o={o:?} d={d:?}"));
+                    failures.push(format!(
+                        "{name}: span {sp:?} midpoint outside, o={o:?} d={d:?}"
+                    ));
                 }
             }
         }
@@ -1401,8 +1709,15 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
          midpoints checked; {excused} excused (thinner than a step or on a boundary); failures: {}",
         failures.len()
     );
-    assert!(failures.is_empty(), "{}", failures[..failures.len().min(8)].join("\n"));
-    assert!(hits > RAYS / 5 && inside > RAYS / 50, "{hits} hits, {inside} inside");
+    assert!(
+        failures.is_empty(),
+        "{}",
+        failures[..failures.len().min(8)].join("\n")
+    );
+    assert!(
+        hits > RAYS / 5 && inside > RAYS / 50,
+        "{hits} hits, {inside} inside"
+    );
     assert!(excused * 500 < RAYS, "{excused} excused");
 }
 
@@ -1436,9 +1751,14 @@ fn csg_nested_deeply_and_truncated_span_lists() {
     let u16 = |i: usize| Union::new(u8(i), u8(i + 8));
     let row: U32 = Union::new(u16(0), u16(16));
     // Subtract every ball but the last: the first entry is into ball 31 only.
-    let holes = Union::new(u16(0), Union::new(u8(16), Union::new(u4(24), Union::new(u2(28), ball(30)))));
+    let holes = Union::new(
+        u16(0),
+        Union::new(u8(16), Union::new(u4(24), Union::new(u2(28), ball(30)))),
+    );
     let last = Difference::new(row, holes);
-    let h = last.cast_local_ray(Vec3::new(-5.0, 0.0, 0.0), Vec3::X, 1000.0).unwrap();
+    let h = last
+        .cast_local_ray(Vec3::new(-5.0, 0.0, 0.0), Vec3::X, 1000.0)
+        .unwrap();
     assert!((h.toi - (31.0 * 3.0 - 1.0 + 5.0)).abs() < 1e-3, "{h:?}");
     assert!((h.normal - Vec3::NEG_X).length() < 1e-4);
     let spans = row.ray_spans(Vec3::new(-5.0, 0.0, 0.0), Vec3::X, 0.0, 1000.0);
@@ -1496,7 +1816,11 @@ fn sdf_check<F: Sdf, S: Shape>(name: &str, make: impl Fn(&mut Rng) -> (F, S, f32
         let target = random_point(&mut rng, &b.padded(0.1 * size));
         let u = (target - o).normalize_or(Vec3::Y);
         let d = u * log_uniform(&mut rng, 0.1, 10.0);
-        let max = if i % 2 == 0 { f32::INFINITY } else { 4.0 * size / d.length() * rng.unit() };
+        let max = if i % 2 == 0 {
+            f32::INFINITY
+        } else {
+            4.0 * size / d.length() * rng.unit()
+        };
         let got = traced.cast_local_ray(o, d, max);
         let want = exact.cast_local_ray(o, d, max);
         hits += usize::from(want.is_some());
@@ -1509,7 +1833,10 @@ fn sdf_check<F: Sdf, S: Shape>(name: &str, make: impl Fn(&mut Rng) -> (F, S, f32
                 let cos = (-w.normal.dot(u)).max(0.0);
                 let allowed = 2.0 * TOL / cos.max(1e-3) + 1e-5 * size;
                 if err > allowed && cos > 0.05 {
-                    failures.push(format!("{name}: toi {} vs {} (cos {cos}) o={o:?} d={d:?}", g.toi, w.toi));
+                    failures.push(format!(
+                        "{name}: toi {} vs {} (cos {cos}) o={o:?} d={d:?}",
+                        g.toi, w.toi
+                    ));
                 } else if cos <= 0.05 {
                     excused += usize::from(err > allowed);
                 }
@@ -1517,8 +1844,8 @@ fn sdf_check<F: Sdf, S: Shape>(name: &str, make: impl Fn(&mut Rng) -> (F, S, f32
                     let nd = (g.normal - w.normal).length();
                     // Central differences blur the gradient within the tolerance of an edge.
                     if nd > 1e-2 {
-                        let near_edge =
-                            (g.normal - w.normal).length() < 1.5 && excuse_edge(&exact, o + d * w.toi);
+                        let near_edge = (g.normal - w.normal).length() < 1.5
+                            && excuse_edge(&exact, o + d * w.toi);
                         if near_edge {
                             excused += 1;
                         } else {
@@ -1536,11 +1863,14 @@ fn sdf_check<F: Sdf, S: Shape>(name: &str, make: impl Fn(&mut Rng) -> (F, S, f32
                 // or segments that end within the tolerance of the surface.
                 let h = g.or(w).unwrap();
                 let cos = (-h.normal.dot(u)).abs();
-                let end_near = max.is_finite() && (h.toi - max).abs() * dl < 4.0 * TOL / cos.max(1e-3);
+                let end_near =
+                    max.is_finite() && (h.toi - max).abs() * dl < 4.0 * TOL / cos.max(1e-3);
                 if cos < 0.05 || end_near {
                     excused += 1;
                 } else {
-                    failures.push(format!("{name}: traced {g:?} vs exact {w:?} o={o:?} d={d:?} max={max}"));
+                    failures.push(format!(
+                        "{name}: traced {g:?} vs exact {w:?} o={o:?} d={d:?} max={max}"
+                    ));
                 }
             }
         }
@@ -1550,7 +1880,11 @@ fn sdf_check<F: Sdf, S: Shape>(name: &str, make: impl Fn(&mut Rng) -> (F, S, f32
          (grazing within the tolerance, or the gradient at an edge); failures: {}",
         failures.len()
     );
-    assert!(failures.is_empty(), "{}", failures[..failures.len().min(8)].join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{}",
+        failures[..failures.len().min(8)].join("\n")
+    );
     assert!(excused * 100 < RAYS, "{excused} excused");
     assert!(hits > RAYS / 5);
 }
@@ -1577,8 +1911,11 @@ fn sdf_matches_analytic_sphere_and_box() {
         "SphereTraced<box>",
         |rng| {
             let c = Vec3::new(rng.symmetric(5.0), rng.symmetric(5.0), rng.symmetric(5.0));
-            let h =
-                Vec3::new(log_uniform(rng, 0.2, 2.0), log_uniform(rng, 0.2, 2.0), log_uniform(rng, 0.2, 2.0));
+            let h = Vec3::new(
+                log_uniform(rng, 0.2, 2.0),
+                log_uniform(rng, 0.2, 2.0),
+                log_uniform(rng, 0.2, 2.0),
+            );
             (BoxSdf { c, h }, Cuboid::new(c, h).unwrap(), h.max_element())
         },
         0x5EED_C702,
@@ -1603,16 +1940,24 @@ fn known_answers_and_bounds() {
         };
         let axis = unit_vector(&mut rng);
         let cone = Cone::enclosing(&region, axis, log_uniform(&mut rng, 0.02, 1.2));
-        for (name, s) in [("capsule", &cap as &dyn Shape), ("cylinder", &cyl as &dyn Shape)] {
+        for (name, s) in [
+            ("capsule", &cap as &dyn Shape),
+            ("cylinder", &cyl as &dyn Shape),
+        ] {
             // Rays from the apex inside the cone: a hit must be no nearer than the bound.
             let bound = s.cone_distance_bound(&cone);
             let lb = s.distance_lower_bound(&region);
             for j in 0..16 {
                 let u = cone.sample_direction(j, 16);
                 if let Some(h) = s.cast_local_ray(cone.apex, u, f32::INFINITY) {
-                    let b = bound
-                        .unwrap_or_else(|| panic!("{name}: cone {cone:?} reaches the shape, bound None"));
-                    assert!(b <= h.toi * (1.0 + 1e-5) + 1e-5, "{name}: bound {b} beyond a hit at {}", h.toi);
+                    let b = bound.unwrap_or_else(|| {
+                        panic!("{name}: cone {cone:?} reaches the shape, bound None")
+                    });
+                    assert!(
+                        b <= h.toi * (1.0 + 1e-5) + 1e-5,
+                        "{name}: bound {b} beyond a hit at {}",
+                        h.toi
+                    );
                 }
             }
             // Points of the region: none closer than the position bound.
@@ -1628,20 +1973,40 @@ fn known_answers_and_bounds() {
     // Height field known answers and errors.
     let heights = [0.0, 1.0, 2.0, 0.0, 1.0, 2.0];
     let hf = HeightField::new(&heights, 3, 2, Vec3::ZERO, Vec2::ONE, 1.0).unwrap();
-    let h = hf.cast_local_ray(Vec3::new(-1.0, -0.5, 0.5), Vec3::X, 10.0).unwrap();
+    let h = hf
+        .cast_local_ray(Vec3::new(-1.0, -0.5, 0.5), Vec3::X, 10.0)
+        .unwrap();
     assert_eq!((h.toi, h.normal), (1.0, Vec3::NEG_X)); // the side wall
-    let h = hf.cast_local_ray(Vec3::new(-1.0, 0.5, 0.5), Vec3::X, 10.0).unwrap();
+    let h = hf
+        .cast_local_ray(Vec3::new(-1.0, 0.5, 0.5), Vec3::X, 10.0)
+        .unwrap();
     assert!((h.toi - 1.5).abs() < 1e-6, "{h:?}"); // over the wall, onto the ramp
-    let h = hf.cast_local_ray(Vec3::new(0.5, -5.0, 0.5), Vec3::Y, 10.0).unwrap();
+    let h = hf
+        .cast_local_ray(Vec3::new(0.5, -5.0, 0.5), Vec3::Y, 10.0)
+        .unwrap();
     assert_eq!((h.toi, h.normal), (4.0, Vec3::NEG_Y)); // the bottom
-    assert!(hf.cast_local_ray(Vec3::new(-1.0, 0.5, 0.5), Vec3::NEG_X, 10.0).is_none());
-    assert_eq!(hf.cast_local_ray(Vec3::new(1.5, 0.0, 0.5), Vec3::Y, 1.0).unwrap().toi, 0.0);
+    assert!(hf
+        .cast_local_ray(Vec3::new(-1.0, 0.5, 0.5), Vec3::NEG_X, 10.0)
+        .is_none());
+    assert_eq!(
+        hf.cast_local_ray(Vec3::new(1.5, 0.0, 0.5), Vec3::Y, 1.0)
+            .unwrap()
+            .toi,
+        0.0
+    );
     assert!(HeightField::new(&heights, 3, 2, Vec3::ZERO, Vec2::new(1.0, 0.0), 1.0).is_err());
     assert!(HeightField::new(&heights, 3, 2, Vec3::ZERO, Vec2::ONE, 0.0).is_err());
-    assert!(HeightField::new(&[0.0, f32::NAN, 0.0, 0.0], 2, 2, Vec3::ZERO, Vec2::ONE, 1.0).is_err());
+    assert!(
+        HeightField::new(&[0.0, f32::NAN, 0.0, 0.0], 2, 2, Vec3::ZERO, Vec2::ONE, 1.0).is_err()
+    );
     // Never NaN out, never a panic.
     let nan = Vec3::splat(f32::NAN);
-    let shapes: [&dyn Shape; 4] = [&cap, &cyl, &hf, &Union::new(cap, Sphere::new(Vec3::ZERO, 1.0).unwrap())];
+    let shapes: [&dyn Shape; 4] = [
+        &cap,
+        &cyl,
+        &hf,
+        &Union::new(cap, Sphere::new(Vec3::ZERO, 1.0).unwrap()),
+    ];
     for s in shapes {
         for (o, d, m) in [
             (nan, Vec3::X, 1.0),

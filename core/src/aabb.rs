@@ -74,7 +74,9 @@ impl Aabb {
     #[inline]
     #[must_use]
     pub fn distance_to_aabb(&self, other: &Aabb) -> f32 {
-        let gap = (other.min - self.max).max(self.min - other.max).max(Vec3::ZERO);
+        let gap = (other.min - self.max)
+            .max(self.min - other.max)
+            .max(Vec3::ZERO);
         let gap = Vec3::select(gap.cmpeq(gap), gap, Vec3::ZERO); // NaN from inf - inf -> 0
         gap.length()
     }

@@ -51,7 +51,11 @@ impl Cone {
         let alpha = half_angle.clamp(MIN_HALF_ANGLE, PI);
         let c = region.center();
         if alpha >= FRAC_PI_2 {
-            return Cone { apex: c, axis, half_angle: alpha };
+            return Cone {
+                apex: c,
+                axis,
+                half_angle: alpha,
+            };
         }
         let (sin, cos) = Conversion::Precise.sin_cos(alpha);
         let cot = cos / sin;
@@ -64,7 +68,11 @@ impl Cone {
         }
         // Relative margin against rounding in the corner terms and the apex position.
         let s = s * (1.0 + 1.0e-5) + region.half_extents().length() * 1.0e-5;
-        Cone { apex: c - axis * s, axis, half_angle: alpha }
+        Cone {
+            apex: c - axis * s,
+            axis,
+            half_angle: alpha,
+        }
     }
 
     /// Whether the cone is at least a half-space wide (not convex: no useful bound).
@@ -125,7 +133,7 @@ impl Cone {
         let (b1, b2) = self.axis.any_orthonormal_pair();
         let alpha = self.half_angle.min(PI);
         let f = j as f32 / (count - 1) as f32; // (0, 1]
-        // Equal-area spacing in cos(angle) from the axis to the rim.
+                                               // Equal-area spacing in cos(angle) from the axis to the rim.
         let (_, cos_a) = Conversion::Precise.sin_cos(alpha);
         let cos_t = 1.0 - (1.0 - cos_a) * f;
         let sin_t = libm::sqrtf((1.0 - cos_t * cos_t).max(0.0));

@@ -135,8 +135,7 @@ fn rescale(v: Vec3) -> Vec3 {
 #[inline]
 fn atan_unit(t: f32) -> f32 {
     let t2 = t * t;
-    t * (0.999_866
-        + t2 * (-0.330_299_5 + t2 * (0.180_141 + t2 * (-0.085_133 + t2 * 0.020_835_1))))
+    t * (0.999_866 + t2 * (-0.330_299_5 + t2 * (0.180_141 + t2 * (-0.085_133 + t2 * 0.020_835_1))))
 }
 
 /// Polynomial `atan2`: octant reduction with one division, then [`atan_unit`].
@@ -290,7 +289,10 @@ mod tests {
         for c in [Conversion::Precise, Conversion::Fast] {
             for v in specials {
                 let s = c.to_spherical(v);
-                assert!(s.azimuth.is_finite() && s.elevation.is_finite(), "{v:?} {c:?}");
+                assert!(
+                    s.azimuth.is_finite() && s.elevation.is_finite(),
+                    "{v:?} {c:?}"
+                );
                 let u = c.from_spherical(s);
                 assert!(u.is_finite());
                 if v != Vec3::ZERO {
@@ -358,7 +360,10 @@ mod sweep {
         assert!(fast <= FAST_MAX_ANGLE_ERROR, "fast {fast}");
         assert!(precise <= PRECISE_MAX_ANGLE_ERROR, "precise {precise}");
         // The bound is not loose by more than a few times the measurement.
-        assert!(fast > FAST_MAX_ANGLE_ERROR / 4.0, "fast {fast}: tighten the bound");
+        assert!(
+            fast > FAST_MAX_ANGLE_ERROR / 4.0,
+            "fast {fast}: tighten the bound"
+        );
     }
 
     #[test]
@@ -367,7 +372,9 @@ mod sweep {
         for i in 0..200_001 {
             let a = -50.0 + 100.0 * i as f32 / 200_000.0;
             let (s, c) = Conversion::Fast.sin_cos(a);
-            worst = worst.max((s - libm::sinf(a)).abs()).max((c - libm::cosf(a)).abs());
+            worst = worst
+                .max((s - libm::sinf(a)).abs())
+                .max((c - libm::cosf(a)).abs());
         }
         std::println!("fast sin/cos max error {worst:e}");
         assert!(worst < 5.0e-6, "{worst}");

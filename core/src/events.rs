@@ -79,7 +79,11 @@ impl<'a> EventBuffer<'a> {
     /// An empty buffer over `slots`.
     #[must_use]
     pub fn new(slots: &'a mut [HitEvent]) -> Self {
-        EventBuffer { slots, len: 0, dropped: 0 }
+        EventBuffer {
+            slots,
+            len: 0,
+            dropped: 0,
+        }
     }
 
     /// Forget every event (keeps the storage).

@@ -68,7 +68,11 @@ impl DirectionWindow {
         if !ok {
             return Err(ConfigError::InvalidWindow);
         }
-        Ok(DirectionWindow { frame, azimuth_half, elevation_half })
+        Ok(DirectionWindow {
+            frame,
+            azimuth_half,
+            elevation_half,
+        })
     }
 
     /// The frame the angles are measured in.
@@ -105,13 +109,8 @@ impl DirectionWindow {
 /// let g = Grid::<16, 16, 0, 32, 16>::new(b, w, Conversion::Precise);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Grid<
-    const NX: usize,
-    const NY: usize,
-    const NZ: usize,
-    const NU: usize,
-    const NV: usize,
-> {
+pub struct Grid<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>
+{
     bounds: Aabb,
     cell: Vec3,
     inv_cell: Vec3,
@@ -134,7 +133,10 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
     Grid<NX, NY, NZ, NU, NV>
 {
     const VALID: () = {
-        assert!(NX > 0 && NY > 0 && NZ > 0, "position dimensions must be non-zero");
+        assert!(
+            NX > 0 && NY > 0 && NZ > 0,
+            "position dimensions must be non-zero"
+        );
         assert!(NU > 0 && NV > 0, "direction dimensions must be non-zero");
         assert!(
             (NX as u128) * (NY as u128) * (NZ as u128) * (NU as u128) * (NV as u128)
@@ -247,7 +249,10 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
         let y = magic_floor(f.y);
         let z = magic_floor(f.z);
         let inside = (x < NX as u32) & (y < NY as u32) & (z < NZ as u32);
-        (inside, x.wrapping_add((NX as u32).wrapping_mul(y.wrapping_add((NY as u32).wrapping_mul(z)))))
+        (
+            inside,
+            x.wrapping_add((NX as u32).wrapping_mul(y.wrapping_add((NY as u32).wrapping_mul(z)))),
+        )
     }
 
     /// The spherical angles of `v` in the window's frame (with the grid's conversion).
@@ -274,8 +279,16 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
     pub fn direction_cell_of(&self, s: Spherical) -> Option<u32> {
         let u = (s.azimuth - self.az_min) * self.inv_daz;
         let w = (s.elevation - self.el_min) * self.inv_del;
-        let u = if self.full_azimuth { u.clamp(0.0, NU as f32) } else { u };
-        let w = if self.window.elevation_half >= FRAC_PI_2 { w.clamp(0.0, NV as f32) } else { w };
+        let u = if self.full_azimuth {
+            u.clamp(0.0, NU as f32)
+        } else {
+            u
+        };
+        let w = if self.window.elevation_half >= FRAC_PI_2 {
+            w.clamp(0.0, NV as f32)
+        } else {
+            w
+        };
         if u >= 0.0 && w >= 0.0 && u <= NU as f32 && w <= NV as f32 {
             let iu = (u as u32).min(NU as u32 - 1);
             let iv = (w as u32).min(NV as u32 - 1);
@@ -316,8 +329,14 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
         let az0 = self.az_min + iu * self.daz;
         let el0 = self.el_min + iv * self.del;
         let el1 = el0 + self.del;
-        let center = Spherical { azimuth: az0 + 0.5 * self.daz, elevation: el0 + 0.5 * self.del };
-        let axis = self.window.frame.from_spherical(center, Conversion::Precise);
+        let center = Spherical {
+            azimuth: az0 + 0.5 * self.daz,
+            elevation: el0 + 0.5 * self.del,
+        };
+        let axis = self
+            .window
+            .frame
+            .from_spherical(center, Conversion::Precise);
         let cmax = if el0 <= 0.0 && el1 >= 0.0 {
             1.0
         } else {

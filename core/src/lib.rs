@@ -8,7 +8,8 @@
 //!
 //! The crate is `#![no_std]`, allocation-free (every table is caller storage:
 //! [`Storage`], [`FixedStorage`]), free of `unsafe`, and deterministic: the same inputs give
-//! the same bits on every run and platform (scalar `Vec3` math, no fused multiply-add,
+//! the same bits on every run, thread count and platform (the contract, with what breaks it,
+//! is `docs/determinism.md` in the repository) (scalar `Vec3` math, no fused multiply-add,
 //! `libm` for transcendental functions, stable orderings). No function of the public API
 //! panics; bad parameters are errors ([`ShapeError`], [`ConfigError`], [`StepError`]) and bad
 //! particle state (NaN, infinities) is counted and left alone.
@@ -89,7 +90,9 @@ pub use error::{ConfigError, ShapeError, StepError};
 pub use events::{EventBuffer, EventSink, HitEvent, NoEvents};
 pub use grid::{DirectionWindow, Grid, PaperGrid};
 pub use particles::{integrate, Particles};
-pub use pipeline::{Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, Settings, MAX_OBJECTS, MAX_RAYS};
+pub use pipeline::{
+    Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, Settings, MAX_OBJECTS, MAX_RAYS,
+};
 pub use response::Response;
 pub use scene::{Collider, Scene};
 pub use stats::StepStats;

@@ -85,7 +85,11 @@ pub struct Settings {
 impl Default for Settings {
     /// Conservative culling, at most 4 bounces per step.
     fn default() -> Self {
-        Settings { culling: Culling::Conservative, max_bounces: 4, nearest_shortcut: true }
+        Settings {
+            culling: Culling::Conservative,
+            max_bounces: 4,
+            nearest_shortcut: true,
+        }
     }
 }
 
@@ -103,7 +107,11 @@ impl Settings {
     /// assert!(Settings::sampled(0, 0.1, 4).is_err());
     /// assert!(Settings::sampled(16, 1.0, 4).is_err());
     /// ```
-    pub fn sampled(rays: u32, error_factor: f32, max_bounces: u32) -> Result<Settings, ConfigError> {
+    pub fn sampled(
+        rays: u32,
+        error_factor: f32,
+        max_bounces: u32,
+    ) -> Result<Settings, ConfigError> {
         Settings::new(Culling::Sampled { rays, error_factor }, max_bounces)
     }
 
@@ -120,7 +128,11 @@ impl Settings {
         if max_bounces == 0 {
             return Err(ConfigError::InvalidBounces);
         }
-        Ok(Settings { culling, max_bounces, nearest_shortcut: true })
+        Ok(Settings {
+            culling,
+            max_bounces,
+            nearest_shortcut: true,
+        })
     }
 
     /// The culling mode.
@@ -210,7 +222,10 @@ pub struct ExactWork {
 }
 
 impl ExactWork {
-    const FALLBACK: ExactWork = ExactWork { slot: u32::MAX, travel: f32::INFINITY };
+    const FALLBACK: ExactWork = ExactWork {
+        slot: u32::MAX,
+        travel: f32::INFINITY,
+    };
     /// Marks a single-object test; `travel` then holds the object index (exact in f32).
     const ONE: u32 = u32::MAX - 1;
 
@@ -277,8 +292,15 @@ pub struct Pipeline<
     stamp: u32,
 }
 
-impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>
-    Pipeline<'a, S, NX, NY, NZ, NU, NV>
+impl<
+        'a,
+        S: Scene,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+    > Pipeline<'a, S, NX, NY, NZ, NU, NV>
 {
     /// A pipeline. Computes the position table (O(position cells × objects)) and empties the
     /// cell table; allocation-free.
@@ -325,8 +347,11 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
                 let d = d * (1.0 - 1.0e-5);
                 d * d
             };
-            p.positions[pc] =
-                PositionEntry { near_sq: sq(first), second_sq: sq(second), nearest: nearest as u16 };
+            p.positions[pc] = PositionEntry {
+                near_sq: sq(first),
+                second_sq: sq(second),
+                nearest: nearest as u16,
+            };
         }
         p.clear_cells();
         Ok(p)
@@ -521,7 +546,11 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             let class = if pc == OUTSIDE {
                 self.classify_outside(pos, vel, stats)
             } else {
-                let cell = self.positions.get(pc as usize).copied().unwrap_or(PositionEntry::EMPTY);
+                let cell = self
+                    .positions
+                    .get(pc as usize)
+                    .copied()
+                    .unwrap_or(PositionEntry::EMPTY);
                 let d = *vel * frame.dt;
                 if self.settings.nearest_shortcut && d.length_squared() < cell.second_sq {
                     // Only the nearest object is within reach (and `d` is finite). The
@@ -560,7 +589,10 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             }
             self.stamp = 1;
         }
-        Ok(Frame { dt, stamp: self.stamp })
+        Ok(Frame {
+            dt,
+            stamp: self.stamp,
+        })
     }
 
     /// Step one particle within `frame`, adding to `stats` (`particles` included). Takes
@@ -620,7 +652,11 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
         let d = *velocity * frame.dt;
         let l2 = d.length_squared();
         if let Some(pc) = self.grid.position_cell(p) {
-            let cell = self.positions.get(pc as usize).copied().unwrap_or(PositionEntry::EMPTY);
+            let cell = self
+                .positions
+                .get(pc as usize)
+                .copied()
+                .unwrap_or(PositionEntry::EMPTY);
             if l2 < cell.near_sq {
                 stats.particles += 1;
                 stats.far += 1;
@@ -674,7 +710,10 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             // the first pass of `step_slice`, so both count a particle alike.)
             stats.particles += 1;
             stats.nearest_only += 1;
-            return Class::Exact(ExactWork { slot: ExactWork::ONE, travel: f32::from(cell.nearest) });
+            return Class::Exact(ExactWork {
+                slot: ExactWork::ONE,
+                travel: f32::from(cell.nearest),
+            });
         }
         if v == Vec3::ZERO {
             stats.particles += 1;
@@ -706,7 +745,10 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             return Class::Done;
         }
         stats.candidates += 1;
-        Class::Exact(ExactWork { slot: if e.all { u32::MAX } else { slot as u32 }, travel })
+        Class::Exact(ExactWork {
+            slot: if e.all { u32::MAX } else { slot as u32 },
+            travel,
+        })
     }
 
     /// The exact test and response of a particle [`Pipeline::classify`] returned as
@@ -744,7 +786,10 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
                 Some(e) => {
                     let start = e.start as usize;
                     let list = self.pool.get(start..start + e.len as usize).unwrap_or(&[]);
-                    FirstTest::Listed { list, travel: work.travel }
+                    FirstTest::Listed {
+                        list,
+                        travel: work.travel,
+                    }
                 }
             }
         };
@@ -834,7 +879,10 @@ impl<'a, S: Scene, const NX: usize, const NY: usize, const NZ: usize, const NU: 
             };
             t_min = t_min.min(threshold);
             if self.pool_used < self.pool.len() && count < u16::MAX as usize {
-                self.pool[self.pool_used] = PoolEntry { threshold, object: k as u16 };
+                self.pool[self.pool_used] = PoolEntry {
+                    threshold,
+                    object: k as u16,
+                };
                 self.pool_used += 1;
                 count += 1;
             } else {

@@ -5,12 +5,12 @@
 //! same state, every particle the accelerated path does not cull gets identical bits, and a
 //! culled particle differs only if the reference finds a hit for it (a *miss*).
 
+use crate::events::{EventSink, NoEvents};
 use crate::particles::Particles;
 use crate::pipeline::check_dt;
 use crate::response::{resolve, FirstTest};
 use crate::scene::Scene;
 use crate::stats::StepStats;
-use crate::events::{EventSink, NoEvents};
 use crate::StepError;
 
 /// Advance every particle by `dt`, testing every particle against every object.
@@ -52,7 +52,12 @@ pub fn step_with_events<S: Scene + ?Sized, E: EventSink>(
     let mut stats = StepStats::default();
     let (mut misses, mut invalid) = (0u64, 0u64);
     let tests_per_miss = scene.len() as u64;
-    for (i, (p, v)) in particles.position.iter_mut().zip(particles.velocity.iter_mut()).enumerate() {
+    for (i, (p, v)) in particles
+        .position
+        .iter_mut()
+        .zip(particles.velocity.iter_mut())
+        .enumerate()
+    {
         // The common case inline: a finite first segment that hits nothing.
         let d = *v * dt;
         let end = *p + d;
@@ -94,7 +99,16 @@ pub fn step_one<S: Scene + ?Sized>(
     max_bounces: u32,
     stats: &mut StepStats,
 ) {
-    step_one_with(scene, 0, position, velocity, dt, max_bounces, stats, &mut NoEvents);
+    step_one_with(
+        scene,
+        0,
+        position,
+        velocity,
+        dt,
+        max_bounces,
+        stats,
+        &mut NoEvents,
+    );
 }
 
 /// [`step_one`] for particle `index`, reporting its hits to `events`.
@@ -117,7 +131,17 @@ pub fn step_one_with<S: Scene + ?Sized, E: EventSink>(
     }
     stats.out_of_bounds += 1;
     let all = |_, _| FirstTest::All;
-    let r = resolve(scene, *position, *velocity, dt, FirstTest::All, all, max_bounces, index, events);
+    let r = resolve(
+        scene,
+        *position,
+        *velocity,
+        dt,
+        FirstTest::All,
+        all,
+        max_bounces,
+        index,
+        events,
+    );
     *position = r.position;
     *velocity = r.velocity;
     stats.object_tests += u64::from(r.tests);

@@ -33,7 +33,10 @@ pub struct Response {
 impl Default for Response {
     /// Restitution 0.5, no friction.
     fn default() -> Self {
-        Response { restitution: 0.5, friction: 0.0 }
+        Response {
+            restitution: 0.5,
+            friction: 0.0,
+        }
     }
 }
 
@@ -51,7 +54,10 @@ impl Response {
             && (0.0..=1.0).contains(&restitution)
             && friction >= 0.0;
         if ok {
-            Ok(Response { restitution, friction })
+            Ok(Response {
+                restitution,
+                friction,
+            })
         } else {
             Err(ShapeError::InvalidMaterial)
         }
@@ -97,7 +103,10 @@ pub(crate) enum FirstTest<'a> {
     /// No object is within reach.
     Nothing,
     /// Only the listed objects whose threshold is at most the particle's travel.
-    Listed { list: &'a [crate::storage::PoolEntry], travel: f32 },
+    Listed {
+        list: &'a [crate::storage::PoolEntry],
+        travel: f32,
+    },
 }
 
 /// Result of resolving one particle.
@@ -176,7 +185,12 @@ pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink, L: Fn(Vec3, Vec3) -> Firs
         let d = v * remaining;
         match first_hit(scene, p, d, which, &mut tests) {
             None => {
-                return Resolved { position: p + d, velocity: v, hits, tests };
+                return Resolved {
+                    position: p + d,
+                    velocity: v,
+                    hits,
+                    tests,
+                };
             }
             Some((k, h)) => {
                 let x = p + d * h.toi;
@@ -198,7 +212,12 @@ pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink, L: Fn(Vec3, Vec3) -> Firs
                 remaining *= 1.0 - h.toi;
                 which = later(p, v * remaining);
                 if hits >= max_bounces || !(remaining > 0.0) {
-                    return Resolved { position: p, velocity: v, hits, tests };
+                    return Resolved {
+                        position: p,
+                        velocity: v,
+                        hits,
+                        tests,
+                    };
                 }
             }
         }

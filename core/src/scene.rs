@@ -61,7 +61,13 @@ pub trait Scene {
     /// is reported as `base + k`. Returns the number of objects tested. The default loops over
     /// [`Scene::cast_ray`]; collections override it to iterate without index dispatch.
     #[inline]
-    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+    fn sweep(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
         for k in 0..self.len() {
             if let Some(h) = self.cast_ray(k, origin, dir, 1.0) {
                 keep_earliest(best, base + k, h, dir);
@@ -92,7 +98,8 @@ impl<S: Shape> Scene for [Collider<S>] {
     }
     #[inline]
     fn distance_lower_bound(&self, object: usize, region: &Aabb) -> f32 {
-        self.get(object).map_or(f32::INFINITY, |c| c.shape.distance_lower_bound(region))
+        self.get(object)
+            .map_or(f32::INFINITY, |c| c.shape.distance_lower_bound(region))
     }
     #[inline]
     fn cone_distance_bound(&self, object: usize, cone: &Cone) -> Option<f32> {
@@ -100,10 +107,17 @@ impl<S: Shape> Scene for [Collider<S>] {
     }
     #[inline]
     fn response(&self, object: usize) -> Response {
-        self.get(object).map_or_else(Response::default, |c| c.response)
+        self.get(object)
+            .map_or_else(Response::default, |c| c.response)
     }
     #[inline]
-    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+    fn sweep(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
         for (k, c) in self.iter().enumerate() {
             if let Some(h) = c.shape.cast_local_ray(origin, dir, 1.0) {
                 keep_earliest(best, base + k, h, dir);
@@ -135,7 +149,13 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
         self.as_slice().response(object)
     }
     #[inline]
-    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+    fn sweep(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
         self.as_slice().sweep(base, origin, dir, best)
     }
 }
@@ -162,7 +182,13 @@ impl<T: Scene + ?Sized> Scene for &T {
         (**self).response(object)
     }
     #[inline]
-    fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+    fn sweep(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
         (**self).sweep(base, origin, dir, best)
     }
 }

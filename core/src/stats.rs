@@ -61,7 +61,12 @@ impl StepStats {
     #[inline]
     #[must_use]
     pub fn accounted(&self) -> u64 {
-        self.invalid + self.far + self.nearest_only + self.culled + self.candidates + self.fallbacks()
+        self.invalid
+            + self.far
+            + self.nearest_only
+            + self.culled
+            + self.candidates
+            + self.fallbacks()
     }
 
     /// Add `other`'s counters to `self` (order-independent).

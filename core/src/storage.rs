@@ -34,7 +34,11 @@ pub struct PositionEntry {
 
 impl PositionEntry {
     /// An unused entry, for initialising storage.
-    pub const EMPTY: PositionEntry = PositionEntry { near_sq: 0.0, second_sq: 0.0, nearest: 0 };
+    pub const EMPTY: PositionEntry = PositionEntry {
+        near_sq: 0.0,
+        second_sq: 0.0,
+        nearest: 0,
+    };
 }
 
 impl Default for PositionEntry {
@@ -94,7 +98,10 @@ pub struct PoolEntry {
 
 impl PoolEntry {
     /// An unused entry, for initialising storage.
-    pub const EMPTY: PoolEntry = PoolEntry { threshold: 0.0, object: 0 };
+    pub const EMPTY: PoolEntry = PoolEntry {
+        threshold: 0.0,
+        object: 0,
+    };
 
     /// The object index.
     #[inline]
@@ -123,7 +130,11 @@ impl<'a> Storage<'a> {
     /// Storage from caller slices; `near` must hold at least `Grid::POSITION_CELLS` values
     /// (checked by [`crate::Pipeline::new`]). Their contents are overwritten.
     #[must_use]
-    pub fn new(near: &'a mut [PositionEntry], cells: &'a mut [CellEntry], pool: &'a mut [PoolEntry]) -> Self {
+    pub fn new(
+        near: &'a mut [PositionEntry],
+        cells: &'a mut [CellEntry],
+        pool: &'a mut [PoolEntry],
+    ) -> Self {
         Storage { near, cells, pool }
     }
 
@@ -164,7 +175,8 @@ impl<const P: usize, const C: usize, const L: usize> FixedStorage<P, C, L> {
     }
 
     /// Bytes this storage occupies.
-    pub const BYTES: usize = P * core::mem::size_of::<PositionEntry>() + C * core::mem::size_of::<CellEntry>() + L * 8;
+    pub const BYTES: usize =
+        P * core::mem::size_of::<PositionEntry>() + C * core::mem::size_of::<CellEntry>() + L * 8;
 }
 
 impl<const P: usize, const C: usize, const L: usize> Default for FixedStorage<P, C, L> {

@@ -3,8 +3,8 @@
 
 use super::csg::{convex_spans, RaySpans, SpanList};
 use super::geom::{
-    ball_roots, center_bound, checked_hit, closest_on_segment, pad_box, quadratic_roots, slab_interval,
-    unit_scale,
+    ball_roots, center_bound, checked_hit, closest_on_segment, pad_box, quadratic_roots,
+    slab_interval, unit_scale,
 };
 use super::{finite3, RayHit, Shape};
 use crate::aabb::Aabb;
@@ -96,7 +96,8 @@ impl Capsule {
         n.try_normalize().unwrap_or_else(|| {
             // On the axis: any direction perpendicular to it.
             let ab = self.b - self.a;
-            ab.try_normalize().map_or(fallback, |e| e.any_orthonormal_vector())
+            ab.try_normalize()
+                .map_or(fallback, |e| e.any_orthonormal_vector())
         })
     }
 
@@ -152,7 +153,10 @@ impl Shape for Capsule {
         let r2 = self.radius * self.radius;
         let off = self.axis_offset(origin);
         if off.length_squared() <= r2 {
-            return Some(RayHit { toi: 0.0, normal: self.normal_at(origin, Vec3::Y) });
+            return Some(RayHit {
+                toi: 0.0,
+                normal: self.normal_at(origin, Vec3::Y),
+            });
         }
         let hit = self.line_interval(origin, dir).and_then(|(t0, n0, t1, _)| {
             if t1 < 0.0 {
@@ -223,6 +227,13 @@ pub(crate) fn pieces(len: f32, radius: f32) -> u32 {
 
 impl RaySpans for Capsule {
     fn ray_spans(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> SpanList {
-        convex_spans(self, self.line_interval(origin, dir), origin, dir, t_min, t_max)
+        convex_spans(
+            self,
+            self.line_interval(origin, dir),
+            origin,
+            dir,
+            t_min,
+            t_max,
+        )
     }
 }

@@ -65,7 +65,12 @@ pub struct Span {
 }
 
 impl Span {
-    const EMPTY: Span = Span { enter: 0.0, exit: 0.0, enter_normal: Vec3::ZERO, exit_normal: Vec3::ZERO };
+    const EMPTY: Span = Span {
+        enter: 0.0,
+        exit: 0.0,
+        enter_normal: Vec3::ZERO,
+        exit_normal: Vec3::ZERO,
+    };
 }
 
 /// A sorted list of disjoint spans, at most [`MAX_SPANS`] of them, exact for
@@ -82,7 +87,11 @@ impl SpanList {
     #[inline]
     #[must_use]
     pub const fn empty(complete_until: f32) -> SpanList {
-        SpanList { items: [Span::EMPTY; MAX_SPANS], len: 0, complete: complete_until }
+        SpanList {
+            items: [Span::EMPTY; MAX_SPANS],
+            len: 0,
+            complete: complete_until,
+        }
     }
 
     /// Append a span after the last one. Spans must be pushed in order, not overlapping the
@@ -198,7 +207,12 @@ pub(crate) fn convex_spans<S: Shape + ?Sized>(
         let n = shape.cast_local_ray(p, dir, 0.0).map_or(n0, |h| h.normal);
         (t_min, n)
     };
-    list.push(Span { enter, exit: t1.min(t_max), enter_normal, exit_normal: n1 });
+    list.push(Span {
+        enter,
+        exit: t1.min(t_max),
+        enter_normal,
+        exit_normal: n1,
+    });
     list
 }
 
@@ -225,7 +239,11 @@ impl Op {
 #[inline]
 fn boundary(l: &SpanList, k: usize) -> Option<(f32, bool, Vec3)> {
     let s = l.as_slice().get(k / 2)?;
-    Some(if k % 2 == 0 { (s.enter, true, s.enter_normal) } else { (s.exit, false, s.exit_normal) })
+    Some(if k.is_multiple_of(2) {
+        (s.enter, true, s.enter_normal)
+    } else {
+        (s.exit, false, s.exit_normal)
+    })
 }
 
 /// The spans of `op(a, b)` on `[t_min, t_max]`: a merge of both lists' boundaries in
@@ -265,7 +283,12 @@ fn combine(a: &SpanList, b: &SpanList, op: Op, t_min: f32, t_max: f32) -> SpanLi
                 // Regularised: a zero-length span (touching solids, coincident surfaces such
                 // as `A − A`) has no volume and is dropped, unless the query itself is a point.
                 if t > t0 || !(t_max > t_min) {
-                    let span = Span { enter: t0, exit: t, enter_normal: n0, exit_normal: normal };
+                    let span = Span {
+                        enter: t0,
+                        exit: t,
+                        enter_normal: n0,
+                        exit_normal: normal,
+                    };
                     if !out.push(span) && out.complete < complete {
                         return out;
                     }
@@ -276,17 +299,30 @@ fn combine(a: &SpanList, b: &SpanList, op: Op, t_min: f32, t_max: f32) -> SpanLi
     }
     if let Some((t0, n0)) = open {
         // Still inside where the operands stop being exact: the span runs to there.
-        out.push(Span { enter: t0, exit: complete, enter_normal: n0, exit_normal: Vec3::ZERO });
+        out.push(Span {
+            enter: t0,
+            exit: complete,
+            enter_normal: n0,
+            exit_normal: Vec3::ZERO,
+        });
     }
     out
 }
 
 /// First entry of a CSG solid from its spans, resuming past truncated lists.
-fn first_entry<S: RaySpans + ?Sized>(s: &S, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+fn first_entry<S: RaySpans + ?Sized>(
+    s: &S,
+    origin: Vec3,
+    dir: Vec3,
+    max_toi: f32,
+) -> Option<RayHit> {
     if !(max_toi >= 0.0) {
         // Only an inside origin can hit.
         let l = s.ray_spans(origin, dir, 0.0, 0.0);
-        return l.first().filter(|f| f.enter == 0.0).and_then(|f| hit(f, dir, 0.0));
+        return l
+            .first()
+            .filter(|f| f.enter == 0.0)
+            .and_then(|f| hit(f, dir, 0.0));
     }
     let mut t_min = 0.0_f32;
     for _ in 0..MAX_RESUMES {
@@ -492,8 +528,11 @@ impl RaySpans for Cuboid {
                 }
             }
         }
-        let iv =
-            if ok && lo <= hi && lo.is_finite() && hi.is_finite() { Some((lo, n0, hi, n1)) } else { None };
+        let iv = if ok && lo <= hi && lo.is_finite() && hi.is_finite() {
+            Some((lo, n0, hi, n1))
+        } else {
+            None
+        };
         convex_spans(self, iv, origin, dir, t_min, t_max)
     }
 }

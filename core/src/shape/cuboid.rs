@@ -34,7 +34,11 @@ impl Cuboid {
         if !bounds.is_finite() {
             return Err(ShapeError::NonFinite);
         }
-        Ok(Cuboid { center, half, bounds })
+        Ok(Cuboid {
+            center,
+            half,
+            bounds,
+        })
     }
 
     /// A box from its two corners; `min < max` on every axis.
@@ -96,7 +100,10 @@ impl Shape for Cuboid {
                 let (axis, _) = min_axis(self.half - e.abs());
                 let mut normal = Vec3::ZERO;
                 normal[axis] = if e[axis] < 0.0 { -1.0 } else { 1.0 };
-                return Some(RayHit { toi: max_toi, normal });
+                return Some(RayHit {
+                    toi: max_toi,
+                    normal,
+                });
             }
         }
         self.slabs(o, dir, max_toi)
@@ -154,7 +161,10 @@ impl Cuboid {
         }
         let mut normal = Vec3::ZERO;
         normal[enter_axis] = if dir[enter_axis] > 0.0 { -1.0 } else { 1.0 };
-        Some(RayHit { toi: t_enter, normal })
+        Some(RayHit {
+            toi: t_enter,
+            normal,
+        })
     }
 }
 

@@ -59,7 +59,13 @@ impl Cylinder {
         if !(length > 0.0) || !length.is_finite() {
             return Err(ShapeError::ZeroNormal);
         }
-        Ok(Cylinder { a, b, radius, axis, length })
+        Ok(Cylinder {
+            a,
+            b,
+            radius,
+            axis,
+            length,
+        })
     }
 
     /// Centre of the first cap.
@@ -165,7 +171,10 @@ impl Cylinder {
 impl Shape for Cylinder {
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
         if self.contains(origin) {
-            return Some(RayHit { toi: 0.0, normal: self.nearest_normal(origin) });
+            return Some(RayHit {
+                toi: 0.0,
+                normal: self.nearest_normal(origin),
+            });
         }
         let hit = self.line_interval(origin, dir).and_then(|(t0, n0, t1, _)| {
             if t1 < 0.0 {
@@ -187,7 +196,8 @@ impl Shape for Cylinder {
     fn local_aabb(&self) -> Aabb {
         let e = self.axis;
         let ext = (Vec3::ONE - e * e).max(Vec3::ZERO);
-        let ext = Vec3::new(libm::sqrtf(ext.x), libm::sqrtf(ext.y), libm::sqrtf(ext.z)) * self.radius;
+        let ext =
+            Vec3::new(libm::sqrtf(ext.x), libm::sqrtf(ext.y), libm::sqrtf(ext.z)) * self.radius;
         pad_box(self.a.min(self.b) - ext, self.a.max(self.b) + ext)
     }
 
@@ -224,6 +234,13 @@ impl Shape for Cylinder {
 
 impl RaySpans for Cylinder {
     fn ray_spans(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> SpanList {
-        convex_spans(self, self.line_interval(origin, dir), origin, dir, t_min, t_max)
+        convex_spans(
+            self,
+            self.line_interval(origin, dir),
+            origin,
+            dir,
+            t_min,
+            t_max,
+        )
     }
 }

@@ -24,7 +24,10 @@ pub(crate) fn checked_hit(toi: f32, normal: Vec3, fallback: Vec3, max_toi: f32) 
     if !(toi >= 0.0 && toi <= max_toi && toi.is_finite()) {
         return None;
     }
-    let normal = normal.try_normalize().or_else(|| fallback.try_normalize()).unwrap_or(Vec3::Y);
+    let normal = normal
+        .try_normalize()
+        .or_else(|| fallback.try_normalize())
+        .unwrap_or(Vec3::Y);
     Some(RayHit { toi, normal })
 }
 
@@ -33,7 +36,11 @@ pub(crate) fn checked_hit(toi: f32, normal: Vec3, fallback: Vec3, max_toi: f32) 
 #[inline]
 pub(crate) fn closest_on_segment(a: Vec3, ab: Vec3, p: Vec3) -> (f32, Vec3) {
     let l2 = ab.length_squared();
-    let s = if l2 > 0.0 { ((p - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let s = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let s = if s.is_nan() { 0.0 } else { s };
     (s, a + ab * s)
 }
@@ -73,7 +80,11 @@ pub(crate) fn quadratic_roots(a: f32, b: f32, c: f32) -> Option<(f32, f32)> {
 #[inline]
 pub(crate) fn slab_interval(oa: f32, ua: f32, lo: f32, hi: f32) -> Option<(f32, f32)> {
     if ua == 0.0 {
-        return if oa >= lo && oa <= hi { Some((f32::NEG_INFINITY, f32::INFINITY)) } else { None };
+        return if oa >= lo && oa <= hi {
+            Some((f32::NEG_INFINITY, f32::INFINITY))
+        } else {
+            None
+        };
     }
     let t0 = (lo - oa) / ua;
     let t1 = (hi - oa) / ua;

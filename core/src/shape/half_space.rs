@@ -75,14 +75,20 @@ impl HalfSpace {
         if !(toi >= 0.0) {
             return None;
         }
-        Some(RayHit { toi, normal: self.normal })
+        Some(RayHit {
+            toi,
+            normal: self.normal,
+        })
     }
 
     /// An origin inside (or NaN), or an unbounded ray.
     #[inline(never)]
     fn cast_rest(&self, s0: f32, dir: Vec3) -> Option<RayHit> {
         if s0 <= 0.0 {
-            return Some(RayHit { toi: 0.0, normal: self.normal });
+            return Some(RayHit {
+                toi: 0.0,
+                normal: self.normal,
+            });
         }
         let rate = self.normal.dot(dir);
         if !(rate < 0.0) || !(s0 > 0.0) {
@@ -92,7 +98,10 @@ impl HalfSpace {
         if !(toi >= 0.0) {
             return None;
         }
-        Some(RayHit { toi, normal: self.normal })
+        Some(RayHit {
+            toi,
+            normal: self.normal,
+        })
     }
 }
 

@@ -102,7 +102,16 @@ impl<'a> HeightField<'a> {
         if !size.is_finite() || !floor.is_finite() || !(floor < lo) {
             return Err(ShapeError::NonFinite);
         }
-        let hf = HeightField { heights, nx, nz, origin, cell: cell_size, size, floor, top: hi };
+        let hf = HeightField {
+            heights,
+            nx,
+            nz,
+            origin,
+            cell: cell_size,
+            size,
+            floor,
+            top: hi,
+        };
         if !hf.local_aabb().is_finite() {
             return Err(ShapeError::NonFinite);
         }
@@ -183,7 +192,11 @@ impl<'a> HeightField<'a> {
         } else {
             let h11 = self.h(ix + 1, iz + 1);
             let (sx, sz) = (h11 - h01, h11 - h10);
-            (h11 - sx * (1.0 - fx) - sz * (1.0 - fz), sx / self.cell.x, sz / self.cell.y)
+            (
+                h11 - sx * (1.0 - fx) - sz * (1.0 - fz),
+                sx / self.cell.x,
+                sz / self.cell.y,
+            )
         }
     }
 
@@ -245,7 +258,10 @@ impl<'a> HeightField<'a> {
     /// The local bounding box `[0, size.x] × [floor, top] × [0, size.y]`.
     #[inline]
     fn local_box(&self) -> (Vec3, Vec3) {
-        (Vec3::new(0.0, self.floor, 0.0), Vec3::new(self.size.x, self.top, self.size.y))
+        (
+            Vec3::new(0.0, self.floor, 0.0),
+            Vec3::new(self.size.x, self.top, self.size.y),
+        )
     }
 
     /// First entry of `o + t u` (local origin, `u` with largest component ±1) for an origin
@@ -270,7 +286,12 @@ impl<'a> HeightField<'a> {
         let mut iz = self.cell_of(p.z, self.cell.y, self.nz);
         if axis != usize::MAX && axis != 1 {
             // Entering through a side wall: a hit if the wall is solid there.
-            let (h, _, _) = self.plane_at(ix, iz, p.x.clamp(0.0, self.size.x), p.z.clamp(0.0, self.size.y));
+            let (h, _, _) = self.plane_at(
+                ix,
+                iz,
+                p.x.clamp(0.0, self.size.x),
+                p.z.clamp(0.0, self.size.y),
+            );
             if p.y <= h {
                 let mut n = Vec3::ZERO;
                 n[axis] = if u[axis] > 0.0 { -1.0 } else { 1.0 };
@@ -333,7 +354,15 @@ impl<'a> HeightField<'a> {
 
     /// First entry of the ray into the solid through the surface of cell `(ix, iz)` for
     /// `t ∈ [t0, t1]` (the ray is above the surface at `t0`).
-    fn cell_hit(&self, ix: usize, iz: usize, o: Vec3, u: Vec3, t0: f32, t1: f32) -> Option<(f32, Vec3)> {
+    fn cell_hit(
+        &self,
+        ix: usize,
+        iz: usize,
+        o: Vec3,
+        u: Vec3,
+        t0: f32,
+        t1: f32,
+    ) -> Option<(f32, Vec3)> {
         let (cx, cz) = (ix as f32 * self.cell.x, iz as f32 * self.cell.y);
         // Fractional cell coordinates and the diagonal function s = fx + fz - 1 at both ends.
         let frac = |t: f32| {
@@ -356,7 +385,11 @@ impl<'a> HeightField<'a> {
         for k in 0..pieces {
             let (ta, fxa, fza, ya) = cuts[k];
             let (tb, fxb, fzb, yb) = cuts[k + 1];
-            let lower = if k == 0 { s0 < 0.0 || (s0 == 0.0 && s1 < 0.0) } else { s1 < 0.0 };
+            let lower = if k == 0 {
+                s0 < 0.0 || (s0 == 0.0 && s1 < 0.0)
+            } else {
+                s1 < 0.0
+            };
             let (ha, sx, sz) = self.piece(ix, iz, lower, fxa, fza);
             let (hb, _, _) = self.piece(ix, iz, lower, fxb, fzb);
             let (ga, gb) = (ya - ha, yb - hb);
@@ -388,7 +421,10 @@ impl Shape for HeightField<'_> {
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
         let o = origin - self.origin;
         if self.contains_local(o) {
-            return Some(RayHit { toi: 0.0, normal: self.nearest_normal(o) });
+            return Some(RayHit {
+                toi: 0.0,
+                normal: self.nearest_normal(o),
+            });
         }
         let found = unit_scale(dir).and_then(|(u, m)| {
             let (t, n) = self.walk(o, u, max_toi * m)?;
@@ -400,7 +436,12 @@ impl Shape for HeightField<'_> {
         // A segment whose end point (as a particle computes it) is inside must hit.
         let end = origin + dir * max_toi;
         if self.contains(end) {
-            return checked_hit(max_toi, self.nearest_normal(end - self.origin), -dir, max_toi);
+            return checked_hit(
+                max_toi,
+                self.nearest_normal(end - self.origin),
+                -dir,
+                max_toi,
+            );
         }
         None
     }
@@ -436,7 +477,11 @@ impl Shape for HeightField<'_> {
             for ix in x0..=x1 {
                 let top = self.cells_top(ix, ix, iz, iz);
                 let cmin = Vec3::new(ix as f32 * self.cell.x, self.floor, iz as f32 * self.cell.y);
-                let cmax = Vec3::new((ix + 1) as f32 * self.cell.x, top, (iz + 1) as f32 * self.cell.y);
+                let cmax = Vec3::new(
+                    (ix + 1) as f32 * self.cell.x,
+                    top,
+                    (iz + 1) as f32 * self.cell.y,
+                );
                 let cb = pad_box(cmin + self.origin, cmax + self.origin);
                 best = best.min(cb.distance_to_aabb(region));
                 if best == 0.0 {

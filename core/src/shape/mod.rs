@@ -116,8 +116,12 @@ pub(crate) fn segment_misses_box(origin: Vec3, d: Vec3, b: &Aabb) -> bool {
     let end = origin + d;
     let lo = origin.min(end);
     let hi = origin.max(end);
-    (lo.x > b.max.x) | (lo.y > b.max.y) | (lo.z > b.max.z)
-        | (hi.x < b.min.x) | (hi.y < b.min.y) | (hi.z < b.min.z)
+    (lo.x > b.max.x)
+        | (lo.y > b.max.y)
+        | (lo.z > b.max.z)
+        | (hi.x < b.min.x)
+        | (hi.y < b.min.y)
+        | (hi.z < b.min.z)
 }
 
 /// Validate a finite vector.

@@ -111,7 +111,12 @@ impl<F: Sdf> SphereTraced<F> {
         if !b.min.cmple(b.max).all() {
             return Err(ShapeError::InvertedBox);
         }
-        Ok(SphereTraced { sdf, tolerance, max_steps: Self::DEFAULT_MAX_STEPS, bounds: b })
+        Ok(SphereTraced {
+            sdf,
+            tolerance,
+            max_steps: Self::DEFAULT_MAX_STEPS,
+            bounds: b,
+        })
     }
 
     /// The same shape with at most `steps` (at least 1) marching steps per ray.
@@ -159,7 +164,10 @@ impl<F: Sdf> Shape for SphereTraced<F> {
         }
         if d0 <= 0.0 {
             let n = self.gradient(origin, -dir.normalize_or(Vec3::Y));
-            return Some(RayHit { toi: 0.0, normal: n });
+            return Some(RayHit {
+                toi: 0.0,
+                normal: n,
+            });
         }
         let (u, m) = unit_scale(dir)?;
         let len = u.length(); // in [1, √3]
@@ -175,7 +183,11 @@ impl<F: Sdf> Shape for SphereTraced<F> {
             return None;
         }
         let mut t = lo;
-        let mut d = if lo == 0.0 { d0 } else { self.sdf.distance(origin + u * t) };
+        let mut d = if lo == 0.0 {
+            d0
+        } else {
+            self.sdf.distance(origin + u * t)
+        };
         for _ in 0..self.max_steps {
             if d.is_nan() {
                 return None;

@@ -94,7 +94,9 @@ impl Sphere {
         if !(toi >= 0.0) {
             return None;
         }
-        let normal = (w + dir * toi).try_normalize().unwrap_or(-dir.normalize_or(Vec3::Y));
+        let normal = (w + dir * toi)
+            .try_normalize()
+            .unwrap_or(-dir.normalize_or(Vec3::Y));
         Some(RayHit { toi, normal })
     }
 }

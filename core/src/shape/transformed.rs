@@ -116,9 +116,10 @@ impl<S: Shape> Shape for Transformed<S> {
         }
         let o = self.to_local(origin);
         let d = self.inverse * dir;
-        self.shape
-            .cast_local_ray(o, d, max_toi)
-            .map(|h| RayHit { toi: h.toi, normal: self.rotation * h.normal })
+        self.shape.cast_local_ray(o, d, max_toi).map(|h| RayHit {
+            toi: h.toi,
+            normal: self.rotation * h.normal,
+        })
     }
 
     #[inline]

@@ -31,7 +31,12 @@ pub struct BvhNode {
 
 impl BvhNode {
     /// A placeholder for storage that [`TriMesh::new`] overwrites.
-    pub const EMPTY: BvhNode = BvhNode { min: Vec3::ZERO, max: Vec3::ZERO, left: 0, right: LEAF };
+    pub const EMPTY: BvhNode = BvhNode {
+        min: Vec3::ZERO,
+        max: Vec3::ZERO,
+        left: 0,
+        right: LEAF,
+    };
 
     /// The node's (slightly padded) bounding box.
     #[inline]
@@ -144,7 +149,12 @@ impl Ray {
         };
         let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
         let sz = 1.0 / u[kz];
-        Ray { o, inv: Vec3::ONE / u, k: [kx, ky, kz], shear: Vec3::new(u[kx] * sz, u[ky] * sz, sz) }
+        Ray {
+            o,
+            inv: Vec3::ONE / u,
+            k: [kx, ky, kz],
+            shear: Vec3::new(u[kx] * sz, u[ky] * sz, sz),
+        }
     }
 
     /// Entry `t` of the ray into a node's box within `[lo, hi]`, with a small relative margin.
@@ -155,8 +165,18 @@ impl Ray {
         let near = t1.min(t2).max_element();
         let far = t1.max(t2).min_element();
         // Widen by a relative margin (infinite bounds stay infinite: no `inf - inf`).
-        let near = near * if near > 0.0 { 1.0 - 2.0e-6 } else { 1.0 + 2.0e-6 };
-        let far = far * if far > 0.0 { 1.0 + 2.0e-6 } else { 1.0 - 2.0e-6 };
+        let near = near
+            * if near > 0.0 {
+                1.0 - 2.0e-6
+            } else {
+                1.0 + 2.0e-6
+            };
+        let far = far
+            * if far > 0.0 {
+                1.0 + 2.0e-6
+            } else {
+                1.0 - 2.0e-6
+            };
         let (a, b) = (near.max(lo), far.min(hi));
         if a <= b {
             Some(a)
@@ -205,7 +225,11 @@ impl<'a> TriMesh<'a> {
         if !vertices.iter().all(|v| v.is_finite()) {
             return Err(ShapeError::NonFinite);
         }
-        if indices.iter().flatten().any(|&i| i as usize >= vertices.len()) {
+        if indices
+            .iter()
+            .flatten()
+            .any(|&i| i as usize >= vertices.len())
+        {
             return Err(ShapeError::IndexOutOfRange);
         }
         let needed = Self::nodes_needed(n);
@@ -217,13 +241,23 @@ impl<'a> TriMesh<'a> {
             for (i, (leaf, tri)) in leaves.iter_mut().zip(indices).enumerate() {
                 let [a, b, c] = tri.map(|k| vertices[k as usize]);
                 let bx = pad_box(a.min(b).min(c), a.max(b).max(c));
-                *leaf = BvhNode { min: bx.min, max: bx.max, left: i as u32, right: LEAF };
+                *leaf = BvhNode {
+                    min: bx.min,
+                    max: bx.max,
+                    left: i as u32,
+                    right: LEAF,
+                };
             }
             let mut next = 0usize;
             build(internal, leaves, 0, n, &mut next);
         }
         let shared: &'a [BvhNode] = nodes;
-        Ok(TriMesh { vertices, indices, nodes: &shared[..needed], mode })
+        Ok(TriMesh {
+            vertices,
+            indices,
+            nodes: &shared[..needed],
+            mode,
+        })
     }
 
     /// The borrowed vertices.
@@ -270,7 +304,10 @@ impl<'a> TriMesh<'a> {
 
     #[inline]
     fn node(&self, i: u32) -> BvhNode {
-        self.nodes.get(i as usize).copied().unwrap_or(BvhNode::EMPTY)
+        self.nodes
+            .get(i as usize)
+            .copied()
+            .unwrap_or(BvhNode::EMPTY)
     }
 
     #[inline]
@@ -454,8 +491,11 @@ impl<'a> TriMesh<'a> {
             }
             let dl = box_distance_sq(&self.node(n.left), p);
             let dr = box_distance_sq(&self.node(n.right), p);
-            let (first, second) =
-                if dl <= dr { ((n.left, dl), (n.right, dr)) } else { ((n.right, dr), (n.left, dl)) };
+            let (first, second) = if dl <= dr {
+                ((n.left, dl), (n.right, dr))
+            } else {
+                ((n.right, dr), (n.left, dl))
+            };
             for e in [second, first] {
                 if sp < STACK {
                     stack[sp] = e;
@@ -484,7 +524,13 @@ impl<'a> TriMesh<'a> {
 
 /// Build the subtree over `leaves[lo..hi]` and return its node index. Internal nodes take
 /// indices `0..n-1` in pre-order (from `next`); leaf `j` is node `n - 1 + j`.
-fn build(internal: &mut [BvhNode], leaves: &mut [BvhNode], lo: usize, hi: usize, next: &mut usize) -> u32 {
+fn build(
+    internal: &mut [BvhNode],
+    leaves: &mut [BvhNode],
+    lo: usize,
+    hi: usize,
+    next: &mut usize,
+) -> u32 {
     let base = internal.len();
     if hi - lo == 1 {
         return (base + lo) as u32;
@@ -507,7 +553,10 @@ fn build(internal: &mut [BvhNode], leaves: &mut [BvhNode], lo: usize, hi: usize,
     };
     let mid = lo + (hi - lo) / 2;
     leaves[lo..hi].select_nth_unstable_by(mid - lo, |p, q| {
-        let (cp, cq) = ((p.min[axis] + p.max[axis]) * 0.5, (q.min[axis] + q.max[axis]) * 0.5);
+        let (cp, cq) = (
+            (p.min[axis] + p.max[axis]) * 0.5,
+            (q.min[axis] + q.max[axis]) * 0.5,
+        );
         cp.total_cmp(&cq).then(p.left.cmp(&q.left))
     });
     let l = build(internal, leaves, lo, mid, next);
@@ -521,7 +570,12 @@ fn build(internal: &mut [BvhNode], leaves: &mut [BvhNode], lo: usize, hi: usize,
         }
     };
     let (a, b) = (get(l, internal, leaves), get(r, internal, leaves));
-    internal[me] = BvhNode { min: a.min.min(b.min), max: a.max.max(b.max), left: l, right: r };
+    internal[me] = BvhNode {
+        min: a.min.min(b.min),
+        max: a.max.max(b.max),
+        left: l,
+        right: r,
+    };
     me as u32
 }
 
@@ -580,7 +634,10 @@ impl Shape for TriMesh<'_> {
         }
         if self.mode == MeshMode::Solid && self.contains(origin) {
             let n = self.inside_normal(origin, -dir.normalize_or(Vec3::Y));
-            return Some(RayHit { toi: 0.0, normal: n });
+            return Some(RayHit {
+                toi: 0.0,
+                normal: n,
+            });
         }
         let (u, m) = unit_scale(dir)?;
         if !(max_toi >= 0.0) {
@@ -619,7 +676,11 @@ impl Shape for TriMesh<'_> {
             // The nearer child on top, so that it is visited first.
             let dl = self.node(n.left).aabb().distance_to_aabb(region);
             let dr = self.node(n.right).aabb().distance_to_aabb(region);
-            let order = if dr < dl { [n.left, n.right] } else { [n.right, n.left] };
+            let order = if dr < dl {
+                [n.left, n.right]
+            } else {
+                [n.right, n.left]
+            };
             for child in order {
                 if sp < STACK {
                     stack[sp] = child;
@@ -646,7 +707,8 @@ impl Shape for TriMesh<'_> {
         // the cone, so this bounds the solid too.
         let bound = |n: &BvhNode| {
             let b = n.aabb();
-            let m = cone.sphere_distance_bound(b.center(), b.half_extents().length() * (1.0 + 1.0e-6))?;
+            let m =
+                cone.sphere_distance_bound(b.center(), b.half_extents().length() * (1.0 + 1.0e-6))?;
             Some(m.max(b.distance_to_point(cone.apex)))
         };
         let mut best = f32::INFINITY;
