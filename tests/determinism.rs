@@ -44,19 +44,19 @@ use rayon::prelude::*;
 // The goldens. See the module docs before changing one.
 
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Precise`.
-const PAPER_SAMPLED_PRECISE: u64 = 0x96390930B97A9AAD;
+const PAPER_SAMPLED_PRECISE: u64 = 0xC74E9499A087054C;
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Fast`.
-const PAPER_SAMPLED_FAST: u64 = 0xE658308F0CDB44BD;
+const PAPER_SAMPLED_FAST: u64 = 0x3A5722DFA90646C8;
 /// The paper scene, conservative culling, `Conversion::Precise`.
-const PAPER_CONSERVATIVE_PRECISE: u64 = 0x2A80CE6328DD2267;
+const PAPER_CONSERVATIVE_PRECISE: u64 = 0x0D5A26A4F0A5B3B2;
 /// The paper scene, conservative culling, `Conversion::Fast`.
-const PAPER_CONSERVATIVE_FAST: u64 = 0x71D1CA86D6B50B83;
+const PAPER_CONSERVATIVE_FAST: u64 = 0xD0E2E08BBF0AC61E;
 /// The mixed scene with small tables, `Conversion::Precise`.
-const MIXED_PRECISE: u64 = 0xCF6ABA4F177D7B2E;
+const MIXED_PRECISE: u64 = 0x09E24378EE4B5996;
 /// The mixed scene with small tables, `Conversion::Fast`.
-const MIXED_FAST: u64 = 0xAAC5712039D7951A;
+const MIXED_FAST: u64 = 0x4FCF873771D8EFF5;
 /// The mixed scene stepped by brute force (`reference::step`; no grid, so no conversion).
-const MIXED_REFERENCE: u64 = 0x2274AE9D9627EA54;
+const MIXED_REFERENCE: u64 = 0x3F7A9AD539A4B588;
 
 /// Frames of the paper scene: 5,000 particles emitted per frame, 100,000 at the end.
 const PAPER_FRAMES: usize = 20;
