@@ -7,6 +7,7 @@
 /// Counters are `u64` and are sums over particles, so they are identical whatever the order
 /// or the thread count in which particles are processed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct StepStats {
     /// Particles handed to the step.
     pub particles: u64,

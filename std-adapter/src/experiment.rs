@@ -7,7 +7,7 @@
 //! like with like at any thread count.
 
 use crate::parallel::{reference_step, ParallelStepper, StepMode};
-use crate::report::{Counters, FrameReport};
+use crate::report::FrameReport;
 use crate::scenario::Plume;
 use glam::Vec3;
 use pentagrid::scene::Scene;
@@ -143,7 +143,7 @@ where
 
         let report = FrameReport::new(
             frame,
-            Counters::from(&step.stats),
+            step.stats,
             missed.len() as u64,
             step.total_ms,
             time_brute_ms,

@@ -34,63 +34,9 @@ pub const PHASES_HEADER: &str =
 particles,invalid,far,nearest_only,culled,candidates,out_of_bounds,out_of_window,over_capacity,\
 occupied_cells,new_cells,pool_overflows,object_tests,collisions,hits";
 
-/// The core's counters of one step ([`StepStats`]), serialisable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[allow(missing_docs)] // Each field is the `StepStats` field of the same name.
-pub struct Counters {
-    pub particles: u64,
-    pub invalid: u64,
-    pub far: u64,
-    pub nearest_only: u64,
-    pub culled: u64,
-    pub candidates: u64,
-    pub out_of_bounds: u64,
-    pub out_of_window: u64,
-    pub over_capacity: u64,
-    pub occupied_cells: u64,
-    pub new_cells: u64,
-    pub pool_overflows: u64,
-    pub object_tests: u64,
-    pub collisions: u64,
-    pub hits: u64,
-}
-
-impl From<&StepStats> for Counters {
-    fn from(s: &StepStats) -> Counters {
-        Counters {
-            particles: s.particles,
-            invalid: s.invalid,
-            far: s.far,
-            nearest_only: s.nearest_only,
-            culled: s.culled,
-            candidates: s.candidates,
-            out_of_bounds: s.out_of_bounds,
-            out_of_window: s.out_of_window,
-            over_capacity: s.over_capacity,
-            occupied_cells: s.occupied_cells,
-            new_cells: s.new_cells,
-            pool_overflows: s.pool_overflows,
-            object_tests: s.object_tests,
-            collisions: s.collisions,
-            hits: s.hits,
-        }
-    }
-}
-
-impl Counters {
-    /// Particles that took the exact path because of a grid limit.
-    #[must_use]
-    pub fn fallbacks(&self) -> u64 {
-        self.out_of_bounds + self.out_of_window + self.over_capacity
-    }
-
-    /// Particles given an exact test (the paper's "particles tested"), as
-    /// [`StepStats::tested`] counts them.
-    #[must_use]
-    pub fn tested(&self) -> u64 {
-        self.nearest_only + self.candidates + self.fallbacks()
-    }
-}
+/// The core's counters of one step: [`StepStats`] itself (serialisable through the core's
+/// `serde` feature), under the name the reports use.
+pub type Counters = StepStats;
 
 /// One frame of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
