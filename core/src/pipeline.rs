@@ -1,14 +1,18 @@
 //! The accelerated step: position cells, then 5-D cells and their cones, then exact tests.
 //!
 //! # Data flow, per particle
-//! 1. `d = v dt`; the position cell of `p` (a few arithmetic operations). Outside the bounds:
-//!    exact test against every object.
-//! 2. If `|d|` is below the cell's distance to every object (a 4-byte table read), the particle
-//!    just moves: `p += d`. In typical effects most particles stop here, without trigonometry
-//!    and without touching the cell table.
-//! 3. Otherwise its direction cell (spherical angles in the window's frame); outside the
+//! 1. `d = v dt`; the position cell of `p` (a few arithmetic operations, no division, no
+//!    float-to-int conversion). Outside the bounds: exact test against every object.
+//! 2. If `|d|` is below the cell's distance to every object (one read of the position table),
+//!    the particle just moves: `p += d`. In typical effects most particles stop here, in a
+//!    branch-free first pass over chunks of 256 particles, without trigonometry and without
+//!    touching the cell table.
+//! 3. If `|d|` reaches only the cell's nearest object (it is below the distance to every
+//!    other), the particle is tested exactly against that object alone: exact, and cheaper than
+//!    binning its direction ([`Settings::with_nearest_shortcut`] turns this off).
+//! 4. Otherwise its direction cell (spherical angles in the window's frame); outside the
 //!    window: exact test against every object.
-//! 4. The 5-D cell's entry in the cell table (a hash lookup). An entry holds, for each object
+//! 5. The 5-D cell's entry in the cell table (a hash lookup). An entry holds, for each object
 //!    the cell's cone can reach, the travel a particle of the cell needs to reach it:
 //!    `max(dist(box, object), m (1 - e) - d_far)`, where `m` is the distance from the cone's
 //!    apex to the object inside the cone (sampled or bounded, see [`Culling`]), `e` the error
@@ -28,6 +32,8 @@
 //! `|x - apex| <= |p - apex| + t <= d_far + |d|`; and `|d| >= dist(p, k) >= dist(box, k)`.
 //! Either bound being above `|d|` proves the particle cannot reach `k`. Thresholds are lowered
 //! by a relative 1e-5 to absorb rounding in `|d|`.
+//! The same distance bounds decide which objects the rest of a segment is tested against after
+//! a bounce (none, the nearest, or all), and the nearest-object shortcut of step 3.
 //!
 //! # Determinism and parallelism
 //! Each particle's result depends only on its own state, `dt`, and its cell's entry, which is
