@@ -6,9 +6,7 @@
 //! path. Every timed step starts from a clone of that state (not timed), with a pipeline
 //! whose cell table was filled by the frames before, as in a running effect.
 
-use criterion::{
-    criterion_group, criterion_main, BatchSize, BenchmarkGroup, Criterion, Throughput,
-};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pentagrid::{integrate, reference, Conversion, Settings};
 use pentagrid_benches::{
     conservative, leak, paper_pipeline, paper_state, sampled, PaperPipeline, State, MAX_BOUNCES,
@@ -17,24 +15,9 @@ use pentagrid_std::scenario::paper;
 use std::hint::black_box;
 use std::time::Duration;
 
-/// Time `step` on a fresh clone of `state`; the clone and the drop are not timed.
-fn bench_step<M: criterion::measurement::Measurement>(
-    group: &mut BenchmarkGroup<'_, M>,
-    id: &str,
-    state: &State,
-    mut step: impl FnMut(&mut State),
-) {
-    group.bench_function(id, |b| {
-        b.iter_batched(
-            || state.clone(),
-            |mut s| {
-                step(black_box(&mut s));
-                s
-            },
-            BatchSize::LargeInput,
-        );
-    });
-}
+#[path = "timed_step.rs"]
+mod timed_step;
+use timed_step::bench_step;
 
 /// One untimed step, printed, so the report shows where the particles went.
 fn warm(name: &str, pipeline: &mut PaperPipeline, state: &State) {

@@ -5,12 +5,10 @@
 //! Every timed step starts from a clone of the same seeded state (not timed); the pipelines'
 //! cell tables are filled by an untimed step first, as in a running effect.
 
-use criterion::{
-    criterion_group, criterion_main, BatchSize, BenchmarkGroup, Criterion, Throughput,
-};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pentagrid::{integrate, reference, Conversion, Settings};
 use pentagrid_benches::{
-    conservative, leak, sampled, scattered, sphere_pipeline, spheres, State, DT, MAX_BOUNCES,
+    conservative, leak, sampled, scattered, sphere_pipeline, spheres, DT, MAX_BOUNCES,
 };
 use std::hint::black_box;
 use std::time::Duration;
@@ -18,24 +16,9 @@ use std::time::Duration;
 /// Particles in the scene.
 const N: usize = 200_000;
 
-/// Time `step` on a fresh clone of `state`; the clone and the drop are not timed.
-fn bench_step<M: criterion::measurement::Measurement>(
-    group: &mut BenchmarkGroup<'_, M>,
-    id: &str,
-    state: &State,
-    mut step: impl FnMut(&mut State),
-) {
-    group.bench_function(id, |b| {
-        b.iter_batched(
-            || state.clone(),
-            |mut s| {
-                step(black_box(&mut s));
-                s
-            },
-            BatchSize::LargeInput,
-        );
-    });
-}
+#[path = "timed_step.rs"]
+mod timed_step;
+use timed_step::bench_step;
 
 fn bench(c: &mut Criterion) {
     let scene = leak(spheres::<64>(64));
