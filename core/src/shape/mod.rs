@@ -67,6 +67,34 @@ pub trait Shape {
     /// A box containing the solid, in the local frame. May be unbounded.
     fn local_aabb(&self) -> Aabb;
 
+    /// First contact of a sphere of `radius` (`>= 0`) whose centre moves along
+    /// `origin + t * dir`, `t ∈ [0, max_toi]`, with the solid: the ray query against the solid
+    /// grown by `radius` (its Minkowski sum with the ball). The normal is the outward unit
+    /// normal of the grown solid at the centre's contact point (the direction from the contact
+    /// point on the solid to the centre); a sphere that starts touching or overlapping the
+    /// solid hits at `t = 0`. With `radius == 0` it is [`Shape::cast_local_ray`], bit for bit.
+    ///
+    /// Shapes that implement it exactly say so with [`Shape::supports_radius`]; the default
+    /// ignores the radius (a point query), and a pipeline refuses a particle radius for a
+    /// scene holding such a shape.
+    #[inline]
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        let _ = radius;
+        self.cast_local_ray(origin, dir, max_toi)
+    }
+
+    /// Whether [`Shape::cast_local_sphere`] is exact for a radius above zero. Default `false`.
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        false
+    }
+
     /// A lower bound on the distance from any point of `region` to the solid (0 if they may
     /// touch). Used to cull whole position cells. Default: the box-to-bounding-box distance.
     #[inline]
@@ -98,6 +126,20 @@ impl<S: Shape + ?Sized> Shape for &S {
     #[inline]
     fn local_aabb(&self) -> Aabb {
         (**self).local_aabb()
+    }
+    #[inline]
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        (**self).cast_local_sphere(origin, dir, max_toi, radius)
+    }
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        (**self).supports_radius()
     }
     #[inline]
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
@@ -173,6 +215,20 @@ impl Shape for AnyShape {
     #[inline]
     fn local_aabb(&self) -> Aabb {
         any_dispatch!(self, s => s.local_aabb())
+    }
+    #[inline]
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        any_dispatch!(self, s => s.cast_local_sphere(origin, dir, max_toi, radius))
+    }
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        any_dispatch!(self, s => s.supports_radius())
     }
     #[inline]
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
