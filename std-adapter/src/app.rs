@@ -1,6 +1,7 @@
 //! The `pentagrid` program: command-line options, the `paper` and `run` commands, and the
 //! files they write.
 
+use crate::bench::{self, BenchOptions};
 use crate::experiment::{self, FrameView, Population};
 use crate::figures::{self, Camera, RenderInput};
 use crate::parallel::StepMode;
@@ -78,6 +79,35 @@ pub enum Command {
     /// list asks for (fig5-frameN.png).
     #[command(after_long_help = AFTER_HELP)]
     Run(RunArgs),
+    /// Time the paper scene and the game scene: accelerated, brute force and the floor.
+    ///
+    /// Prints, per scene, the median time per particle of one step for the accelerated path
+    /// (conservative culling, the default; and the paper's sampled culling), brute force
+    /// and the bare Euler step (the floor), and the ratios. The last line is
+    ///   summary: paper_vs_brute=X.XX game_vs_brute=X.XX game_vs_floor=X.XX
+    /// (brute-force time over accelerated time, per scene; accelerated time over the
+    /// floor's, game scene). Writes no file.
+    Bench(BenchArgs),
+}
+
+/// Options of `bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// A shorter run: 250,000 game particles instead of 1,000,000, 5 samples instead of 11.
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads (1: the core's single-threaded step; 0: one per core).
+    #[arg(long, short = 't', default_value_t = 1, value_name = "T")]
+    pub threads: usize,
+    /// Game particles, instead of the run's default.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=10_000_000))]
+    pub game_particles: Option<u32>,
+    /// Frames of the paper experiment before timing (5,000 particles each), instead of 40.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=400))]
+    pub paper_frames: Option<u32>,
+    /// Timed samples per variant, instead of the run's default.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub samples: Option<u32>,
 }
 
 /// Options of both commands.
@@ -226,6 +256,7 @@ where
     let result = match cli.command {
         Command::Paper(a) => run_paper(&a),
         Command::Run(a) => run_scene_file(&a),
+        Command::Bench(a) => run_bench(&a),
     };
     match result {
         Ok(summary) => {
@@ -237,6 +268,31 @@ where
             e.exit_code()
         }
     }
+}
+
+/// The `bench` command: prints each scene's figures; returns the summary line.
+pub fn run_bench(a: &BenchArgs) -> Result<String, AppError> {
+    let threads = if a.threads == 0 {
+        std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+    } else {
+        a.threads
+    };
+    let mut options = if a.quick {
+        BenchOptions::quick(threads)
+    } else {
+        BenchOptions::full(threads)
+    };
+    if let Some(n) = a.game_particles {
+        options.game_particles = n as usize;
+    }
+    if let Some(n) = a.paper_frames {
+        options.paper_frames = n as usize;
+    }
+    if let Some(n) = a.samples {
+        options.samples = n as usize;
+    }
+    let summary = bench::run(&options, &mut |line| say(line)).map_err(AppError::Failed)?;
+    Ok(summary.line())
 }
 
 /// Print a line on standard output; a closed pipe is not an error worth a panic.

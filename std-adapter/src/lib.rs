@@ -13,8 +13,10 @@
 #![deny(missing_docs)]
 
 pub mod app;
+pub mod bench;
 pub mod experiment;
 pub mod figures;
+pub mod game;
 pub mod parallel;
 pub mod report;
 pub mod scenario;
