@@ -21,7 +21,9 @@ use crate::parallel::{reference_step, ParallelStepper};
 use crate::scenario::paper;
 use glam::Vec3;
 use pentagrid::scene::Scene;
-use pentagrid::{integrate, reference, Conversion, PaperStorage, Particles, Pipeline, Settings};
+use pentagrid::{
+    integrate, reference, Conversion, PaperStorage, Particles, Pipeline, Settings, StepStats,
+};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -82,6 +84,8 @@ pub struct SceneTimes {
     pub brute: f64,
     /// Bare Euler step.
     pub floor: f64,
+    /// What the default accelerated step did in its first (untimed) step.
+    pub stats: StepStats,
 }
 
 impl SceneTimes {
@@ -222,10 +226,12 @@ where
     let parallel = options.threads > 1;
     // Fill the cell tables (untimed), as in a running effect.
     let (mut p, mut v) = state.clone();
-    let _ = conservative.step(
-        &mut Particles::new(&mut p, &mut v).expect("equal lengths"),
-        dt,
-    );
+    let stats = conservative
+        .step(
+            &mut Particles::new(&mut p, &mut v).expect("equal lengths"),
+            dt,
+        )
+        .unwrap_or_default();
     let (mut p, mut v) = state.clone();
     let _ = sampled.step(
         &mut Particles::new(&mut p, &mut v).expect("equal lengths"),
@@ -258,6 +264,7 @@ where
         sampled: t[1],
         brute: t[2],
         floor: t[3],
+        stats,
     }
 }
 
@@ -294,6 +301,18 @@ fn scene_lines(name: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     ] {
         say(&format!("  {label:<36} {ns:>9.2} ns  {:>9.3} ms", ms(ns)));
     }
+    let s = &t.stats;
+    let pc = |k: u64| 100.0 * k as f64 / s.particles.max(1) as f64;
+    say(&format!(
+        "  one step: far {:.1}%, nearest object only {:.1}%, 5-D cells {:.1}% ({:.1}% culled \
+         there), all objects {:.1}%; {:.2} exact tests per particle",
+        pc(s.far),
+        pc(s.nearest_only),
+        pc(s.culled + s.candidates),
+        pc(s.culled),
+        pc(s.fallbacks()),
+        s.object_tests as f64 / s.particles.max(1) as f64
+    ));
     say(&format!(
         "  accelerated vs brute force: {:.2}x faster (sampled: {:.2}x); accelerated / floor: {:.2}x",
         t.vs_brute(),
@@ -393,6 +412,7 @@ mod tests {
             sampled: 2.0,
             brute: 5.0,
             floor: 1.0,
+            stats: StepStats::default(),
         };
         let s = Summary { paper: t, game: t };
         assert_eq!(

@@ -54,8 +54,8 @@ pub type GameScene<'a> = (
     [Collider<TriMesh<'a>>; 1],
 );
 
-/// The game grid: 32 × 16 × 32 position cells of 4 × 3 × 4 m, times 32 × 16 directions.
-pub type GameGrid = Grid<32, 16, 32, 32, 16>;
+/// The game grid: 64 × 32 × 64 position cells of 2 × 1.5 × 2 m, times 32 × 16 directions.
+pub type GameGrid = Grid<64, 32, 64, 32, 16>;
 
 /// Position cells of [`GameGrid`] (the position table's length).
 pub const POSITION_CELLS: usize = GameGrid::POSITION_CELLS;
@@ -346,6 +346,64 @@ impl GameState {
             *v += GRAVITY * dt;
         }
     }
+
+    /// The emitters' side of a running effect: rain drops that hit something (slowed below
+    /// 7.5 m/s of fall) or drifted out of the world start again at the top, fountain drops
+    /// that came down to the ground leave the nozzle again, and smoke above 40 m starts
+    /// again at the source. Keeps the particle count and the mix steady from frame to frame.
+    pub fn recycle(&mut self, rng: &mut Rng) {
+        let n = self.position.len().min(self.velocity.len());
+        for i in self.rain.start.min(n)..self.rain.end.min(n) {
+            let (p, v) = (self.position[i], self.velocity[i]);
+            if v.y > -7.5 || p.x > 63.0 || !p.is_finite() {
+                self.position[i] = Vec3::new(rng.range(-63.0, 63.0), 46.0, rng.range(-63.0, 63.0));
+                self.velocity[i] = rain_velocity(rng);
+            }
+        }
+        for i in self.fountain.start.min(n)..self.fountain.end.min(n) {
+            let y = self.position[i].y;
+            if y <= 0.25 || y.is_nan() {
+                self.position[i] = FOUNTAIN + Vec3::Y * 1.6;
+                self.velocity[i] = fountain_velocity(rng);
+            }
+        }
+        for i in self.smoke.start.min(n)..self.smoke.end.min(n) {
+            let y = self.position[i].y;
+            if y >= 40.0 || y.is_nan() {
+                self.position[i] = SMOKE + Vec3::new(rng.symmetric(1.0), 0.3, rng.symmetric(1.0));
+                self.velocity[i] = smoke_velocity(rng);
+            }
+        }
+    }
+}
+
+/// A rain drop's velocity: 8–11 m/s down, a little wind.
+fn rain_velocity(rng: &mut Rng) -> Vec3 {
+    Vec3::new(
+        1.2 + rng.symmetric(0.3),
+        -rng.range(8.0, 11.0),
+        rng.symmetric(0.3),
+    )
+}
+
+/// A fountain drop's velocity at the nozzle.
+fn fountain_velocity(rng: &mut Rng) -> Vec3 {
+    let azimuth = rng.range(0.0, core::f32::consts::TAU);
+    let horizontal = rng.range(1.0, 2.2);
+    Vec3::new(
+        horizontal * libm::cosf(azimuth),
+        rng.range(7.0, 9.0),
+        horizontal * libm::sinf(azimuth),
+    )
+}
+
+/// A smoke particle's velocity: rising, drifting.
+fn smoke_velocity(rng: &mut Rng) -> Vec3 {
+    Vec3::new(
+        0.3 + rng.symmetric(0.4),
+        rng.range(1.5, 3.0),
+        rng.symmetric(0.4),
+    )
 }
 
 /// Whether `p` is inside (or on) an object of `scene`.
@@ -400,22 +458,12 @@ pub fn particles<S: Scene + ?Sized>(scene: &S, n: usize, seed: u64) -> GameState
             rng.range(0.2, 46.0),
             rng.range(-63.0, 63.0),
         );
-        let v = Vec3::new(
-            1.2 + rng.symmetric(0.3),
-            -rng.range(8.0, 11.0),
-            rng.symmetric(0.3),
-        );
+        let v = rain_velocity(&mut rng);
         push(&mut state, p, v);
     }
     let top = FOUNTAIN + Vec3::Y * 1.6;
     while state.len() < n_rain + n_fountain {
-        let azimuth = rng.range(0.0, core::f32::consts::TAU);
-        let horizontal = rng.range(1.0, 2.2);
-        let v0 = Vec3::new(
-            horizontal * libm::cosf(azimuth),
-            rng.range(7.0, 9.0),
-            horizontal * libm::sinf(azimuth),
-        );
+        let v0 = fountain_velocity(&mut rng);
         // Flight time back to the ground, and an age along it.
         let flight = (v0.y + libm::sqrtf(v0.y * v0.y + 2.0 * 9.81 * top.y)) / 9.81;
         let t = rng.range(0.0, flight);
@@ -427,11 +475,7 @@ pub fn particles<S: Scene + ?Sized>(scene: &S, n: usize, seed: u64) -> GameState
         let h = rng.range(0.3, 40.0);
         let spread = 1.0 + 0.15 * h;
         let p = SMOKE + Vec3::new(rng.symmetric(spread), h, rng.symmetric(spread));
-        let v = Vec3::new(
-            0.3 + rng.symmetric(0.4),
-            rng.range(1.5, 3.0),
-            rng.symmetric(0.4),
-        );
+        let v = smoke_velocity(&mut rng);
         push(&mut state, p, v);
     }
     state
@@ -519,6 +563,42 @@ mod tests {
             assert!(p.cmpge(b.min).all() && p.cmplt(b.max).all(), "{p}");
         }
         assert_eq!(particles(&scene, 5_000, 1), state, "seeded");
+    }
+
+    #[test]
+    fn recycling_keeps_the_effect_steady() {
+        let mut rock = Rock::new();
+        let scene = scene(&mut rock);
+        let mut tables = Tables::new(POSITION_CELLS, 1 << 14, 1 << 15);
+        let mut pipeline = Pipeline::new(
+            grid(Conversion::Fast),
+            &scene,
+            Settings::default(),
+            tables.as_storage(),
+        )
+        .unwrap();
+        let mut state = particles(&scene, 20_000, 9);
+        let mut rng = Rng::new(9);
+        let mut first = None;
+        let mut last = 0;
+        for _ in 0..240 {
+            state.forces(DT);
+            let s = pipeline.step(&mut state.particles(), DT).unwrap();
+            state.recycle(&mut rng);
+            first.get_or_insert(s.far);
+            last = s.far;
+        }
+        // Four seconds on, about as many particles are far from every object as at first.
+        let first = first.unwrap();
+        assert!(
+            last * 10 >= first * 9,
+            "far: {first} at first, {last} after 4 s"
+        );
+        let b = bounds();
+        assert!(state
+            .position
+            .iter()
+            .all(|p| p.cmpge(b.min).all() && p.cmplt(b.max).all()));
     }
 
     #[test]

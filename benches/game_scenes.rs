@@ -1,0 +1,86 @@
+//! The benches of the game scenes, shared by `game.rs` and `dense.rs` (included with
+//! `#[path]`): one step of a seeded particle state through the accelerated path (the default
+//! settings, which cull conservatively, and the paper's sampled culling), brute force, the
+//! parry3d BVH baseline and the bare Euler step (the floor).
+//!
+//! Every timed step starts from a clone of the same state (not timed); the pipelines' cell
+//! tables are filled by an untimed step first, as in a running effect; the BVH is built once,
+//! outside the timed loop.
+
+use crate::bvh::BvhScene;
+use crate::timed_step::bench_step;
+use criterion::{Criterion, Throughput};
+use pentagrid::{integrate, reference, Conversion, Pipeline, Settings};
+use pentagrid_benches::{sampled, State, MAX_BOUNCES};
+use pentagrid_std::game::{self, GameScene, GameState, Rock, Tables};
+use std::hint::black_box;
+
+/// Bench group `name` over `scene` (built over `rock`) and the particles `make` returns.
+pub fn bench_scene(c: &mut Criterion, name: &str, make: impl FnOnce(&GameScene<'_>) -> GameState) {
+    let mut rock = Rock::new();
+    let twin_rock = rock.clone();
+    let scene = game::scene(&mut rock);
+    let GameState {
+        position, velocity, ..
+    } = make(&scene);
+    let state = State { position, velocity };
+    let n = state.len();
+    let bvh = BvhScene::new(&scene, &twin_rock);
+
+    // How far the baseline is from the reference (different ray-cast code, same response).
+    let (mut a, mut b) = (state.clone(), state.clone());
+    let collisions = bvh.step(&mut a.particles(), game::DT, MAX_BOUNCES);
+    let stats =
+        reference::step(&scene, &mut b.particles(), game::DT, MAX_BOUNCES).expect("valid step");
+    let close = a
+        .position
+        .iter()
+        .zip(&b.position)
+        .filter(|(p, q)| (**p - **q).length() <= 1.0e-3)
+        .count();
+    eprintln!(
+        "{name}: {n} particles; brute force: {} collisions; BVH baseline: {collisions} \
+         collisions, {close} particles within 1 mm of brute force",
+        stats.collisions
+    );
+
+    let mut group = c.benchmark_group(name);
+    group.throughput(Throughput::Elements(n as u64));
+    let settings: [(&str, Settings); 2] = [
+        ("accelerated_default", Settings::default()),
+        ("accelerated_sampled", sampled()),
+    ];
+    let mut tables: Vec<Tables> = settings.iter().map(|_| Tables::for_game()).collect();
+    for ((id, settings), tables) in settings.into_iter().zip(tables.iter_mut()) {
+        let mut pipeline = Pipeline::new(
+            game::grid(Conversion::Fast),
+            &scene,
+            settings,
+            tables.as_storage(),
+        )
+        .expect("valid pipeline");
+        let stats = pipeline
+            .step(&mut state.clone().particles(), game::DT)
+            .expect("valid step");
+        eprintln!("{name}/{id}: {stats:?}, cells {:?}", pipeline.cells_used());
+        bench_step(&mut group, id, &state, |s| {
+            black_box(
+                pipeline
+                    .step(&mut s.particles(), game::DT)
+                    .expect("valid step"),
+            );
+        });
+    }
+    bench_step(&mut group, "brute_force", &state, |s| {
+        black_box(
+            reference::step(&scene, &mut s.particles(), game::DT, MAX_BOUNCES).expect("valid step"),
+        );
+    });
+    bench_step(&mut group, "bvh_parry", &state, |s| {
+        black_box(bvh.step(&mut s.particles(), game::DT, MAX_BOUNCES));
+    });
+    bench_step(&mut group, "floor", &state, |s| {
+        integrate(&mut s.particles(), game::DT).expect("valid step");
+    });
+    group.finish();
+}
