@@ -84,6 +84,8 @@ pub struct SceneTimes {
     pub brute: f64,
     /// Bare Euler step.
     pub floor: f64,
+    /// Wall-clock time of the accelerated (default) step, median, ns per particle.
+    pub wall: f64,
     /// What the default accelerated step did in its first (untimed) step.
     pub stats: StepStats,
 }
@@ -131,6 +133,7 @@ type State = (Vec<Vec3>, Vec<Vec3>);
 struct Variant<'a> {
     step: Box<dyn FnMut(&mut Particles<'_>) + 'a>,
     times: Vec<f64>,
+    wall: Vec<f64>,
 }
 
 impl<'a> Variant<'a> {
@@ -138,6 +141,7 @@ impl<'a> Variant<'a> {
         Variant {
             step: Box::new(step),
             times: Vec::new(),
+            wall: Vec::new(),
         }
     }
 }
@@ -152,17 +156,46 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// CPU time of the whole process so far, nanoseconds (`None` where the clock is missing).
+#[cfg(unix)]
+fn cpu_ns() -> Option<u64> {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ProcessCPUTime);
+    let s = u64::try_from(t.tv_sec).ok()?;
+    let ns = u64::try_from(t.tv_nsec).ok()?;
+    Some(s * 1_000_000_000 + ns)
+}
+
+/// CPU time of the whole process so far (`None`: not available here).
+#[cfg(not(unix))]
+fn cpu_ns() -> Option<u64> {
+    None
+}
+
 /// Time every variant `samples` times, round-robin, each on a fresh clone of `state`.
-/// Returns the median nanoseconds per particle of each.
-fn measure(state: &State, variants: &mut [Variant<'_>], samples: usize) -> Vec<f64> {
+/// Returns the median nanoseconds per particle of each: the process's CPU time over the step
+/// divided by `threads` where it can be read (on a shared machine wall-clock time also
+/// measures the other jobs), the wall-clock time otherwise.
+fn measure(
+    state: &State,
+    variants: &mut [Variant<'_>],
+    samples: usize,
+    threads: usize,
+) -> Vec<f64> {
     let n = state.0.len().max(1) as f64;
     for _ in 0..samples.max(1) {
         for v in variants.iter_mut() {
             let (mut p, mut u) = state.clone();
             let mut particles = Particles::new(&mut p, &mut u).expect("equal lengths");
+            let cpu = cpu_ns();
             let start = Instant::now();
             (v.step)(&mut particles);
-            v.times.push(start.elapsed().as_secs_f64() * 1.0e9 / n);
+            let wall = start.elapsed().as_secs_f64() * 1.0e9;
+            let t = match (cpu, cpu_ns()) {
+                (Some(a), Some(b)) => b.saturating_sub(a) as f64 / threads.max(1) as f64,
+                _ => wall,
+            };
+            v.times.push(t / n);
+            v.wall.push(wall / n);
         }
     }
     variants.iter_mut().map(|v| median(&mut v.times)).collect()
@@ -257,13 +290,15 @@ where
         Variant::new(|p: &mut Particles<'_>| brute(scene, p, dt, parallel)),
         Variant::new(|p: &mut Particles<'_>| floor(p, dt, parallel)),
     ];
-    let t = measure(state, &mut variants, options.samples);
+    let t = measure(state, &mut variants, options.samples, options.threads);
+    let wall = median(&mut variants[0].wall);
     SceneTimes {
         particles: state.0.len(),
         conservative: t[0],
         sampled: t[1],
         brute: t[2],
         floor: t[3],
+        wall,
         stats,
     }
 }
@@ -289,7 +324,7 @@ fn paper_state<S: Scene>(
 /// Lines describing one scene's times.
 fn scene_lines(name: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     say(&format!(
-        "{name}: {} particles, median ns per particle per step",
+        "{name}: {} particles, median CPU time per thread, ns per particle per step",
         crate::report::thousands(t.particles as u64)
     ));
     let ms = |ns: f64| ns * t.particles as f64 * 1.0e-6;
@@ -312,6 +347,10 @@ fn scene_lines(name: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
         pc(s.culled),
         pc(s.fallbacks()),
         s.object_tests as f64 / s.particles.max(1) as f64
+    ));
+    say(&format!(
+        "  wall clock of the accelerated (default) step: {:.2} ns per particle",
+        t.wall
     ));
     say(&format!(
         "  accelerated vs brute force: {:.2}x faster (sampled: {:.2}x); accelerated / floor: {:.2}x",
@@ -412,6 +451,7 @@ mod tests {
             sampled: 2.0,
             brute: 5.0,
             floor: 1.0,
+            wall: 2.0,
             stats: StepStats::default(),
         };
         let s = Summary { paper: t, game: t };

@@ -54,8 +54,8 @@ pub type GameScene<'a> = (
     [Collider<TriMesh<'a>>; 1],
 );
 
-/// The game grid: 64 × 32 × 64 position cells of 2 × 1.5 × 2 m, times 32 × 16 directions.
-pub type GameGrid = Grid<64, 32, 64, 32, 16>;
+/// The game grid: 32 × 32 × 32 position cells of 4 × 1.5 × 4 m, times 32 × 16 directions.
+pub type GameGrid = Grid<32, 32, 32, 32, 16>;
 
 /// Position cells of [`GameGrid`] (the position table's length).
 pub const POSITION_CELLS: usize = GameGrid::POSITION_CELLS;
