@@ -17,9 +17,14 @@ mod timed_step;
 const N: usize = 200_000;
 
 fn bench(c: &mut Criterion) {
-    game_scenes::bench_scene(c, "dense", |scene| {
-        game::dense(scene, N, game::PARTICLE_SEED)
-    });
+    // Near objects its particles occupy more cells than the game's tables hold (16,384
+    // slots fill at 14,336): these hold 57,344 cells and 262,144 pairs.
+    game_scenes::bench_scene(
+        c,
+        "dense",
+        |scene| game::dense(scene, N, game::PARTICLE_SEED),
+        || game::Tables::new(game::POSITION_CELLS, 1 << 16, 1 << 18),
+    );
 }
 
 criterion_group! {

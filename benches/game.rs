@@ -14,9 +14,12 @@ mod game_scenes;
 mod timed_step;
 
 fn bench(c: &mut Criterion) {
-    game_scenes::bench_scene(c, "game", |scene| {
-        game::particles(scene, game::PARTICLES, game::PARTICLE_SEED)
-    });
+    game_scenes::bench_scene(
+        c,
+        "game",
+        |scene| game::particles(scene, game::PARTICLES, game::PARTICLE_SEED),
+        game::Tables::for_game,
+    );
 }
 
 criterion_group! {

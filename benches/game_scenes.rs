@@ -15,8 +15,14 @@ use pentagrid_benches::{sampled, State, MAX_BOUNCES};
 use pentagrid_std::game::{self, GameScene, GameState, Rock, Tables};
 use std::hint::black_box;
 
-/// Bench group `name` over `scene` (built over `rock`) and the particles `make` returns.
-pub fn bench_scene(c: &mut Criterion, name: &str, make: impl FnOnce(&GameScene<'_>) -> GameState) {
+/// Bench group `name` over the game scene and the particles `make` returns, the pipelines
+/// over tables from `tables`.
+pub fn bench_scene(
+    c: &mut Criterion,
+    name: &str,
+    make: impl FnOnce(&GameScene<'_>) -> GameState,
+    tables: impl Fn() -> Tables,
+) {
     let mut rock = Rock::new();
     let twin_rock = rock.clone();
     let scene = game::scene(&mut rock);
@@ -50,8 +56,8 @@ pub fn bench_scene(c: &mut Criterion, name: &str, make: impl FnOnce(&GameScene<'
         ("accelerated_default", Settings::default()),
         ("accelerated_sampled", sampled()),
     ];
-    let mut tables: Vec<Tables> = settings.iter().map(|_| Tables::for_game()).collect();
-    for ((id, settings), tables) in settings.into_iter().zip(tables.iter_mut()) {
+    let mut all_tables: Vec<Tables> = settings.iter().map(|_| tables()).collect();
+    for ((id, settings), tables) in settings.into_iter().zip(all_tables.iter_mut()) {
         let mut pipeline = Pipeline::new(
             game::grid(Conversion::Fast),
             &scene,
