@@ -180,8 +180,10 @@ fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const
         let mut merged = StepStats::default();
         for i in 0..n {
             let mut one = StepStats::default();
+            let (pi, vi) = (&mut sp[i..=i], &mut sv[i..=i]);
+            let mut single = Particles::new(pi, vi).unwrap();
             if let Outcome::Missing(key) =
-                split.step_one(&frame, &mut sp[i], &mut sv[i], OnMiss::Defer, &mut one)
+                split.step_one(&frame, &mut single, 0, OnMiss::Defer, &mut one)
             {
                 assert_eq!(
                     one,
@@ -189,12 +191,12 @@ fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const
                     "{what}: a deferred particle was counted"
                 );
                 assert!(
-                    same_bits(sp[i], p0[i]) && same_bits(sv[i], v0[i]),
+                    same_bits(single.position[0], p0[i]) && same_bits(single.velocity[0], v0[i]),
                     "{what}: a deferred particle was changed"
                 );
                 split.insert_cell(key, &mut merged);
                 assert_eq!(
-                    split.step_one(&frame, &mut sp[i], &mut sv[i], OnMiss::Exact, &mut one),
+                    split.step_one(&frame, &mut single, 0, OnMiss::Exact, &mut one),
                     Outcome::Done
                 );
             }

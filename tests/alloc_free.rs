@@ -250,21 +250,18 @@ fn core_apis_allocate_nothing() {
                 // The split API, in runs of 256 particles, as a parallel driver would use it.
                 let frame = pipeline.begin_frame(paper::DT).expect("valid dt");
                 let mut stats = StepStats::default();
-                for (c, (p, v)) in p.chunks_mut(256).zip(v.chunks_mut(256)).enumerate() {
+                let mut all = Particles::new(p, v).expect("same lengths");
+                for c in 0..len.div_ceil(256) {
+                    let mut run = all.range_mut(c * 256, (c + 1) * 256);
                     let mut count = 0;
-                    pipeline.step_slice(&frame, p, v, &mut stats, |i, key| {
+                    pipeline.step_slice(&frame, &mut run, &mut stats, |i, key| {
                         missing[count] = (i, key);
                         count += 1;
                     });
                     for &(i, key) in &missing[..count] {
                         pipeline.insert_cell(key, &mut stats);
-                        let outcome = pipeline.step_one(
-                            &frame,
-                            &mut p[i],
-                            &mut v[i],
-                            OnMiss::Exact,
-                            &mut stats,
-                        );
+                        let outcome =
+                            pipeline.step_one(&frame, &mut run, i, OnMiss::Exact, &mut stats);
                         assert_eq!(outcome, pentagrid::Outcome::Done, "chunk {c}");
                     }
                 }

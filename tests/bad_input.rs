@@ -544,38 +544,26 @@ fn particles_new_rejects_mismatched_lengths() {
     assert!(Particles::new(&mut p[..2], &mut v).is_ok());
 }
 
-/// `Particles` has public fields, so mismatched slices can reach a step without
-/// `Particles::new`; the step must then refuse them (`StepError::LengthMismatch`, "a step
-/// that could not run", nothing changed) rather than step a prefix and leave the rest of
-/// the longer slice behind, uncounted.
+/// `Particles` has public slice fields, so mismatched slices can reach a step after
+/// `Particles::new` (by reassigning one); the step must then refuse them
+/// (`StepError::LengthMismatch`, "a step that could not run", nothing changed) rather than
+/// step a prefix and leave the rest of the longer slice behind, uncounted.
 #[test]
 fn step_rejects_mismatched_slices() {
     let s = scene();
     let mut st = storage();
     let mut pipeline = Pipeline::new(grid(), &s, Settings::default(), st.as_storage()).unwrap();
     let (mut pos, mut vel) = particles(2, 100);
-    vel.truncate(60);
-    let (p0, v0) = (pos.clone(), vel.clone());
-    let r = pipeline.step(
-        &mut Particles {
-            position: &mut pos,
-            velocity: &mut vel,
-        },
-        DT,
-    );
+    let mut short = vel[..60].to_vec();
+    let (p0, v0) = (pos.clone(), short.clone());
+    let mut parts = Particles::new(&mut pos, &mut vel).unwrap();
+    parts.velocity = &mut short;
+    let r = pipeline.step(&mut parts, DT);
     assert_eq!(r, Err(StepError::LengthMismatch), "accelerated step");
-    assert!(pos.iter().zip(&p0).all(|(a, b)| same_bits(*a, *b)) && vel == v0);
-    let r = reference::step(
-        &s,
-        &mut Particles {
-            position: &mut pos,
-            velocity: &mut vel,
-        },
-        DT,
-        BOUNCES,
-    );
+    let r = reference::step(&s, &mut parts, DT, BOUNCES);
     assert_eq!(r, Err(StepError::LengthMismatch), "reference step");
-    assert!(pos.iter().zip(&p0).all(|(a, b)| same_bits(*a, *b)) && vel == v0);
+    drop(parts);
+    assert!(pos.iter().zip(&p0).all(|(a, b)| same_bits(*a, *b)) && short == v0);
 }
 
 #[test]

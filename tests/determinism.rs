@@ -44,19 +44,19 @@ use rayon::prelude::*;
 // The goldens. See the module docs before changing one.
 
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Precise`.
-const PAPER_SAMPLED_PRECISE: u64 = 0xC74E9499A087054C;
+const PAPER_SAMPLED_PRECISE: u64 = 0x00356D288A22A233;
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Fast`.
-const PAPER_SAMPLED_FAST: u64 = 0x3A5722DFA90646C8;
+const PAPER_SAMPLED_FAST: u64 = 0x72CCB0523097F12D;
 /// The paper scene, conservative culling, `Conversion::Precise`.
-const PAPER_CONSERVATIVE_PRECISE: u64 = 0x0D5A26A4F0A5B3B2;
+const PAPER_CONSERVATIVE_PRECISE: u64 = 0x8A07D615727F696D;
 /// The paper scene, conservative culling, `Conversion::Fast`.
-const PAPER_CONSERVATIVE_FAST: u64 = 0xD0E2E08BBF0AC61E;
+const PAPER_CONSERVATIVE_FAST: u64 = 0x5165ABB99D3448A1;
 /// The mixed scene with small tables, `Conversion::Precise`.
-const MIXED_PRECISE: u64 = 0x09E24378EE4B5996;
+const MIXED_PRECISE: u64 = 0x9ABD5736728D3B73;
 /// The mixed scene with small tables, `Conversion::Fast`.
-const MIXED_FAST: u64 = 0x4FCF873771D8EFF5;
+const MIXED_FAST: u64 = 0xB3666B404A5EE7CC;
 /// The mixed scene stepped by brute force (`reference::step`; no grid, so no conversion).
-const MIXED_REFERENCE: u64 = 0x3F7A9AD539A4B588;
+const MIXED_REFERENCE: u64 = 0x78D26A2DBC0F2B88;
 
 /// Frames of the paper scene: 5,000 particles emitted per frame, 100,000 at the end.
 const PAPER_FRAMES: usize = 20;
@@ -113,6 +113,8 @@ impl Digest {
             object_tests,
             collisions,
             hits,
+            killed,
+            stuck,
         } = *s;
         for x in [
             particles,
@@ -130,6 +132,8 @@ impl Digest {
             object_tests,
             collisions,
             hits,
+            killed,
+            stuck,
         ] {
             self.u64(x);
         }
@@ -231,15 +235,21 @@ where
     S: Scene + Sync,
 {
     let frame = pipeline.begin_frame(dt).expect("valid dt");
+    let mut all = Particles::new(position, velocity).expect("equal lengths");
     let parts: Vec<(Vec<(usize, u32)>, StepStats)> = {
         let pipe = &*pipeline;
-        position
-            .par_chunks_mut(chunk)
-            .zip(velocity.par_chunks_mut(chunk))
-            .map(|(p, v)| {
+        let mut runs = Vec::new();
+        let mut rest = all.range_mut(0, usize::MAX);
+        while !rest.is_empty() {
+            let (head, tail) = rest.split(chunk);
+            runs.push(head);
+            rest = tail;
+        }
+        runs.par_iter_mut()
+            .map(|run| {
                 let mut missing = Vec::new();
                 let mut stats = StepStats::default();
-                pipe.step_slice(&frame, p, v, &mut stats, |i, key| missing.push((i, key)));
+                pipe.step_slice(&frame, run, &mut stats, |i, key| missing.push((i, key)));
                 (missing, stats)
             })
             .collect()
@@ -250,13 +260,7 @@ where
         for &(i, key) in missing {
             pipeline.insert_cell(key, &mut total);
             let j = k * chunk + i;
-            let outcome = pipeline.step_one(
-                &frame,
-                &mut position[j],
-                &mut velocity[j],
-                OnMiss::Exact,
-                &mut total,
-            );
+            let outcome = pipeline.step_one(&frame, &mut all, j, OnMiss::Exact, &mut total);
             assert_eq!(outcome, pentagrid::Outcome::Done);
         }
     }

@@ -118,7 +118,11 @@ fn sampled_step<
     for i in 0..pos.len() {
         let (mut p, mut v) = (p0[i], v0[i]);
         let mut one = StepStats::default();
-        reference::step_one(scene, &mut p, &mut v, dt, BOUNCES, &mut one);
+        {
+            let (ps, vs) = (core::slice::from_mut(&mut p), core::slice::from_mut(&mut v));
+            let mut single = Particles::new(ps, vs).unwrap();
+            reference::step_one(scene, &mut single, 0, dt, BOUNCES, &mut one);
+        }
         assert_eq!(one.accounted(), 1, "{what}: reference accounting {one:?}");
         if same_bits(pos[i], p) && same_bits(vel[i], v) {
             continue;

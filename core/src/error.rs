@@ -66,6 +66,13 @@ pub enum ConfigError {
     TooManyObjects,
     /// The caller's position table is shorter than the grid's number of position cells.
     StorageTooSmall,
+    /// The largest particle radius is negative or not finite.
+    InvalidRadius,
+    /// A particle radius above zero was asked for, but an object's shape cannot grow by a
+    /// radius ([`crate::shape::Shape::supports_radius`]).
+    RadiusUnsupported,
+    /// The kinematic table is shorter than the grid's number of position cells.
+    KinematicStorageTooSmall,
 }
 
 impl fmt::Display for ConfigError {
@@ -82,6 +89,13 @@ impl fmt::Display for ConfigError {
             ConfigError::StorageTooSmall => {
                 "the position table is shorter than the grid's number of position cells"
             }
+            ConfigError::InvalidRadius => "the largest particle radius must be finite and >= 0",
+            ConfigError::RadiusUnsupported => {
+                "a particle radius needs shapes that support it (Shape::supports_radius)"
+            }
+            ConfigError::KinematicStorageTooSmall => {
+                "the kinematic table is shorter than the grid's number of position cells"
+            }
         })
     }
 }
@@ -93,15 +107,22 @@ impl core::error::Error for ConfigError {}
 pub enum StepError {
     /// `dt` is zero, negative, NaN or infinite.
     InvalidDt,
-    /// The position and velocity slices have different lengths.
+    /// The position, velocity, radius or lifetime slices have different lengths.
     LengthMismatch,
+    /// A particle radius is negative, not finite, or above the largest radius the pipeline
+    /// was built for ([`crate::Settings::with_max_radius`]), or the scene's shapes cannot grow
+    /// by a radius.
+    InvalidRadius,
 }
 
 impl fmt::Display for StepError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             StepError::InvalidDt => "dt must be finite and strictly positive",
-            StepError::LengthMismatch => "position and velocity slices differ in length",
+            StepError::LengthMismatch => "the particle slices differ in length",
+            StepError::InvalidRadius => {
+                "a particle radius is negative, non-finite, above the pipeline's maximum, or unsupported by the scene"
+            }
         })
     }
 }

@@ -8,6 +8,7 @@
 //! single-threaded one does. Read them in order with [`EventBuffer::sorted`]. With [`NoEvents`]
 //! (what [`crate::Pipeline::step`] uses) the reporting compiles away.
 
+use crate::response::Fate;
 use glam::Vec3;
 
 /// One resolved hit.
@@ -15,7 +16,8 @@ use glam::Vec3;
 pub struct HitEvent {
     /// Index of the particle in the slices handed to the step.
     pub particle: u32,
-    /// Index of the object hit in the scene.
+    /// Index of the object hit: static objects first (their index in the scene), then
+    /// kinematic ones (`scene.len() + k`).
     pub object: u32,
     /// Which hit of this particle in this step (0 for the first).
     pub bounce: u32,
@@ -29,6 +31,8 @@ pub struct HitEvent {
     pub velocity_after: Vec3,
     /// Time of impact since the start of the step, in seconds (`0 ..= dt`).
     pub time: f32,
+    /// What became of the particle.
+    pub fate: Fate,
 }
 
 impl HitEvent {

@@ -75,6 +75,7 @@ pub mod direction;
 mod error;
 pub mod events;
 pub mod grid;
+pub mod kinematic;
 pub mod particles;
 pub mod pipeline;
 pub mod reference;
@@ -89,12 +90,14 @@ pub use direction::{Conversion, Spherical};
 pub use error::{ConfigError, ShapeError, StepError};
 pub use events::{EventBuffer, EventSink, HitEvent, NoEvents};
 pub use grid::{DirectionWindow, Grid, PaperGrid};
+pub use kinematic::{Kinematic, KinematicSet};
+pub use particles::Radius;
 pub use particles::{integrate, Particles};
 pub use pipeline::{
     Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, Settings, MAX_OBJECTS, MAX_RAYS,
 };
-pub use response::Response;
-pub use scene::{Collider, Scene};
+pub use response::{Contact, Fate, Response};
+pub use scene::{Collider, Probe, Scene};
 pub use stats::StepStats;
 pub use storage::{CellEntry, FixedStorage, PaperStorage, PoolEntry, PositionEntry, Storage};
 

@@ -1,21 +1,47 @@
 //! Caller-owned particle state, as structure-of-arrays slices.
+//!
+//! A [`Particles`] view always has positions and velocities. A particle *group* (one effect,
+//! one emitter) adds what it needs and pays for nothing else:
+//!
+//! - a radius, uniform ([`Particles::with_radius`]) or per particle ([`Particles::with_radii`]):
+//!   the particle is a ball that touches a surface when its centre comes within the radius
+//!   (the pipeline must be built for the largest radius, [`crate::Settings::with_max_radius`]);
+//! - a collision mask ([`Particles::with_mask`]): the group collides only with objects whose
+//!   layers share a bit with it ([`crate::Collider::with_layers`]);
+//! - a remaining lifetime per particle, in seconds ([`Particles::with_life`]), which contacts
+//!   shorten and kills set to zero ([`crate::Response`]).
 
 use crate::StepError;
 use glam::Vec3;
 
-/// Mutable views of the particles' positions and velocities (world units, units per second).
-/// Index `i` of each slice is particle `i`. A step updates both in place; it never adds,
-/// removes or reorders particles.
+/// The radius of every particle of a view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Radius<'a> {
+    /// The same radius for every particle (0: points).
+    Uniform(f32),
+    /// One radius per particle.
+    PerParticle(&'a [f32]),
+}
+
+/// Mutable views of the particles' positions and velocities (world units, units per second),
+/// with the group's optional radius, mask and lifetimes. Index `i` of each slice is particle
+/// `i`. A step updates positions, velocities and lifetimes in place; it never adds, removes or
+/// reorders particles.
 #[derive(Debug)]
 pub struct Particles<'a> {
     /// Positions.
     pub position: &'a mut [Vec3],
     /// Velocities.
     pub velocity: &'a mut [Vec3],
+    radius: Radius<'a>,
+    mask: u32,
+    life: Option<&'a mut [f32]>,
+    base: usize,
 }
 
 impl<'a> Particles<'a> {
-    /// Views of equal length, or [`StepError::LengthMismatch`].
+    /// Views of equal length, or [`StepError::LengthMismatch`]. Points (radius 0), mask
+    /// `u32::MAX` (every layer), no lifetimes.
     ///
     /// ```
     /// use pentagrid::Particles;
@@ -29,7 +55,64 @@ impl<'a> Particles<'a> {
         if position.len() != velocity.len() {
             return Err(StepError::LengthMismatch);
         }
-        Ok(Particles { position, velocity })
+        Ok(Particles {
+            position,
+            velocity,
+            radius: Radius::Uniform(0.0),
+            mask: u32::MAX,
+            life: None,
+            base: 0,
+        })
+    }
+
+    /// Every particle a ball of `radius` (finite, `>= 0`), or [`StepError::InvalidRadius`].
+    pub fn with_radius(mut self, radius: f32) -> Result<Self, StepError> {
+        if !(radius.is_finite() && radius >= 0.0) {
+            return Err(StepError::InvalidRadius);
+        }
+        self.radius = Radius::Uniform(radius);
+        Ok(self)
+    }
+
+    /// One radius per particle (each finite and `>= 0`; O(n) check), or
+    /// [`StepError::LengthMismatch`] / [`StepError::InvalidRadius`].
+    ///
+    /// ```
+    /// use pentagrid::Particles;
+    /// use glam::Vec3;
+    /// let (mut p, mut v) = ([Vec3::ZERO; 2], [Vec3::X; 2]);
+    /// assert!(Particles::new(&mut p, &mut v).unwrap().with_radii(&[0.1, 0.2]).is_ok());
+    /// let (mut p, mut v) = ([Vec3::ZERO; 2], [Vec3::X; 2]);
+    /// assert!(Particles::new(&mut p, &mut v).unwrap().with_radii(&[0.1, -1.0]).is_err());
+    /// ```
+    pub fn with_radii(mut self, radii: &'a [f32]) -> Result<Self, StepError> {
+        if radii.len() != self.position.len() {
+            return Err(StepError::LengthMismatch);
+        }
+        if !radii.iter().all(|r| r.is_finite() && *r >= 0.0) {
+            return Err(StepError::InvalidRadius);
+        }
+        self.radius = Radius::PerParticle(radii);
+        Ok(self)
+    }
+
+    /// The group collides only with objects whose layers share a bit with `mask`.
+    #[must_use]
+    pub fn with_mask(mut self, mask: u32) -> Self {
+        self.mask = mask;
+        self
+    }
+
+    /// Remaining lifetimes, in seconds, one per particle: a contact with an object whose
+    /// response has a lifetime loss shortens it; a kill sets it to 0. The step only writes
+    /// them on contact (a particle with life `<= 0` is still stepped: recycling is the
+    /// caller's). [`StepError::LengthMismatch`] if the length differs.
+    pub fn with_life(mut self, life: &'a mut [f32]) -> Result<Self, StepError> {
+        if life.len() != self.position.len() {
+            return Err(StepError::LengthMismatch);
+        }
+        self.life = Some(life);
+        Ok(self)
     }
 
     /// Number of particles.
@@ -45,6 +128,187 @@ impl<'a> Particles<'a> {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+
+    /// The group's radius.
+    #[inline]
+    #[must_use]
+    pub fn radius(&self) -> Radius<'a> {
+        self.radius
+    }
+
+    /// The radius of particle `i` (0 beyond the end).
+    #[inline]
+    #[must_use]
+    pub fn radius_of(&self, i: usize) -> f32 {
+        match self.radius {
+            Radius::Uniform(r) => r,
+            Radius::PerParticle(r) => r.get(i).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// The largest radius of the view (O(n) for per-particle radii).
+    #[must_use]
+    pub fn max_radius(&self) -> f32 {
+        match self.radius {
+            Radius::Uniform(r) => r,
+            Radius::PerParticle(r) => r.iter().copied().fold(0.0, f32::max),
+        }
+    }
+
+    /// The group's collision mask.
+    #[inline]
+    #[must_use]
+    pub fn mask(&self) -> u32 {
+        self.mask
+    }
+
+    /// The lifetimes, if the view has them.
+    #[inline]
+    pub fn life(&mut self) -> Option<&mut [f32]> {
+        self.life.as_deref_mut()
+    }
+
+    /// Index of this view's first particle in the whole set (0 unless the view came from
+    /// [`Particles::split_at_mut`]); hit events name particles by `base + i`.
+    #[inline]
+    #[must_use]
+    pub fn base(&self) -> usize {
+        self.base
+    }
+
+    /// Two disjoint views, `[0, mid)` and `[mid, len)` (`mid` clamped to the length), for
+    /// parallel drivers; the second's [`Particles::base`] is `base + mid`.
+    pub fn split_at_mut(&mut self, mid: usize) -> (Particles<'_>, Particles<'_>) {
+        self.range_mut(0, usize::MAX).split(mid)
+    }
+
+    /// [`Particles::split_at_mut`], consuming the view (so both halves keep its lifetime).
+    #[must_use]
+    pub fn split(self, mid: usize) -> (Particles<'a>, Particles<'a>) {
+        let mid = mid.min(self.len());
+        let Particles {
+            position,
+            velocity,
+            radius,
+            mask,
+            life,
+            base,
+        } = self;
+        let (pa, pb) = position.split_at_mut(mid);
+        let (va, vb) = velocity.split_at_mut(mid);
+        let (ra, rb) = match radius {
+            Radius::Uniform(r) => (Radius::Uniform(r), Radius::Uniform(r)),
+            Radius::PerParticle(r) => {
+                let (a, b) = r.split_at(mid.min(r.len()));
+                (Radius::PerParticle(a), Radius::PerParticle(b))
+            }
+        };
+        let (la, lb) = match life {
+            Some(l) => {
+                let (a, b) = l.split_at_mut(mid.min(l.len()));
+                (Some(a), Some(b))
+            }
+            None => (None, None),
+        };
+        (
+            Particles {
+                position: pa,
+                velocity: va,
+                radius: ra,
+                mask,
+                life: la,
+                base,
+            },
+            Particles {
+                position: pb,
+                velocity: vb,
+                radius: rb,
+                mask,
+                life: lb,
+                base: base + mid,
+            },
+        )
+    }
+
+    /// A view of particles `[start, end)` (clamped), with `base` moved accordingly.
+    pub fn range_mut(&mut self, start: usize, end: usize) -> Particles<'_> {
+        let end = end.min(self.len());
+        let start = start.min(end);
+        let radius = match self.radius {
+            Radius::Uniform(r) => Radius::Uniform(r),
+            Radius::PerParticle(r) => Radius::PerParticle(r.get(start..end).unwrap_or(&[])),
+        };
+        let life = match self.life.as_deref_mut() {
+            Some(l) => l.get_mut(start..end),
+            None => None,
+        };
+        Particles {
+            position: &mut self.position[start..end],
+            velocity: &mut self.velocity[start..end],
+            radius,
+            mask: self.mask,
+            life,
+            base: self.base + start,
+        }
+    }
+
+    /// Check the view against a pipeline built for `max_radius`: slices of equal length, every
+    /// radius at most `max_radius`.
+    pub(crate) fn check(&self, max_radius: f32) -> Result<(), StepError> {
+        let n = self.position.len();
+        if self.velocity.len() != n {
+            return Err(StepError::LengthMismatch);
+        }
+        if self.life.as_ref().is_some_and(|l| l.len() != n) {
+            return Err(StepError::LengthMismatch);
+        }
+        match self.radius {
+            Radius::Uniform(r) => {
+                if !(r <= max_radius) {
+                    return Err(StepError::InvalidRadius);
+                }
+            }
+            Radius::PerParticle(r) => {
+                if r.len() != n {
+                    return Err(StepError::LengthMismatch);
+                }
+                if !r.iter().all(|x| *x <= max_radius) {
+                    return Err(StepError::InvalidRadius);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Particle `i`'s state and properties, for the exact path.
+    #[inline]
+    pub(crate) fn body(&mut self, i: usize) -> Option<Body<'_>> {
+        let radius = self.radius_of(i);
+        let mask = self.mask;
+        let index = self.base + i;
+        let position = self.position.get_mut(i)?;
+        let velocity = self.velocity.get_mut(i)?;
+        let life = match self.life.as_deref_mut() {
+            Some(l) => l.get_mut(i),
+            None => None,
+        };
+        Some(Body {
+            position,
+            velocity,
+            life,
+            probe: crate::scene::Probe { radius, mask },
+            index,
+        })
+    }
+}
+
+/// One particle's mutable state and its collision properties.
+pub(crate) struct Body<'b> {
+    pub position: &'b mut Vec3,
+    pub velocity: &'b mut Vec3,
+    pub life: Option<&'b mut f32>,
+    pub probe: crate::scene::Probe,
+    pub index: usize,
 }
 
 /// The bare Euler step `p += v dt` of every particle: the floor any collision step is

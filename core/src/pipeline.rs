@@ -45,8 +45,9 @@
 use crate::cone::Cone;
 use crate::events::{EventSink, NoEvents};
 use crate::grid::Grid;
-use crate::particles::Particles;
-use crate::response::{resolve, FirstTest};
+use crate::kinematic::KinematicSet;
+use crate::particles::{Body, Particles};
+use crate::response::{resolve, FirstTest, Plan, Subject};
 use crate::scene::Scene;
 use crate::stats::StepStats;
 use crate::storage::{CellEntry, PoolEntry, PositionEntry, Storage, EMPTY};
@@ -86,6 +87,7 @@ pub struct Settings {
     culling: Culling,
     max_bounces: u32,
     nearest_shortcut: bool,
+    max_radius: f32,
 }
 
 impl Default for Settings {
@@ -95,6 +97,7 @@ impl Default for Settings {
             culling: Culling::Conservative,
             max_bounces: 4,
             nearest_shortcut: true,
+            max_radius: 0.0,
         }
     }
 }
@@ -138,7 +141,33 @@ impl Settings {
             culling,
             max_bounces,
             nearest_shortcut: true,
+            max_radius: 0.0,
         })
+    }
+
+    /// Build the pipeline for particles of radius up to `radius` (finite, `>= 0`; default 0:
+    /// points). Every distance bound is lowered by it, so a larger value culls less; particle
+    /// views with a larger radius are refused by the step. A radius above 0 needs shapes that
+    /// can grow by it ([`crate::shape::Shape::supports_radius`]).
+    ///
+    /// ```
+    /// use pentagrid::Settings;
+    /// assert!(Settings::default().with_max_radius(0.05).is_ok());
+    /// assert!(Settings::default().with_max_radius(-1.0).is_err());
+    /// ```
+    pub fn with_max_radius(mut self, radius: f32) -> Result<Settings, ConfigError> {
+        if !(radius.is_finite() && radius >= 0.0) {
+            return Err(ConfigError::InvalidRadius);
+        }
+        self.max_radius = radius;
+        Ok(self)
+    }
+
+    /// The largest particle radius the pipeline is built for.
+    #[inline]
+    #[must_use]
+    pub fn max_radius(&self) -> f32 {
+        self.max_radius
     }
 
     /// The culling mode.
@@ -234,6 +263,11 @@ impl ExactWork {
     };
     /// Marks a single-object test; `travel` then holds the object index (exact in f32).
     const ONE: u32 = u32::MAX - 1;
+    /// Marks a particle that reaches no static object, only kinematic ones.
+    const NOTHING: ExactWork = ExactWork {
+        slot: u32::MAX - 2,
+        travel: 0.0,
+    };
 
     /// Whether the particle is tested against every object (a fallback, or a cell whose list
     /// did not fit the pool) rather than its cell's list.
@@ -286,16 +320,27 @@ pub struct Pipeline<
     const NZ: usize,
     const NU: usize,
     const NV: usize,
+    K = (),
 > {
     grid: Grid<NX, NY, NZ, NU, NV>,
     scene: S,
+    movers: K,
     settings: Settings,
     positions: &'a mut [PositionEntry],
     cells: &'a mut [CellEntry],
     pool: &'a mut [PoolEntry],
+    /// Per position cell: squared distance bound to every kinematic object's sweep.
+    kin: &'a mut [f32],
     cells_used: usize,
     pool_used: usize,
     stamp: u32,
+}
+
+/// Squared distance bound, lowered by a relative 1e-5 against rounding in `|d|`.
+#[inline]
+fn bound_sq(d: f32) -> f32 {
+    let d = d * (1.0 - 1.0e-5);
+    d * d
 }
 
 impl<
@@ -308,29 +353,95 @@ impl<
         const NV: usize,
     > Pipeline<'a, S, NX, NY, NZ, NU, NV>
 {
-    /// A pipeline. Computes the position table (O(position cells × objects)) and empties the
-    /// cell table; allocation-free.
+    /// A pipeline over a static scene. Computes the position table (O(position cells ×
+    /// objects)) and empties the cell table; allocation-free.
     pub fn new(
         grid: Grid<NX, NY, NZ, NU, NV>,
         scene: S,
         settings: Settings,
         storage: Storage<'a>,
     ) -> Result<Self, ConfigError> {
-        if scene.len() > MAX_OBJECTS {
+        Pipeline::with_kinematic(grid, scene, (), settings, storage, &mut [])
+    }
+}
+
+impl<
+        'a,
+        S: Scene,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+        K: KinematicSet,
+    > Pipeline<'a, S, NX, NY, NZ, NU, NV, K>
+{
+    /// A pipeline over a static scene and a set of [kinematic](crate::kinematic) objects,
+    /// which the caller moves between steps ([`Pipeline::kinematic_mut`]). `kinematic_table`
+    /// holds one `f32` per position cell (`Grid::POSITION_CELLS`; may be empty when `movers`
+    /// is). Kinematic objects are numbered after the static ones in hit events.
+    ///
+    /// ```
+    /// use pentagrid::shape::{Cuboid, HalfSpace};
+    /// use pentagrid::{Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Grid, Kinematic,
+    ///     Particles, Pipeline, Response, Settings};
+    /// use glam::{Quat, Vec3};
+    ///
+    /// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())];
+    /// let paddle = Cuboid::new(Vec3::ZERO, Vec3::new(0.1, 1.0, 1.0)).unwrap();
+    /// let mut paddle = [Kinematic::new(paddle, Response::new(1.0, 0.0).unwrap(),
+    ///     Vec3::new(-2.0, 1.0, 0.0), Quat::IDENTITY).unwrap()];
+    /// paddle[0].set_velocity(Vec3::new(20.0, 0.0, 0.0), Vec3::ZERO).unwrap();
+    /// let bounds = Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0));
+    /// let grid = Grid::<8, 8, 8, 16, 8>::new(
+    ///     bounds, DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
+    /// let mut storage = Box::new(FixedStorage::<512, 1024, 4096>::new());
+    /// let mut table = vec![0.0; 512];
+    /// let mut pipeline = Pipeline::with_kinematic(grid, &ground, &mut paddle, Settings::default(),
+    ///     storage.as_storage(), &mut table).unwrap();
+    ///
+    /// // A particle at rest in the paddle's way is struck and thrown forward.
+    /// let (mut pos, mut vel) = ([Vec3::new(0.0, 1.0, 0.0)], [Vec3::ZERO]);
+    /// let stats = pipeline.step(&mut Particles::new(&mut pos, &mut vel).unwrap(), 0.2).unwrap();
+    /// assert_eq!(stats.collisions, 1);
+    /// assert!(vel[0].x > 20.0);
+    /// ```
+    pub fn with_kinematic(
+        grid: Grid<NX, NY, NZ, NU, NV>,
+        scene: S,
+        movers: K,
+        settings: Settings,
+        storage: Storage<'a>,
+        kinematic_table: &'a mut [f32],
+    ) -> Result<Self, ConfigError> {
+        if scene.len() + movers.len() > MAX_OBJECTS {
             return Err(ConfigError::TooManyObjects);
+        }
+        let r = settings.max_radius;
+        if r > 0.0
+            && !((0..scene.len()).all(|k| scene.supports_radius(k))
+                && (0..movers.len()).all(|k| movers.supports_radius(k)))
+        {
+            return Err(ConfigError::RadiusUnsupported);
         }
         let Storage { near, cells, pool } = storage;
         let positions = Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS;
         if near.len() < positions {
             return Err(ConfigError::StorageTooSmall);
         }
+        let kin_len = if movers.is_empty() { 0 } else { positions };
+        if kinematic_table.len() < kin_len {
+            return Err(ConfigError::KinematicStorageTooSmall);
+        }
         let mut p = Pipeline {
             grid,
             scene,
+            movers,
             settings,
             positions: &mut near[..positions],
             cells,
             pool,
+            kin: &mut kinematic_table[..kin_len],
             cells_used: 0,
             pool_used: 0,
             stamp: 0,
@@ -349,15 +460,15 @@ impl<
                     second = d;
                 }
             }
-            let sq = |d: f32| {
-                let d = d * (1.0 - 1.0e-5);
-                d * d
-            };
+            let grown = |d: f32| if r > 0.0 { (d - r).max(0.0) } else { d };
             p.positions[pc] = PositionEntry {
-                near_sq: sq(first),
-                second_sq: sq(second),
+                near_sq: bound_sq(grown(first)),
+                second_sq: bound_sq(grown(second)),
                 nearest: nearest as u16,
             };
+        }
+        for k in p.kin.iter_mut() {
+            *k = 0.0;
         }
         p.clear_cells();
         Ok(p)
@@ -384,6 +495,19 @@ impl<
         &self.scene
     }
 
+    /// The kinematic objects.
+    #[inline]
+    pub fn kinematic(&self) -> &K {
+        &self.movers
+    }
+
+    /// The kinematic objects, to move between steps. Nothing cached depends on them: each
+    /// step starts from their current poses and velocities.
+    #[inline]
+    pub fn kinematic_mut(&mut self) -> &mut K {
+        &mut self.movers
+    }
+
     /// The settings.
     #[inline]
     pub fn settings(&self) -> &Settings {
@@ -403,10 +527,12 @@ impl<
     }
 
     /// Advance every particle by `dt` seconds, resolving collisions. Single-threaded,
-    /// allocation-free, O(particles) plus O(rays × objects) per newly occupied cell.
+    /// allocation-free, O(particles) plus O(rays × objects) per newly occupied cell, plus
+    /// O(position cells × kinematic objects).
     ///
-    /// Errors (nothing is changed): [`StepError::InvalidDt`], and
-    /// [`StepError::LengthMismatch`] if the (public) slices differ in length.
+    /// Errors (nothing is changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`]
+    /// if the (public) slices differ in length, [`StepError::InvalidRadius`] if a particle's
+    /// radius is above [`Settings::max_radius`].
     pub fn step(&mut self, particles: &mut Particles<'_>, dt: f32) -> Result<StepStats, StepError> {
         self.step_with_events(particles, dt, &mut NoEvents)
     }
@@ -418,9 +544,7 @@ impl<
         dt: f32,
         events: &mut E,
     ) -> Result<StepStats, StepError> {
-        if particles.position.len() != particles.velocity.len() {
-            return Err(StepError::LengthMismatch);
-        }
+        particles.check(self.settings.max_radius)?;
         let frame = self.begin_frame(dt)?;
         let mut stats = StepStats::default();
         let n = particles.len();
@@ -430,11 +554,10 @@ impl<
         while start < n {
             let end = (start + CHUNK).min(n);
             let mut count = 0;
+            let mut chunk = particles.range_mut(start, end);
             self.run_chunk(
                 &frame,
-                start,
-                &mut particles.position[start..end],
-                &mut particles.velocity[start..end],
+                &mut chunk,
                 &mut near,
                 &mut stats,
                 &mut |i, key| {
@@ -448,9 +571,14 @@ impl<
             // Cells first needed in this chunk, in particle order, then their particles.
             for &(i, key) in &missing[..count.min(CHUNK)] {
                 self.insert_cell(key, &mut stats);
-                let i = start + i as usize;
-                let (p, v) = (&mut particles.position[i], &mut particles.velocity[i]);
-                self.step_one_with(&frame, i, p, v, OnMiss::Exact, &mut stats, events);
+                self.step_one_with(
+                    &frame,
+                    &mut chunk,
+                    i as usize,
+                    OnMiss::Exact,
+                    &mut stats,
+                    events,
+                );
             }
             start = end;
         }
@@ -458,48 +586,44 @@ impl<
     }
 
     /// Step a run of particles within `frame` (`&self`: threads may step disjoint runs at
-    /// once). A particle whose 5-D cell has no entry yet is left untouched and reported to
-    /// `missing` with its index in the run and its cell key, in particle order; insert the
-    /// keys in that order with [`Pipeline::insert_cell`], then step those particles with
-    /// [`Pipeline::step_one`] and [`OnMiss::Exact`] — which is what [`Pipeline::step`] does,
-    /// so a parallel driver that concatenates the runs' reports in order gets its bits.
+    /// once, e.g. views from [`Particles::split_at_mut`]). A particle whose 5-D cell has no
+    /// entry yet is left untouched and reported to `missing` with its index in the run and its
+    /// cell key, in particle order; insert the keys in that order with
+    /// [`Pipeline::insert_cell`], then step those particles with [`Pipeline::step_one`] and
+    /// [`OnMiss::Exact`] — which is what [`Pipeline::step`] does, so a parallel driver that
+    /// concatenates the runs' reports in order gets its bits. The run is not checked: call
+    /// [`Pipeline::check`] on the whole view first.
     ///
     /// Cost: a branch-free first pass over chunks of 256 particles moves every particle that
     /// is far from all objects and lists the others, which the second pass classifies.
     pub fn step_slice<F: FnMut(usize, u32)>(
         &self,
         frame: &Frame,
-        position: &mut [Vec3],
-        velocity: &mut [Vec3],
+        particles: &mut Particles<'_>,
         stats: &mut StepStats,
         missing: F,
     ) {
-        self.step_slice_with(frame, 0, position, velocity, stats, missing, &mut NoEvents);
+        self.step_slice_with(frame, particles, stats, missing, &mut NoEvents);
     }
 
-    /// [`Pipeline::step_slice`] for a run that starts at particle `base` of the whole set
-    /// (events name particles by `base + index in the run`), reporting hits to `events`.
-    #[allow(clippy::too_many_arguments)]
+    /// [`Pipeline::step_slice`], reporting hits to `events` (particles are named by
+    /// `particles.base() + index in the run`).
     pub fn step_slice_with<F: FnMut(usize, u32), E: EventSink>(
         &self,
         frame: &Frame,
-        base: usize,
-        position: &mut [Vec3],
-        velocity: &mut [Vec3],
+        particles: &mut Particles<'_>,
         stats: &mut StepStats,
         mut missing: F,
         events: &mut E,
     ) {
-        let n = position.len().min(velocity.len());
+        let n = particles.len();
         let mut near = [(0u32, Vec3::ZERO); CHUNK];
         let mut start = 0;
         while start < n {
             let end = (start + CHUNK).min(n);
             self.run_chunk(
                 frame,
-                base + start,
-                &mut position[start..end],
-                &mut velocity[start..end],
+                &mut particles.range_mut(start, end),
                 &mut near,
                 stats,
                 &mut |i, key| missing(start + i, key),
@@ -509,34 +633,61 @@ impl<
         }
     }
 
+    /// Check a particle view against the pipeline (slice lengths, radii), as
+    /// [`Pipeline::step`] does; the split API ([`Pipeline::step_slice`],
+    /// [`Pipeline::step_one`]) assumes it was called.
+    pub fn check(&self, particles: &Particles<'_>) -> Result<(), StepError> {
+        particles.check(self.settings.max_radius)
+    }
+
     /// One chunk (at most [`CHUNK`] particles) of [`Pipeline::step_slice_with`]; `missing`
-    /// gets indices within the chunk, events name particles `base + index`.
+    /// gets indices within the chunk.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     fn run_chunk<E: EventSink>(
         &self,
         frame: &Frame,
-        base: usize,
-        position: &mut [Vec3],
-        velocity: &mut [Vec3],
+        chunk: &mut Particles<'_>,
         near: &mut [(u32, Vec3); CHUNK],
         stats: &mut StepStats,
         missing: &mut dyn FnMut(usize, u32),
         events: &mut E,
     ) {
-        let end = position.len().min(velocity.len()).min(CHUNK);
+        let end = chunk.len().min(CHUNK);
         let mut count = 0usize;
-        for (j, (pos, vel)) in position[..end].iter_mut().zip(&velocity[..end]).enumerate() {
-            let p = *pos;
-            let d = *vel * frame.dt;
-            let l2 = d.length_squared();
-            let (inside, pc) = self.grid.position_cell_unchecked(p);
-            let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);
-            let far = inside & (l2 < near_sq);
-            // Move every particle; the listed ones keep their start in `near`.
-            *pos = p + d;
-            near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
-            count += usize::from(!far);
+        if self.movers.is_empty() {
+            for (j, (pos, vel)) in chunk.position[..end]
+                .iter_mut()
+                .zip(&chunk.velocity[..end])
+                .enumerate()
+            {
+                let p = *pos;
+                let d = *vel * frame.dt;
+                let l2 = d.length_squared();
+                let (inside, pc) = self.grid.position_cell_unchecked(p);
+                let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);
+                let far = inside & (l2 < near_sq);
+                // Move every particle; the listed ones keep their start in `near`.
+                *pos = p + d;
+                near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
+                count += usize::from(!far);
+            }
+        } else {
+            for (j, (pos, vel)) in chunk.position[..end]
+                .iter_mut()
+                .zip(&chunk.velocity[..end])
+                .enumerate()
+            {
+                let p = *pos;
+                let d = *vel * frame.dt;
+                let l2 = d.length_squared();
+                let (inside, pc) = self.grid.position_cell_unchecked(p);
+                let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);
+                let kin_sq = self.kin.get(pc as usize).copied().unwrap_or(-1.0);
+                let far = inside & (l2 < near_sq) & (l2 < kin_sq);
+                *pos = p + d;
+                near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
+                count += usize::from(!far);
+            }
         }
         let m = end as u64;
         let listed = count.min(CHUNK);
@@ -545,36 +696,41 @@ impl<
         let mut nearest_misses = 0u64;
         for &(tag, p) in &near[..listed] {
             let i = (tag & 0x7FFF_FFFF) as usize;
-            let (pos, vel) = (&mut position[i], &mut velocity[i]);
-            *pos = p;
+            chunk.position[i] = p;
             let (_, pc) = self.grid.position_cell_unchecked(p);
             let pc = if tag >> 31 == 1 { OUTSIDE } else { pc };
             let class = if pc == OUTSIDE {
-                self.classify_outside(pos, vel, stats)
+                self.classify_outside(&chunk.position[i], &chunk.velocity[i], stats)
             } else {
                 let cell = self
                     .positions
                     .get(pc as usize)
                     .copied()
                     .unwrap_or(PositionEntry::EMPTY);
-                let d = *vel * frame.dt;
-                if self.settings.nearest_shortcut && d.length_squared() < cell.second_sq {
+                let d = chunk.velocity[i] * frame.dt;
+                let l2 = d.length_squared();
+                if self.settings.nearest_shortcut && l2 < cell.second_sq && l2 < self.kin_sq(pc) {
                     // Only the nearest object is within reach (and `d` is finite). The
                     // no-hit case is resolved here: the same `p + d` as `resolve`.
                     let k = usize::from(cell.nearest);
-                    let hit = self.scene.cast_ray(k, *pos, d, 1.0);
+                    let probe = crate::scene::Probe {
+                        radius: chunk.radius_of(i),
+                        mask: chunk.mask(),
+                    };
+                    let hit = self.scene.cast(k, p, d, 1.0, probe);
                     if hit.is_none_or(|h| !(h.normal.dot(d) < 0.0)) {
                         nearest_misses += 1;
-                        *pos += d;
+                        chunk.position[i] = p + d;
                         continue;
                     }
                 }
+                let (pos, vel) = (&mut chunk.position[i], &mut chunk.velocity[i]);
                 self.classify_near(frame, pc, cell, pos, vel, OnMiss::Defer, stats)
             };
             match class {
                 Class::Done => {}
                 Class::Exact(work) => {
-                    self.finish_with(frame, work, base + i, pos, vel, stats, events);
+                    self.finish_with(frame, work, chunk, i, stats, events);
                 }
                 Class::Missing(key) => missing(i, key),
             }
@@ -584,7 +740,19 @@ impl<
         stats.object_tests += nearest_misses;
     }
 
-    /// Start a step: validates `dt` and opens a new frame for the occupancy statistics.
+    /// Squared distance bound from position cell `pc` to every kinematic sweep (infinite
+    /// without kinematic objects).
+    #[inline(always)]
+    fn kin_sq(&self, pc: u32) -> f32 {
+        if self.movers.is_empty() {
+            f32::INFINITY
+        } else {
+            self.kin.get(pc as usize).copied().unwrap_or(0.0)
+        }
+    }
+
+    /// Start a step: validates `dt`, opens a new frame for the occupancy statistics, and
+    /// bounds every position cell's distance to the kinematic objects' sweeps over `dt`.
     pub fn begin_frame(&mut self, dt: f32) -> Result<Frame, StepError> {
         check_dt(dt)?;
         self.stamp = self.stamp.wrapping_add(1);
@@ -595,65 +763,81 @@ impl<
             }
             self.stamp = 1;
         }
+        if !self.movers.is_empty() {
+            let r = self.settings.max_radius;
+            for (pc, slot) in self.kin.iter_mut().enumerate() {
+                let b = self.grid.cell_box(pc as u32);
+                let mut near = f32::INFINITY;
+                for k in 0..self.movers.len() {
+                    let d = self.movers.swept_aabb(k, dt).distance_to_aabb(&b);
+                    near = near.min(if d.is_nan() { 0.0 } else { d.max(0.0) });
+                }
+                *slot = bound_sq(if r > 0.0 { (near - r).max(0.0) } else { near });
+            }
+        }
         Ok(Frame {
             dt,
             stamp: self.stamp,
         })
     }
 
-    /// Step one particle within `frame`, adding to `stats` (`particles` included). Takes
-    /// `&self`: any number of threads may call it on disjoint particles. With
-    /// [`OnMiss::Defer`] a particle whose cell has no entry is left untouched and its key
+    /// Step particle `i` of `particles` within `frame`, adding to `stats` (`particles`
+    /// included). Takes `&self`: any number of threads may call it on disjoint particles.
+    /// With [`OnMiss::Defer`] a particle whose cell has no entry is left untouched and its key
     /// returned; insert it with [`Pipeline::insert_cell`] and step the particle again.
     /// Equivalent to [`Pipeline::classify`] followed, when it asks for one, by
-    /// [`Pipeline::finish`].
+    /// [`Pipeline::finish`]. An index beyond the view does nothing.
     #[inline]
     pub fn step_one(
         &self,
         frame: &Frame,
-        position: &mut Vec3,
-        velocity: &mut Vec3,
+        particles: &mut Particles<'_>,
+        i: usize,
         on_miss: OnMiss,
         stats: &mut StepStats,
     ) -> Outcome {
-        self.step_one_with(frame, 0, position, velocity, on_miss, stats, &mut NoEvents)
+        self.step_one_with(frame, particles, i, on_miss, stats, &mut NoEvents)
     }
 
-    /// [`Pipeline::step_one`] for particle `index`, reporting its hits to `events`.
+    /// [`Pipeline::step_one`], reporting the particle's hits to `events`.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     pub fn step_one_with<E: EventSink>(
         &self,
         frame: &Frame,
-        index: usize,
-        position: &mut Vec3,
-        velocity: &mut Vec3,
+        particles: &mut Particles<'_>,
+        i: usize,
         on_miss: OnMiss,
         stats: &mut StepStats,
         events: &mut E,
     ) -> Outcome {
-        match self.classify(frame, position, velocity, on_miss, stats) {
+        match self.classify(frame, particles, i, on_miss, stats) {
             Class::Done => Outcome::Done,
             Class::Missing(key) => Outcome::Missing(key),
             Class::Exact(work) => {
-                self.finish_with(frame, work, index, position, velocity, stats, events);
+                self.finish_with(frame, work, particles, i, stats, events);
                 Outcome::Done
             }
         }
     }
 
-    /// The cheap part of a particle's step: bin it and cull it. A culled particle is moved
+    /// The cheap part of particle `i`'s step: bin it and cull it. A culled particle is moved
     /// (`p += v dt`) and counted; a particle that needs an exact test is counted in its
-    /// category and returned as [`Class::Exact`], unchanged, for [`Pipeline::finish`].
+    /// category and returned as [`Class::Exact`], unchanged, for [`Pipeline::finish`]. An
+    /// index beyond the view is [`Class::Done`] and not counted.
     #[inline(always)]
     pub fn classify(
         &self,
         frame: &Frame,
-        position: &mut Vec3,
-        velocity: &mut Vec3,
+        particles: &mut Particles<'_>,
+        i: usize,
         on_miss: OnMiss,
         stats: &mut StepStats,
     ) -> Class {
+        let (Some(position), Some(velocity)) =
+            (particles.position.get_mut(i), particles.velocity.get_mut(i))
+        else {
+            return Class::Done;
+        };
         let p = *position;
         let d = *velocity * frame.dt;
         let l2 = d.length_squared();
@@ -663,7 +847,7 @@ impl<
                 .get(pc as usize)
                 .copied()
                 .unwrap_or(PositionEntry::EMPTY);
-            if l2 < cell.near_sq {
+            if l2 < cell.near_sq && l2 < self.kin_sq(pc) {
                 stats.particles += 1;
                 stats.far += 1;
                 *position = p + d;
@@ -688,7 +872,8 @@ impl<
         Class::Exact(ExactWork::FALLBACK)
     }
 
-    /// [`Pipeline::classify`] for a particle whose travel reaches its cell's nearest object.
+    /// [`Pipeline::classify`] for a particle whose travel reaches its cell's nearest object
+    /// or a kinematic object's sweep.
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
     fn classify_near(
@@ -710,8 +895,9 @@ impl<
             stats.invalid += 1;
             return Class::Done;
         }
+        let movers = !(l2 < self.kin_sq(pc));
         if self.settings.nearest_shortcut && l2 < cell.second_sq {
-            // Only the nearest object is within reach: one exact test is cheaper than
+            // Only the nearest static object is within reach: one exact test is cheaper than
             // binning the direction. (Checked before the at-rest case, in the same order as
             // the first pass of `step_slice`, so both count a particle alike.)
             stats.particles += 1;
@@ -721,8 +907,13 @@ impl<
                 travel: f32::from(cell.nearest),
             });
         }
-        if v == Vec3::ZERO {
+        if v == Vec3::ZERO || !(l2 >= cell.near_sq) {
+            // At rest, or only a kinematic object within reach.
             stats.particles += 1;
+            if movers {
+                stats.candidates += 1;
+                return Class::Exact(ExactWork::NOTHING);
+            }
             stats.far += 1;
             *position = p + d;
             return Class::Done;
@@ -746,6 +937,10 @@ impl<
         stats.occupied_cells += u64::from(e.touch(frame.stamp));
         let travel = libm::sqrtf(l2);
         if travel < e.t_min {
+            if movers {
+                stats.candidates += 1;
+                return Class::Exact(ExactWork::NOTHING);
+            }
             stats.culled += 1;
             *position = p + d;
             return Class::Done;
@@ -757,35 +952,51 @@ impl<
         })
     }
 
-    /// The exact test and response of a particle [`Pipeline::classify`] returned as
+    /// The exact test and response of particle `i`, which [`Pipeline::classify`] returned as
     /// [`Class::Exact`] (same frame, same particle state).
     #[inline]
     pub fn finish(
         &self,
         frame: &Frame,
         work: ExactWork,
-        position: &mut Vec3,
-        velocity: &mut Vec3,
+        particles: &mut Particles<'_>,
+        i: usize,
         stats: &mut StepStats,
     ) {
-        self.finish_with(frame, work, 0, position, velocity, stats, &mut NoEvents);
+        self.finish_with(frame, work, particles, i, stats, &mut NoEvents);
     }
 
-    /// [`Pipeline::finish`] for particle `index`, reporting its hits to `events`.
+    /// [`Pipeline::finish`], reporting the particle's hits to `events`.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     pub fn finish_with<E: EventSink>(
         &self,
         frame: &Frame,
         work: ExactWork,
-        index: usize,
-        position: &mut Vec3,
-        velocity: &mut Vec3,
+        particles: &mut Particles<'_>,
+        i: usize,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) {
+        let Some(body) = particles.body(i) else {
+            return;
+        };
+        self.finish_body(frame, work, body, stats, events);
+    }
+
+    /// [`Pipeline::finish_with`] on one particle's state.
+    #[inline]
+    fn finish_body<E: EventSink>(
+        &self,
+        frame: &Frame,
+        work: ExactWork,
+        body: Body<'_>,
         stats: &mut StepStats,
         events: &mut E,
     ) {
         let first = if work.slot == ExactWork::ONE {
             FirstTest::One(work.travel as usize)
+        } else if work.slot == ExactWork::NOTHING.slot {
+            FirstTest::Nothing
         } else {
             match self.cells.get(work.slot as usize) {
                 None => FirstTest::All,
@@ -799,26 +1010,41 @@ impl<
                 }
             }
         };
+        let p = *body.position;
+        let v = *body.velocity;
+        let movers = work.is_fallback() || self.movers_reach(p, v * frame.dt);
         let r = resolve(
             &self.scene,
-            *position,
-            *velocity,
+            &self.movers,
+            Subject {
+                position: p,
+                velocity: v,
+                life: body.life,
+                probe: body.probe,
+                index: body.index,
+            },
             frame.dt,
-            first,
-            |p, d| self.reach(p, d),
+            Plan {
+                first,
+                movers,
+                later: |p, d| self.reach(p, d),
+                movers_later: |p, d| self.movers_reach(p, d),
+            },
             self.settings.max_bounces,
-            index,
             events,
         );
-        *position = r.position;
-        *velocity = r.velocity;
+        *body.position = r.position;
+        *body.velocity = r.velocity;
         stats.object_tests += u64::from(r.tests);
         stats.hits += u64::from(r.hits);
         stats.collisions += u64::from(r.hits > 0);
+        stats.killed += u64::from(r.fate == crate::Fate::Killed);
+        stats.stuck += u64::from(r.fate == crate::Fate::Stuck);
     }
 
-    /// The objects a segment from `p` along `d` can reach, by its position cell's bounds
-    /// (used after a bounce, where the particle's 5-D cell no longer describes its motion).
+    /// The static objects a segment from `p` along `d` can reach, by its position cell's
+    /// bounds (used after a bounce, where the particle's 5-D cell no longer describes its
+    /// motion).
     #[inline]
     fn reach(&self, p: Vec3, d: Vec3) -> FirstTest<'static> {
         let (inside, pc) = self.grid.position_cell_unchecked(p);
@@ -833,6 +1059,16 @@ impl<
         } else {
             FirstTest::All
         }
+    }
+
+    /// Whether a segment from `p` along `d` may reach a kinematic object.
+    #[inline]
+    fn movers_reach(&self, p: Vec3, d: Vec3) -> bool {
+        if self.movers.is_empty() {
+            return false;
+        }
+        let (inside, pc) = self.grid.position_cell_unchecked(p);
+        !(inside && d.length_squared() < self.kin_sq(pc))
     }
 
     /// Slot of `key` in the cell table.
@@ -873,7 +1109,14 @@ impl<
         }
         let (pc, _) = Grid::<NX, NY, NZ, NU, NV>::split(key);
         let region = self.grid.cell_box(pc);
-        let cone = self.grid.cone(key);
+        let r = self.settings.max_radius;
+        let mut cone = self.grid.cone(key);
+        if r > 0.0 && !cone.is_wide() {
+            // Contacts of a ball of radius `r` whose centre stays in the cone lie in the cone
+            // grown by `r`, which the same cone with its apex `r / sin α` further back holds.
+            let sin = libm::sinf(cone.half_angle);
+            cone.apex -= cone.axis * (r / sin * (1.0 + 1.0e-5));
+        }
         let d_far = cone.far_distance(&region);
         let start = self.pool_used;
         let mut t_min = f32::INFINITY;
@@ -953,7 +1196,9 @@ impl<
             }
         };
         let m = if m.is_nan() { 0.0 } else { m };
+        let r = self.settings.max_radius;
         let t = lb.max(m - d_far);
+        let t = if r > 0.0 { t - r } else { t };
         Some(t - t.abs() * 1.0e-5)
     }
 }

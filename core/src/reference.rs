@@ -6,12 +6,13 @@
 //! culled particle differs only if the reference finds a hit for it (a *miss*).
 
 use crate::events::{EventSink, NoEvents};
+use crate::kinematic::KinematicSet;
 use crate::particles::Particles;
 use crate::pipeline::check_dt;
-use crate::response::{resolve, FirstTest};
+use crate::response::{resolve, FirstTest, Plan, Subject};
 use crate::scene::Scene;
 use crate::stats::StepStats;
-use crate::StepError;
+use crate::{Fate, StepError};
 
 /// Advance every particle by `dt`, testing every particle against every object.
 /// O(particles × objects), allocation-free. Non-finite particles are left unchanged and
@@ -33,7 +34,7 @@ pub fn step<S: Scene + ?Sized>(
     dt: f32,
     max_bounces: u32,
 ) -> Result<StepStats, StepError> {
-    step_with_events(scene, particles, dt, max_bounces, &mut NoEvents)
+    step_with_kinematic(scene, &(), particles, dt, max_bounces, &mut NoEvents)
 }
 
 /// [`step`], reporting every hit to `events` (see [`crate::events`]).
@@ -44,42 +45,84 @@ pub fn step_with_events<S: Scene + ?Sized, E: EventSink>(
     max_bounces: u32,
     events: &mut E,
 ) -> Result<StepStats, StepError> {
+    step_with_kinematic(scene, &(), particles, dt, max_bounces, events)
+}
+
+/// [`step_with_events`] with [kinematic](crate::kinematic) objects too (numbered after the
+/// static ones). [`StepError::InvalidRadius`] if a particle has a radius above 0 and an
+/// object cannot grow by it.
+pub fn step_with_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
+    scene: &S,
+    movers: &K,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    max_bounces: u32,
+    events: &mut E,
+) -> Result<StepStats, StepError> {
     check_dt(dt)?;
-    if particles.position.len() != particles.velocity.len() {
-        return Err(StepError::LengthMismatch);
-    }
+    check(scene, movers, particles)?;
     let max_bounces = max_bounces.max(1);
     let mut stats = StepStats::default();
     let (mut misses, mut invalid) = (0u64, 0u64);
     let tests_per_miss = scene.len() as u64;
-    for (i, (p, v)) in particles
-        .position
-        .iter_mut()
-        .zip(particles.velocity.iter_mut())
-        .enumerate()
-    {
+    let mask = particles.mask();
+    for i in 0..particles.len() {
+        let probe = crate::scene::Probe {
+            radius: particles.radius_of(i),
+            mask,
+        };
+        let (p, v) = (particles.position[i], particles.velocity[i]);
         // The common case inline: a finite first segment that hits nothing.
-        let d = *v * dt;
-        let end = *p + d;
+        let d = v * dt;
+        let end = p + d;
         if finite(end) {
-            let mut best = None;
-            scene.sweep(0, *p, d, &mut best);
-            if best.is_none() {
-                *p = end;
-                misses += 1;
-                continue;
+            if movers.is_empty() {
+                let mut best = None;
+                scene.sweep(0, p, d, probe, &mut best);
+                if best.is_none() {
+                    particles.position[i] = end;
+                    misses += 1;
+                    continue;
+                }
             }
-        } else if !(finite(*p) & finite(*v)) {
+        } else if !(finite(p) & finite(v)) {
             invalid += 1;
             continue;
         }
-        step_one_with(scene, i, p, v, dt, max_bounces, &mut stats, events);
+        step_one_kinematic(
+            scene,
+            movers,
+            particles,
+            i,
+            dt,
+            max_bounces,
+            &mut stats,
+            events,
+        );
     }
     stats.particles += misses + invalid;
     stats.invalid += invalid;
     stats.out_of_bounds += misses;
     stats.object_tests += misses * tests_per_miss;
     Ok(stats)
+}
+
+/// Check a particle view for the reference step: slice lengths, and
+/// [`StepError::InvalidRadius`] if a particle has a radius above 0 and an object cannot grow
+/// by it. O(objects), plus O(particles) for per-particle radii.
+pub fn check<S: Scene + ?Sized, K: KinematicSet + ?Sized>(
+    scene: &S,
+    movers: &K,
+    particles: &Particles<'_>,
+) -> Result<(), StepError> {
+    particles.check(f32::INFINITY)?;
+    if particles.max_radius() > 0.0
+        && !((0..scene.len()).all(|k| scene.supports_radius(k))
+            && (0..movers.len()).all(|k| movers.supports_radius(k)))
+    {
+        return Err(StepError::InvalidRadius);
+    }
+    Ok(())
 }
 
 /// Whether every component is finite (branch-free).
@@ -89,21 +132,21 @@ pub(crate) fn finite(v: glam::Vec3) -> bool {
     e(v.x) & e(v.y) & e(v.z)
 }
 
-/// Brute-force step of one particle (see [`step`]).
+/// Brute-force step of particle `i` (see [`step`]); an index beyond the view does nothing.
 #[inline]
 pub fn step_one<S: Scene + ?Sized>(
     scene: &S,
-    position: &mut glam::Vec3,
-    velocity: &mut glam::Vec3,
+    particles: &mut Particles<'_>,
+    i: usize,
     dt: f32,
     max_bounces: u32,
     stats: &mut StepStats,
 ) {
-    step_one_with(
+    step_one_kinematic(
         scene,
-        0,
-        position,
-        velocity,
+        &(),
+        particles,
+        i,
         dt,
         max_bounces,
         stats,
@@ -111,40 +154,68 @@ pub fn step_one<S: Scene + ?Sized>(
     );
 }
 
-/// [`step_one`] for particle `index`, reporting its hits to `events`.
+/// [`step_one`], reporting the particle's hits to `events`.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn step_one_with<S: Scene + ?Sized, E: EventSink>(
     scene: &S,
-    index: usize,
-    position: &mut glam::Vec3,
-    velocity: &mut glam::Vec3,
+    particles: &mut Particles<'_>,
+    i: usize,
     dt: f32,
     max_bounces: u32,
     stats: &mut StepStats,
     events: &mut E,
 ) {
+    step_one_kinematic(scene, &(), particles, i, dt, max_bounces, stats, events);
+}
+
+/// [`step_one_with`] with kinematic objects too.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn step_one_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
+    scene: &S,
+    movers: &K,
+    particles: &mut Particles<'_>,
+    i: usize,
+    dt: f32,
+    max_bounces: u32,
+    stats: &mut StepStats,
+    events: &mut E,
+) {
+    let Some(body) = particles.body(i) else {
+        return;
+    };
     stats.particles += 1;
-    if !position.is_finite() || !velocity.is_finite() {
+    if !body.position.is_finite() || !body.velocity.is_finite() {
         stats.invalid += 1;
         return;
     }
     stats.out_of_bounds += 1;
-    let all = |_, _| FirstTest::All;
     let r = resolve(
         scene,
-        *position,
-        *velocity,
+        movers,
+        Subject {
+            position: *body.position,
+            velocity: *body.velocity,
+            life: body.life,
+            probe: body.probe,
+            index: body.index,
+        },
         dt,
-        FirstTest::All,
-        all,
-        max_bounces,
-        index,
+        Plan {
+            first: FirstTest::All,
+            movers: true,
+            later: |_, _| FirstTest::All,
+            movers_later: |_, _| true,
+        },
+        max_bounces.max(1),
         events,
     );
-    *position = r.position;
-    *velocity = r.velocity;
+    *body.position = r.position;
+    *body.velocity = r.velocity;
     stats.object_tests += u64::from(r.tests);
     stats.hits += u64::from(r.hits);
     stats.collisions += u64::from(r.hits > 0);
+    stats.killed += u64::from(r.fate == Fate::Killed);
+    stats.stuck += u64::from(r.fate == Fate::Stuck);
 }

@@ -2,46 +2,101 @@
 //!
 //! A particle at `p` with velocity `v` sweeps the segment `p + t d`, `d = v dt`, `t ∈ [0, 1]`.
 //! The first hit (smallest time of impact over the objects tested, ties to the lowest object
-//! index) among those where the particle moves *into* the surface (`d · n < 0`) is resolved:
+//! index) among those where the particle moves *into* the surface (`d · n < 0`, relative to
+//! the surface for a [kinematic](crate::kinematic) object) is resolved:
 //!
 //! - the particle moves to the hit point, then `skin` along the normal, where
 //!   `skin = 8 ε max(1, |x|∞)` (ε = `f32::EPSILON`): a few ulps of the coordinate, so the
 //!   point is outside the solid despite rounding;
-//! - the velocity is split into normal `v_n` and tangential `v_t` parts and becomes
-//!   `v' = -e v_n + v_t max(0, 1 - μ (1 + e) |v_n| / |v_t|)`: restitution `e`, Coulomb-like
-//!   friction `μ` that can stop but never reverse the sliding;
-//! - the rest of the step, `(1 - t) dt`, is swept again against **every** object, up to
-//!   `max_bounces` hits in one step. After the last allowed hit the particle stays at the
-//!   pushed-out hit point with its new velocity, so it never ends inside a solid it hit.
+//! - the object's [`Response`] decides the velocity (below) and the particle's *fate*
+//!   ([`Fate`]): it bounces on, sticks (moves with the surface) or is killed (stops, its
+//!   lifetime set to 0);
+//! - after a bounce the rest of the step, `(1 - t) dt`, is swept again against **every**
+//!   object that segment can reach, up to `max_bounces` hits in one step. After the last
+//!   allowed hit, a stick or a kill the particle stays at the pushed-out hit point with its
+//!   new velocity, so it never ends inside a solid it hit.
+//!
+//! # Responses
+//! With `v_n`, `v_t` the normal and tangential parts of the velocity relative to the surface:
+//!
+//! | contact | velocity after (relative to the surface) |
+//! |---|---|
+//! | [`Contact::Bounce`] | `-e v_n + v_t max(0, 1 - μ (1 + e) |v_n| / |v_t|)`: restitution `e`, Coulomb-like friction `μ` that can stop but never reverse the sliding |
+//! | [`Contact::Slide`] | the same with `e = 0`: the particle keeps sliding along the surface |
+//! | [`Contact::Stick`] | 0: the particle stays on the surface (moves with a kinematic one) |
+//! | [`Contact::Kill`] | 0, and the particle's fate is [`Fate::Killed`] |
+//!
+//! Then, for bounces and slides, the speed is reduced by the *dampen* fraction. A particle
+//! whose relative speed at the hit is below the *minimum kill speed* or above the *maximum
+//! kill speed* is killed whatever the contact; each contact removes the *lifetime loss*
+//! (seconds) from the particle's lifetime ([`crate::Particles::with_life`]) and kills it when
+//! that reaches 0.
 //!
 //! A segment with no hit ends at exactly `p + v dt`: the same expression the culled path uses,
 //! so a particle the accelerated path does not cull gets the reference's bits.
 
 use crate::events::{EventSink, HitEvent};
-use crate::scene::{keep_earliest, Scene};
+use crate::kinematic::KinematicSet;
+use crate::scene::{keep_earliest, Probe, Scene};
 use crate::shape::RayHit;
 use crate::ShapeError;
 use glam::Vec3;
 
-/// How a surface responds to a hit.
+/// What a contact does to a particle (see the [module docs](self)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Contact {
+    /// Reflect with restitution and friction.
+    #[default]
+    Bounce,
+    /// Lose the normal velocity, keep sliding (with friction).
+    Slide,
+    /// Stop on the surface.
+    Stick,
+    /// Stop and die.
+    Kill,
+}
+
+/// What became of a particle at a hit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub enum Fate {
+    /// It bounced or slid and moves on.
+    #[default]
+    Bounced,
+    /// It stuck to the surface.
+    Stuck,
+    /// It was killed (its lifetime, if any, set to 0; its velocity to 0).
+    Killed,
+}
+
+/// How a surface responds to a hit: see the [module docs](self).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Response {
+    contact: Contact,
     restitution: f32,
     friction: f32,
+    dampen: f32,
+    lifetime_loss: f32,
+    min_kill_speed: f32,
+    max_kill_speed: f32,
 }
 
 impl Default for Response {
-    /// Restitution 0.5, no friction.
+    /// Bounce, restitution 0.5, no friction, no dampen, no lifetime loss, never kills.
     fn default() -> Self {
         Response {
+            contact: Contact::Bounce,
             restitution: 0.5,
             friction: 0.0,
+            dampen: 0.0,
+            lifetime_loss: 0.0,
+            min_kill_speed: 0.0,
+            max_kill_speed: f32::INFINITY,
         }
     }
 }
 
 impl Response {
-    /// Restitution in `[0, 1]` (0: no bounce, 1: elastic), friction `>= 0`.
+    /// Bounce with restitution in `[0, 1]` (0: no bounce, 1: elastic) and friction `>= 0`.
     ///
     /// ```
     /// use pentagrid::Response;
@@ -57,10 +112,86 @@ impl Response {
             Ok(Response {
                 restitution,
                 friction,
+                ..Response::default()
             })
         } else {
             Err(ShapeError::InvalidMaterial)
         }
+    }
+
+    /// Slide along the surface with friction `>= 0`.
+    pub fn slide(friction: f32) -> Result<Response, ShapeError> {
+        let mut r = Response::new(0.0, friction)?;
+        r.contact = Contact::Slide;
+        Ok(r)
+    }
+
+    /// Stick to the surface.
+    #[must_use]
+    pub fn stick() -> Response {
+        Response {
+            contact: Contact::Stick,
+            restitution: 0.0,
+            ..Response::default()
+        }
+    }
+
+    /// Kill every particle that touches the surface.
+    ///
+    /// ```
+    /// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response};
+    /// use glam::Vec3;
+    /// let lava = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::kill())];
+    /// let (mut p, mut v, mut life) = ([Vec3::new(0.0, 0.5, 0.0)], [Vec3::new(0.0, -10.0, 0.0)], [3.0]);
+    /// let mut parts = Particles::new(&mut p, &mut v).unwrap().with_life(&mut life).unwrap();
+    /// let s = reference::step(&lava, &mut parts, 0.1, 4).unwrap();
+    /// assert_eq!((s.collisions, s.killed), (1, 1));
+    /// assert_eq!((life[0], v[0]), (0.0, Vec3::ZERO));
+    /// ```
+    #[must_use]
+    pub fn kill() -> Response {
+        Response {
+            contact: Contact::Kill,
+            restitution: 0.0,
+            ..Response::default()
+        }
+    }
+
+    /// The response with its speed reduced by `dampen` (in `[0, 1]`) after each bounce or
+    /// slide.
+    pub fn with_dampen(mut self, dampen: f32) -> Result<Response, ShapeError> {
+        if !(dampen.is_finite() && (0.0..=1.0).contains(&dampen)) {
+            return Err(ShapeError::InvalidMaterial);
+        }
+        self.dampen = dampen;
+        Ok(self)
+    }
+
+    /// The response removing `seconds` (finite, `>= 0`) of lifetime at each contact.
+    pub fn with_lifetime_loss(mut self, seconds: f32) -> Result<Response, ShapeError> {
+        if !(seconds.is_finite() && seconds >= 0.0) {
+            return Err(ShapeError::InvalidMaterial);
+        }
+        self.lifetime_loss = seconds;
+        Ok(self)
+    }
+
+    /// The response killing particles that hit slower than `min` or faster than `max`
+    /// (relative speed, units per second; `0 <= min <= max`, `max` may be infinite).
+    pub fn with_kill_speeds(mut self, min: f32, max: f32) -> Result<Response, ShapeError> {
+        if !(min.is_finite() && min >= 0.0 && max >= min) {
+            return Err(ShapeError::InvalidMaterial);
+        }
+        self.min_kill_speed = min;
+        self.max_kill_speed = max;
+        Ok(self)
+    }
+
+    /// The kind of contact.
+    #[inline]
+    #[must_use]
+    pub fn contact(&self) -> Contact {
+        self.contact
     }
 
     /// Restitution, in `[0, 1]`.
@@ -77,7 +208,29 @@ impl Response {
         self.friction
     }
 
-    /// The velocity after a hit on a surface of unit normal `n`.
+    /// Fraction of speed lost after a bounce or slide.
+    #[inline]
+    #[must_use]
+    pub fn dampen(&self) -> f32 {
+        self.dampen
+    }
+
+    /// Seconds of lifetime lost per contact.
+    #[inline]
+    #[must_use]
+    pub fn lifetime_loss(&self) -> f32 {
+        self.lifetime_loss
+    }
+
+    /// The speeds below and above which a hit kills: `(min, max)`.
+    #[inline]
+    #[must_use]
+    pub fn kill_speeds(&self) -> (f32, f32) {
+        (self.min_kill_speed, self.max_kill_speed)
+    }
+
+    /// The velocity after a bounce on a surface of unit normal `n` (restitution and
+    /// friction only).
     #[inline]
     #[must_use]
     pub fn reflect(&self, v: Vec3, n: Vec3) -> Vec3 {
@@ -90,6 +243,29 @@ impl Response {
             0.0
         };
         vt * keep - vn * self.restitution
+    }
+
+    /// The velocity (relative to the surface) and fate after a hit with relative velocity `v`
+    /// on a surface of unit normal `n`, before any lifetime loss.
+    #[inline]
+    #[must_use]
+    pub fn respond(&self, v: Vec3, n: Vec3) -> (Vec3, Fate) {
+        if self.min_kill_speed > 0.0 || self.max_kill_speed < f32::INFINITY {
+            let speed = v.length();
+            if speed < self.min_kill_speed || speed > self.max_kill_speed {
+                return (Vec3::ZERO, Fate::Killed);
+            }
+        }
+        let after = match self.contact {
+            Contact::Bounce | Contact::Slide => self.reflect(v, n),
+            Contact::Stick => return (Vec3::ZERO, Fate::Stuck),
+            Contact::Kill => return (Vec3::ZERO, Fate::Killed),
+        };
+        if self.dampen > 0.0 {
+            (after * (1.0 - self.dampen), Fate::Bounced)
+        } else {
+            (after, Fate::Bounced)
+        }
     }
 }
 
@@ -115,6 +291,7 @@ pub(crate) struct Resolved {
     pub velocity: Vec3,
     pub hits: u32,
     pub tests: u32,
+    pub fate: Fate,
 }
 
 /// The push-out distance at `x`: see the module docs.
@@ -124,24 +301,25 @@ pub fn skin(x: Vec3) -> f32 {
     x.abs().max_element().max(1.0) * (8.0 * f32::EPSILON)
 }
 
-/// First hit of the segment `p + t d` over the objects chosen by `first`.
+/// First hit of the segment `p + t d` over the static objects chosen by `first`.
 #[inline(always)]
 fn first_hit<S: Scene + ?Sized>(
     scene: &S,
     p: Vec3,
     d: Vec3,
+    probe: Probe,
     first: FirstTest<'_>,
     tests: &mut u32,
 ) -> Option<(usize, RayHit)> {
     let mut best: Option<(usize, RayHit)> = None;
     match first {
         FirstTest::All => {
-            *tests += scene.sweep(0, p, d, &mut best);
+            *tests += scene.sweep(0, p, d, probe, &mut best);
         }
         FirstTest::Nothing => {}
         FirstTest::One(k) => {
             *tests += 1;
-            if let Some(h) = scene.cast_ray(k, p, d, 1.0) {
+            if let Some(h) = scene.cast(k, p, d, 1.0, probe) {
                 keep_earliest(&mut best, k, h, d);
             }
         }
@@ -150,7 +328,7 @@ fn first_hit<S: Scene + ?Sized>(
                 if e.threshold <= travel {
                     *tests += 1;
                     let k = e.object as usize;
-                    if let Some(h) = scene.cast_ray(k, p, d, 1.0) {
+                    if let Some(h) = scene.cast(k, p, d, 1.0, probe) {
                         keep_earliest(&mut best, k, h, d);
                     }
                 }
@@ -160,44 +338,104 @@ fn first_hit<S: Scene + ?Sized>(
     best
 }
 
-/// Sweep one particle (index `index`) through the step, with up to `max_bounces` hits,
-/// reporting each hit to `events`. The first segment is tested against `first`; each segment
-/// after a bounce, from `p` along `d`, against `later(p, d)` — which must include every object
-/// the segment can reach (the reference passes "all").
+/// The particle being resolved: state, lifetime and probe.
+pub(crate) struct Subject<'b> {
+    pub position: Vec3,
+    pub velocity: Vec3,
+    pub life: Option<&'b mut f32>,
+    pub probe: Probe,
+    pub index: usize,
+}
+
+/// Which objects each segment of a step is tested against: `first` (static) and `movers`
+/// (kinematic) for the first segment; after a bounce, from `p` along `d`, `later(p, d)` and,
+/// if `movers_later(p, d)`, the kinematic objects. Each must include every object the segment
+/// can reach (the reference passes "all").
+pub(crate) struct Plan<'a, L, M> {
+    pub first: FirstTest<'a>,
+    pub movers: bool,
+    pub later: L,
+    pub movers_later: M,
+}
+
+/// Sweep one particle through the step, with up to `max_bounces` hits, reporting each hit to
+/// `events`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink, L: Fn(Vec3, Vec3) -> FirstTest<'static>>(
+pub(crate) fn resolve<
+    S: Scene + ?Sized,
+    K: KinematicSet + ?Sized,
+    E: EventSink,
+    L: Fn(Vec3, Vec3) -> FirstTest<'static>,
+    M: Fn(Vec3, Vec3) -> bool,
+>(
     scene: &S,
-    mut p: Vec3,
-    mut v: Vec3,
+    movers: &K,
+    subject: Subject<'_>,
     dt: f32,
-    first: FirstTest<'_>,
-    later: L,
+    plan: Plan<'_, L, M>,
     max_bounces: u32,
-    index: usize,
     events: &mut E,
 ) -> Resolved {
+    let Subject {
+        position: mut p,
+        velocity: mut v,
+        mut life,
+        probe,
+        index,
+    } = subject;
+    let statics = scene.len();
     let mut remaining = dt;
     let mut hits = 0;
     let mut tests = 0;
-    let mut which = first;
+    let mut which = plan.first;
+    let mut with_movers = plan.movers;
     loop {
         let d = v * remaining;
-        match first_hit(scene, p, d, which, &mut tests) {
+        let mut best = first_hit(scene, p, d, probe, which, &mut tests);
+        if with_movers {
+            tests += movers.sweep(statics, p, d, dt - remaining, remaining, probe, &mut best);
+        }
+        match best {
             None => {
                 return Resolved {
                     position: p + d,
                     velocity: v,
                     hits,
                     tests,
+                    fate: Fate::Bounced,
                 };
             }
             Some((k, h)) => {
                 let x = p + d * h.toi;
                 let n = h.normal;
                 let before = v;
+                let time = dt - remaining * (1.0 - h.toi);
                 p = x + n * skin(x);
-                v = scene.response(k).reflect(v, n);
+                let (response, mut fate);
+                if k < statics {
+                    response = scene.response(k);
+                    (v, fate) = response.respond(v, n);
+                } else {
+                    let j = k - statics;
+                    response = movers.response(j);
+                    let u = movers.surface_velocity(j, x, time);
+                    let (rel, f) = response.respond(v - u, n);
+                    fate = f;
+                    v = if fate == Fate::Killed { rel } else { rel + u };
+                }
+                if let Some(l) = life.as_deref_mut() {
+                    if response.lifetime_loss() > 0.0 {
+                        *l -= response.lifetime_loss();
+                        if !(*l > 0.0) {
+                            fate = Fate::Killed;
+                            v = Vec3::ZERO;
+                        }
+                    }
+                    if fate == Fate::Killed {
+                        *l = 0.0;
+                    }
+                }
                 events.hit(HitEvent {
                     particle: index as u32,
                     object: k as u32,
@@ -206,19 +444,23 @@ pub(crate) fn resolve<S: Scene + ?Sized, E: EventSink, L: Fn(Vec3, Vec3) -> Firs
                     normal: n,
                     velocity_before: before,
                     velocity_after: v,
-                    time: dt - remaining * (1.0 - h.toi),
+                    time,
+                    fate,
                 });
                 hits += 1;
                 remaining *= 1.0 - h.toi;
-                which = later(p, v * remaining);
-                if hits >= max_bounces || !(remaining > 0.0) {
+                if hits >= max_bounces || !(remaining > 0.0) || fate != Fate::Bounced {
                     return Resolved {
                         position: p,
                         velocity: v,
                         hits,
                         tests,
+                        fate,
                     };
                 }
+                let d = v * remaining;
+                which = (plan.later)(p, d);
+                with_movers = (plan.movers_later)(p, d);
             }
         }
     }

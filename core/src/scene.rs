@@ -7,6 +7,10 @@
 //! `([Collider<Sphere>; 1], [Collider<HalfSpace>; 1])`. Object indices run through the tuple's
 //! members in order. For scenes assembled at run time from many kinds of shapes, a slice of
 //! [`Collider<AnyShape>`](crate::shape::AnyShape) dispatches with one `match` per test.
+//!
+//! Each collider has collision *layers* (a 32-bit mask, every layer by default); a particle
+//! group's mask ([`crate::Particles::with_mask`]) selects the layers it collides with. The
+//! exact test is run with a [`Probe`]: the particle's radius and the group's mask.
 
 use crate::aabb::Aabb;
 use crate::cone::Cone;
@@ -14,21 +18,79 @@ use crate::response::Response;
 use crate::shape::{RayHit, Shape};
 use glam::Vec3;
 
-/// A shape with its response.
+/// What the exact test is asked about one particle: its radius (0 for a point) and its
+/// group's collision mask.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe {
+    /// The particle's radius, `>= 0`.
+    pub radius: f32,
+    /// Layers the particle collides with.
+    pub mask: u32,
+}
+
+impl Probe {
+    /// A point that collides with every layer.
+    pub const POINT: Probe = Probe {
+        radius: 0.0,
+        mask: u32::MAX,
+    };
+}
+
+/// A shape with its response and collision layers.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Collider<S> {
     /// The solid.
     pub shape: S,
     /// What a hit does to a particle.
     pub response: Response,
+    /// Collision layers: particles whose mask shares no bit with them pass through.
+    pub layers: u32,
 }
 
 impl<S: Shape> Collider<S> {
-    /// A collider.
+    /// A collider on every layer.
     #[inline]
     #[must_use]
     pub const fn new(shape: S, response: Response) -> Self {
-        Collider { shape, response }
+        Collider {
+            shape,
+            response,
+            layers: u32::MAX,
+        }
+    }
+
+    /// The collider on `layers` only.
+    ///
+    /// ```
+    /// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response};
+    /// use glam::Vec3;
+    /// const DEBRIS: u32 = 1 << 1;
+    /// let floor = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())
+    ///     .with_layers(DEBRIS)];
+    /// let (mut p, mut v) = ([Vec3::new(0.0, 0.5, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
+    /// // Smoke (layer 0) passes through the floor...
+    /// let mut smoke = Particles::new(&mut p, &mut v).unwrap().with_mask(1 << 0);
+    /// assert_eq!(reference::step(&floor, &mut smoke, 0.1, 4).unwrap().collisions, 0);
+    /// // ...debris does not.
+    /// let (mut p, mut v) = ([Vec3::new(0.0, 0.5, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
+    /// let mut debris = Particles::new(&mut p, &mut v).unwrap().with_mask(DEBRIS);
+    /// assert_eq!(reference::step(&floor, &mut debris, 0.1, 4).unwrap().collisions, 1);
+    /// ```
+    #[inline]
+    #[must_use]
+    pub const fn with_layers(mut self, layers: u32) -> Self {
+        self.layers = layers;
+        self
+    }
+
+    /// The exact test of this collider against a probe moving along `origin + t dir`.
+    #[inline(always)]
+    fn cast(&self, origin: Vec3, dir: Vec3, max_toi: f32, probe: Probe) -> Option<RayHit> {
+        if self.layers & probe.mask == 0 {
+            return None;
+        }
+        self.shape
+            .cast_local_sphere(origin, dir, max_toi, probe.radius)
     }
 }
 
@@ -56,20 +118,55 @@ pub trait Scene {
     /// The response of object `object`.
     fn response(&self, object: usize) -> Response;
 
-    /// Test the segment `origin + t dir`, `t ∈ [0, 1]`, against every object in index order,
-    /// keeping in `best` the earliest hit into a surface (see [`keep_earliest`]); object `k`
-    /// is reported as `base + k`. Returns the number of objects tested. The default loops over
-    /// [`Scene::cast_ray`]; collections override it to iterate without index dispatch.
+    /// The collision layers of object `object`. Default: every layer.
+    #[inline]
+    fn layers(&self, object: usize) -> u32 {
+        let _ = object;
+        u32::MAX
+    }
+
+    /// Whether object `object`'s shape can grow by a particle radius
+    /// ([`Shape::supports_radius`]). Default: `false`.
+    #[inline]
+    fn supports_radius(&self, object: usize) -> bool {
+        let _ = object;
+        false
+    }
+
+    /// The exact test of object `object` against a probe (a particle of `probe.radius` in a
+    /// group of mask `probe.mask`) moving along `origin + t dir`: `None` if the layers do not
+    /// match, else [`Shape::cast_local_sphere`]. The default ignores the radius (a point).
+    #[inline]
+    fn cast(
+        &self,
+        object: usize,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        probe: Probe,
+    ) -> Option<RayHit> {
+        if self.layers(object) & probe.mask == 0 {
+            return None;
+        }
+        self.cast_ray(object, origin, dir, max_toi)
+    }
+
+    /// Test the probe's segment `origin + t dir`, `t ∈ [0, 1]`, against every object in index
+    /// order ([`Scene::cast`]), keeping in `best` the earliest hit into a surface (see
+    /// [`keep_earliest`]); object `k` is reported as `base + k`. Returns the number of objects
+    /// tested. The default loops over [`Scene::cast`]; collections override it to iterate
+    /// without index dispatch.
     #[inline]
     fn sweep(
         &self,
         base: usize,
         origin: Vec3,
         dir: Vec3,
+        probe: Probe,
         best: &mut Option<(usize, RayHit)>,
     ) -> u32 {
         for k in 0..self.len() {
-            if let Some(h) = self.cast_ray(k, origin, dir, 1.0) {
+            if let Some(h) = self.cast(k, origin, dir, 1.0, probe) {
                 keep_earliest(best, base + k, h, dir);
             }
         }
@@ -111,15 +208,35 @@ impl<S: Shape> Scene for [Collider<S>] {
             .map_or_else(Response::default, |c| c.response)
     }
     #[inline]
+    fn layers(&self, object: usize) -> u32 {
+        self.get(object).map_or(0, |c| c.layers)
+    }
+    #[inline]
+    fn supports_radius(&self, object: usize) -> bool {
+        self.get(object).is_some_and(|c| c.shape.supports_radius())
+    }
+    #[inline]
+    fn cast(
+        &self,
+        object: usize,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        probe: Probe,
+    ) -> Option<RayHit> {
+        self.get(object)?.cast(origin, dir, max_toi, probe)
+    }
+    #[inline]
     fn sweep(
         &self,
         base: usize,
         origin: Vec3,
         dir: Vec3,
+        probe: Probe,
         best: &mut Option<(usize, RayHit)>,
     ) -> u32 {
         for (k, c) in self.iter().enumerate() {
-            if let Some(h) = c.shape.cast_local_ray(origin, dir, 1.0) {
+            if let Some(h) = c.cast(origin, dir, 1.0, probe) {
                 keep_earliest(best, base + k, h, dir);
             }
         }
@@ -149,14 +266,34 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
         self.as_slice().response(object)
     }
     #[inline]
+    fn layers(&self, object: usize) -> u32 {
+        self.as_slice().layers(object)
+    }
+    #[inline]
+    fn supports_radius(&self, object: usize) -> bool {
+        self.as_slice().supports_radius(object)
+    }
+    #[inline]
+    fn cast(
+        &self,
+        object: usize,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        probe: Probe,
+    ) -> Option<RayHit> {
+        self.as_slice().cast(object, origin, dir, max_toi, probe)
+    }
+    #[inline]
     fn sweep(
         &self,
         base: usize,
         origin: Vec3,
         dir: Vec3,
+        probe: Probe,
         best: &mut Option<(usize, RayHit)>,
     ) -> u32 {
-        self.as_slice().sweep(base, origin, dir, best)
+        self.as_slice().sweep(base, origin, dir, probe, best)
     }
 }
 
@@ -182,14 +319,34 @@ impl<T: Scene + ?Sized> Scene for &T {
         (**self).response(object)
     }
     #[inline]
+    fn layers(&self, object: usize) -> u32 {
+        (**self).layers(object)
+    }
+    #[inline]
+    fn supports_radius(&self, object: usize) -> bool {
+        (**self).supports_radius(object)
+    }
+    #[inline]
+    fn cast(
+        &self,
+        object: usize,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        probe: Probe,
+    ) -> Option<RayHit> {
+        (**self).cast(object, origin, dir, max_toi, probe)
+    }
+    #[inline]
     fn sweep(
         &self,
         base: usize,
         origin: Vec3,
         dir: Vec3,
+        probe: Probe,
         best: &mut Option<(usize, RayHit)>,
     ) -> u32 {
-        (**self).sweep(base, origin, dir, best)
+        (**self).sweep(base, origin, dir, probe, best)
     }
 }
 
@@ -245,11 +402,44 @@ macro_rules! tuple_scene {
                 Response::default()
             }
             #[inline]
-            fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, best: &mut Option<(usize, RayHit)>) -> u32 {
+            fn layers(&self, object: usize) -> u32 {
+                let mut o = object;
+                $(
+                    let n = self.$idx.len();
+                    if o < n { return self.$idx.layers(o); }
+                    o -= n;
+                )+
+                let _ = o;
+                0
+            }
+            #[inline]
+            fn supports_radius(&self, object: usize) -> bool {
+                let mut o = object;
+                $(
+                    let n = self.$idx.len();
+                    if o < n { return self.$idx.supports_radius(o); }
+                    o -= n;
+                )+
+                let _ = o;
+                false
+            }
+            #[inline]
+            fn cast(&self, object: usize, origin: Vec3, dir: Vec3, max_toi: f32, probe: Probe) -> Option<RayHit> {
+                let mut o = object;
+                $(
+                    let n = self.$idx.len();
+                    if o < n { return self.$idx.cast(o, origin, dir, max_toi, probe); }
+                    o -= n;
+                )+
+                let _ = o;
+                None
+            }
+            #[inline]
+            fn sweep(&self, base: usize, origin: Vec3, dir: Vec3, probe: Probe, best: &mut Option<(usize, RayHit)>) -> u32 {
                 let mut b = base;
                 let mut tests = 0;
                 $(
-                    tests += self.$idx.sweep(b, origin, dir, best);
+                    tests += self.$idx.sweep(b, origin, dir, probe, best);
                     b += self.$idx.len();
                 )+
                 let _ = b;

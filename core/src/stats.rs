@@ -41,6 +41,10 @@ pub struct StepStats {
     pub collisions: u64,
     /// Hits in all (a particle may bounce several times in one step).
     pub hits: u64,
+    /// Particles killed by a contact this step (see [`crate::Response::kill`]).
+    pub killed: u64,
+    /// Particles that stuck to a surface this step (see [`crate::Response::stick`]).
+    pub stuck: u64,
 }
 
 impl StepStats {
@@ -87,5 +91,7 @@ impl StepStats {
         self.object_tests += other.object_tests;
         self.collisions += other.collisions;
         self.hits += other.hits;
+        self.killed += other.killed;
+        self.stuck += other.stuck;
     }
 }

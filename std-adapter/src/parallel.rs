@@ -34,7 +34,9 @@
 
 use pentagrid::events::{EventSink, HitEvent};
 use pentagrid::scene::Scene;
-use pentagrid::{reference, Class, ExactWork, OnMiss, Particles, Pipeline, StepError, StepStats};
+use pentagrid::{
+    reference, Class, ExactWork, KinematicSet, OnMiss, Particles, Pipeline, StepError, StepStats,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -218,21 +220,21 @@ impl ParallelStepper {
         const NZ: usize,
         const NU: usize,
         const NV: usize,
+        K,
     >(
         &mut self,
-        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV, K>,
         particles: &mut Particles<'_>,
         dt: f32,
     ) -> Result<StepReport, StepError>
     where
         S: Scene + Sync,
+        K: KinematicSet + Sync,
     {
-        if particles.position.len() != particles.velocity.len() {
-            return Err(StepError::LengthMismatch);
-        }
+        pipeline.check(particles)?;
         let start = Instant::now();
         let frame = pipeline.begin_frame(dt)?;
-        let n = particles.position.len();
+        let n = particles.len();
         let chunk = self.chunk;
         let count = n.div_ceil(chunk);
         if self.chunks.len() < count {
@@ -247,13 +249,10 @@ impl ParallelStepper {
         let t = Instant::now();
         {
             let pipe = &*pipeline;
-            particles
-                .position
-                .par_chunks_mut(chunk)
-                .zip(particles.velocity.par_chunks_mut(chunk))
+            split(particles, chunk)
+                .par_iter_mut()
                 .zip(chunks.par_iter_mut())
-                .enumerate()
-                .for_each(|(k, ((pos, vel), c))| {
+                .for_each(|(part, c)| {
                     c.clear();
                     let Chunk {
                         missing,
@@ -265,16 +264,14 @@ impl ParallelStepper {
                     match mode {
                         StepMode::Fused => pipe.step_slice_with(
                             &frame,
-                            k * chunk,
-                            pos,
-                            vel,
+                            part,
                             stats,
                             |i, key| missing.push((i as u32, key)),
                             &mut FirstHits(collided),
                         ),
                         StepMode::Phased => {
-                            for (i, (p, v)) in pos.iter_mut().zip(vel.iter_mut()).enumerate() {
-                                match pipe.classify(&frame, p, v, OnMiss::Defer, stats) {
+                            for i in 0..part.len() {
+                                match pipe.classify(&frame, part, i, OnMiss::Defer, stats) {
                                     Class::Done => {}
                                     Class::Exact(work) => queue(exact, fallback, i as u32, work),
                                     Class::Missing(key) => missing.push((i as u32, key)),
@@ -303,13 +300,10 @@ impl ParallelStepper {
         // will be (then they are tested against every object).
         if deferred {
             let t = Instant::now();
-            particles
-                .position
-                .par_chunks_mut(chunk)
-                .zip(particles.velocity.par_chunks_mut(chunk))
+            split(particles, chunk)
+                .par_iter_mut()
                 .zip(chunks.par_iter_mut())
-                .enumerate()
-                .for_each(|(k, ((pos, vel), c))| {
+                .for_each(|(part, c)| {
                     let Chunk {
                         missing,
                         exact,
@@ -318,16 +312,14 @@ impl ParallelStepper {
                         stats,
                     } = c;
                     for &(i, _) in missing.iter() {
-                        let (p, v) = (&mut pos[i as usize], &mut vel[i as usize]);
+                        let j = i as usize;
                         match mode {
                             StepMode::Fused => {
-                                let index = k * chunk + i as usize;
                                 let mut sink = FirstHits(collided);
                                 pipe.step_one_with(
                                     &frame,
-                                    index,
-                                    p,
-                                    v,
+                                    part,
+                                    j,
                                     OnMiss::Exact,
                                     stats,
                                     &mut sink,
@@ -335,7 +327,7 @@ impl ParallelStepper {
                             }
                             StepMode::Phased => {
                                 if let Class::Exact(work) =
-                                    pipe.classify(&frame, p, v, OnMiss::Exact, stats)
+                                    pipe.classify(&frame, part, j, OnMiss::Exact, stats)
                                 {
                                     queue(exact, fallback, i, work);
                                 }
@@ -350,13 +342,10 @@ impl ParallelStepper {
         if mode == StepMode::Phased {
             for which in [Queue::Exact, Queue::Fallback] {
                 let t = Instant::now();
-                particles
-                    .position
-                    .par_chunks_mut(chunk)
-                    .zip(particles.velocity.par_chunks_mut(chunk))
+                split(particles, chunk)
+                    .par_iter_mut()
                     .zip(chunks.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(k, ((pos, vel), c))| {
+                    .for_each(|(part, c)| {
                         let Chunk {
                             exact,
                             fallback,
@@ -370,16 +359,7 @@ impl ParallelStepper {
                         };
                         let mut sink = FirstHits(collided);
                         for &(i, work) in queue.iter() {
-                            let (p, v) = (&mut pos[i as usize], &mut vel[i as usize]);
-                            pipe.finish_with(
-                                &frame,
-                                work,
-                                k * chunk + i as usize,
-                                p,
-                                v,
-                                stats,
-                                &mut sink,
-                            );
+                            pipe.finish_with(&frame, work, part, i as usize, stats, &mut sink);
                         }
                     });
                 let dt = ms(t);
@@ -412,6 +392,18 @@ impl ParallelStepper {
         all.sort_unstable();
         all
     }
+}
+
+/// `particles` as consecutive views of `chunk` particles (the last may be shorter).
+fn split<'p>(particles: &'p mut Particles<'_>, chunk: usize) -> Vec<Particles<'p>> {
+    let mut out = Vec::with_capacity(particles.len().div_ceil(chunk.max(1)));
+    let mut rest = particles.range_mut(0, usize::MAX);
+    while !rest.is_empty() {
+        let (head, tail) = rest.split(chunk.max(1));
+        out.push(head);
+        rest = tail;
+    }
+    out
 }
 
 fn queue(
@@ -450,24 +442,12 @@ pub fn reference_step<S: Scene + Sync + ?Sized>(
     if particles.position.len() != particles.velocity.len() {
         return Err(StepError::LengthMismatch);
     }
-    // Validates dt before anything moves.
-    reference::step(
-        scene,
-        &mut Particles::new(&mut [], &mut [])?,
-        dt,
-        max_bounces,
-    )?;
-    let stats = particles
-        .position
-        .par_chunks_mut(DEFAULT_CHUNK)
-        .zip(particles.velocity.par_chunks_mut(DEFAULT_CHUNK))
-        .map(|(p, v)| {
-            let mut part = Particles {
-                position: p,
-                velocity: v,
-            };
-            reference::step(scene, &mut part, dt, max_bounces).unwrap_or_default()
-        })
+    // Validates dt and the radii before anything moves.
+    reference::check(scene, &(), particles)?;
+    reference::step(scene, &mut particles.range_mut(0, 0), dt, max_bounces)?;
+    let stats = split(particles, DEFAULT_CHUNK)
+        .par_iter_mut()
+        .map(|part| reference::step(scene, part, dt, max_bounces).unwrap_or_default())
         .reduce(StepStats::default, |mut a, b| {
             a.merge(&b);
             a

@@ -247,10 +247,10 @@ fn errors_change_nothing() {
         .is_err());
     }
     let mut short = vec![Vec3::Y; 2];
-    let mut bad = Particles {
-        position: &mut pos,
-        velocity: &mut short,
-    };
+    let mut full = vec![Vec3::Y; 3];
+    let mut bad = Particles::new(&mut pos, &mut full).unwrap();
+    bad.velocity = &mut short;
     assert!(stepper.step(&mut pipe, &mut bad, 0.1).is_err());
+    drop(bad);
     assert_eq!(pos, vec![Vec3::new(0.0, 4.0, 0.0); 3]);
 }
