@@ -7,15 +7,18 @@
 //! moves the pose by its velocities, for objects that simply keep moving.
 //!
 //! # The exact test: relative motion
-//! A particle's segment is tested in the object's frame at the segment's start, along the
-//! particle's velocity *relative to the object's surface at the particle*,
-//! `v - (w + ω × (p - c))`. For a translating object (`ω = 0`) this is exact at any speed: a
-//! particle never passes through a moving wall. For a rotating object it is first order in
-//! the step: the relative path is straightened, which is off by at most
-//! `|ω|² R (dt)² / 2` for a point at distance `R` from the object's position — the
-//! documented limit: keep that below the object's thickness (and `|ω| dt` small, say below
-//! 0.2 rad per step). The response reflects the relative velocity and adds the surface's
-//! velocity back, so a paddle throws particles forward.
+//! A particle's segment is tested in the object's own frame, from the particle's exact
+//! position relative to the object at the segment's start to its exact relative position at
+//! the segment's end. For a translating object (`ω = 0`) this is the exact relative motion at
+//! any speed: a particle never passes through a moving wall. For a rotating object the true
+//! relative path is an arc and the test uses its chord, which is off by at most
+//! `|ω|² R dt² / 8` for a point at distance `R` from the object's position — the documented
+//! limit: keep that below the object's thickness (and `|ω| dt` small, say below 0.2 rad per
+//! step). Because both ends are exact, a particle never *ends* a step inside a kinematic
+//! object it did not start in. The response reflects the velocity relative to the surface
+//! (`v - (w + ω × (x - c))` at the hit) and adds the surface's velocity back, so a paddle
+//! throws particles forward; a particle that stops on it (a stick, a kill, the last allowed
+//! bounce) is carried with it to the end of the step.
 //!
 //! # Culling: nothing cached to invalidate
 //! Kinematic objects never enter the pipeline's cached per-cell results (which describe the
@@ -168,9 +171,27 @@ impl<S: Shape + Copy> Kinematic<S> {
         self.velocity + self.angular_velocity.cross(x - c)
     }
 
+    /// Where a point attached to the object at `x`, `from` seconds into the step, is `to`
+    /// seconds into the step (carried by the object's motion).
+    #[inline]
+    pub fn carry(&self, x: Vec3, from: f32, to: f32) -> Vec3 {
+        let c0 = self.position();
+        let (ca, cb) = (c0 + self.velocity * from, c0 + self.velocity * to);
+        if self.angular_velocity == Vec3::ZERO {
+            return x + (cb - ca);
+        }
+        cb + Quat::from_scaled_axis(self.angular_velocity * (to - from)) * (x - ca)
+    }
+
     /// The exact test of a probe at `p` moving by `d` over the segment that starts `elapsed`
     /// seconds into the step and lasts `span` seconds: the hit (in the segment's units) and
-    /// the relative displacement it was found along.
+    /// the relative displacement it was found along (world axes at the segment's start).
+    ///
+    /// The segment is taken in the object's frame from the particle's exact relative
+    /// position at the segment's start to its exact relative position at the end, so a
+    /// particle that ends a step outside the object is never reported inside it, and a
+    /// translating object is exact; for a rotating one the relative path is this chord of the
+    /// true arc (off by at most `|ω|² R span² / 8`).
     pub fn cast(
         &self,
         p: Vec3,
@@ -183,27 +204,28 @@ impl<S: Shape + Copy> Kinematic<S> {
             return None;
         }
         let c0 = self.position();
-        let ce = c0 + self.velocity * elapsed;
-        let u = self.velocity + self.angular_velocity.cross(p - ce);
-        let rel = d - u * span;
+        let end = elapsed + span;
         if self.angular_velocity == Vec3::ZERO {
-            let h =
-                self.body
-                    .cast_local_sphere(p - self.velocity * elapsed, rel, 1.0, probe.radius)?;
+            let rel = d - self.velocity * span;
+            let o = p - self.velocity * elapsed;
+            let h = self.body.cast_local_sphere(o, rel, 1.0, probe.radius)?;
             return Some((h, rel));
         }
-        // The pose at the segment's start, expressed through the frame-start placement.
-        let back = Quat::from_scaled_axis(self.angular_velocity * -elapsed);
-        let o = c0 + back * (p - ce);
-        let h = self
-            .body
-            .cast_local_sphere(o, back * rel, 1.0, probe.radius)?;
+        // Both ends in the frame-start placement: undo the rotation since the step began.
+        let (cs, ce) = (c0 + self.velocity * elapsed, c0 + self.velocity * end);
+        let back_s = Quat::from_scaled_axis(self.angular_velocity * -elapsed);
+        let back_e = Quat::from_scaled_axis(self.angular_velocity * -end);
+        let o = c0 + back_s * (p - cs);
+        let o_end = c0 + back_e * (p + d - ce);
+        let dir = o_end - o;
+        let h = self.body.cast_local_sphere(o, dir, 1.0, probe.radius)?;
+        let fwd = back_s.conjugate();
         Some((
             RayHit {
                 toi: h.toi,
-                normal: back.conjugate() * h.normal,
+                normal: fwd * h.normal,
             },
-            rel,
+            fwd * dir,
         ))
     }
 }
@@ -225,6 +247,9 @@ pub trait KinematicSet {
 
     /// [`Kinematic::surface_velocity`] of object `k`.
     fn surface_velocity(&self, k: usize, x: Vec3, elapsed: f32) -> Vec3;
+
+    /// [`Kinematic::carry`] of object `k`.
+    fn carry(&self, k: usize, x: Vec3, from: f32, to: f32) -> Vec3;
 
     /// The response of object `k`.
     fn response(&self, k: usize) -> Response;
@@ -259,6 +284,10 @@ impl KinematicSet for () {
     #[inline]
     fn surface_velocity(&self, _: usize, _: Vec3, _: f32) -> Vec3 {
         Vec3::ZERO
+    }
+    #[inline]
+    fn carry(&self, _: usize, x: Vec3, _: f32, _: f32) -> Vec3 {
+        x
     }
     #[inline]
     fn response(&self, _: usize) -> Response {
@@ -297,6 +326,10 @@ impl<S: Shape + Copy> KinematicSet for [Kinematic<S>] {
     fn surface_velocity(&self, k: usize, x: Vec3, elapsed: f32) -> Vec3 {
         self.get(k)
             .map_or(Vec3::ZERO, |o| o.surface_velocity(x, elapsed))
+    }
+    #[inline]
+    fn carry(&self, k: usize, x: Vec3, from: f32, to: f32) -> Vec3 {
+        self.get(k).map_or(x, |o| o.carry(x, from, to))
     }
     #[inline]
     fn response(&self, k: usize) -> Response {
@@ -340,6 +373,10 @@ impl<S: Shape + Copy, const N: usize> KinematicSet for [Kinematic<S>; N] {
         self.as_slice().surface_velocity(k, x, elapsed)
     }
     #[inline]
+    fn carry(&self, k: usize, x: Vec3, from: f32, to: f32) -> Vec3 {
+        self.as_slice().carry(k, x, from, to)
+    }
+    #[inline]
     fn response(&self, k: usize) -> Response {
         self.as_slice().response(k)
     }
@@ -377,6 +414,10 @@ impl<T: KinematicSet + ?Sized> KinematicSet for &T {
         (**self).surface_velocity(k, x, elapsed)
     }
     #[inline]
+    fn carry(&self, k: usize, x: Vec3, from: f32, to: f32) -> Vec3 {
+        (**self).carry(k, x, from, to)
+    }
+    #[inline]
     fn response(&self, k: usize) -> Response {
         (**self).response(k)
     }
@@ -411,6 +452,10 @@ impl<T: KinematicSet + ?Sized> KinematicSet for &mut T {
     #[inline]
     fn surface_velocity(&self, k: usize, x: Vec3, elapsed: f32) -> Vec3 {
         (**self).surface_velocity(k, x, elapsed)
+    }
+    #[inline]
+    fn carry(&self, k: usize, x: Vec3, from: f32, to: f32) -> Vec3 {
+        (**self).carry(k, x, from, to)
     }
     #[inline]
     fn response(&self, k: usize) -> Response {

@@ -24,7 +24,16 @@
 //! A cell's entry depends only on the cell's geometry, the scene and the settings, never on
 //! the particles or `dt`, so it is computed once, the first time a particle needs it, and kept
 //! across frames. The scene is static for the pipeline's lifetime; build a new pipeline (or
-//! call [`Pipeline::clear_cells`]) when it changes.
+//! call [`Pipeline::clear_cells`]) when it changes. Objects that move belong in the
+//! pipeline's [kinematic set](crate::kinematic) instead: they never enter the cell entries, so
+//! moving them invalidates nothing; each step bounds every position cell's distance to their
+//! swept boxes, and that bound joins step 2's test.
+//!
+//! # Particle radius
+//! A pipeline built with [`Settings::with_max_radius`] lowers every distance bound by that
+//! radius (the cone's apex is also moved back by `r / sin α`, so that the cone still holds
+//! every point a ball of the cell can touch), and the exact test grows each shape by the
+//! particle's own radius ([`crate::shape::Shape::cast_local_sphere`]).
 //!
 //! # Why this is sound in conservative mode
 //! A particle of the cell that hits object `k` at `x = p + t u` (`t <= |d|`) has `x` in the

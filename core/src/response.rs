@@ -14,7 +14,8 @@
 //! - after a bounce the rest of the step, `(1 - t) dt`, is swept again against **every**
 //!   object that segment can reach, up to `max_bounces` hits in one step. After the last
 //!   allowed hit, a stick or a kill the particle stays at the pushed-out hit point with its
-//!   new velocity, so it never ends inside a solid it hit.
+//!   new velocity, so it never ends inside a solid it hit (on a kinematic object it is
+//!   carried with the object to the end of the step).
 //!
 //! # Responses
 //! With `v_n`, `v_t` the normal and tangential parts of the velocity relative to the surface:
@@ -413,6 +414,8 @@ pub(crate) fn resolve<
                 let time = dt - remaining * (1.0 - h.toi);
                 p = x + n * skin(x);
                 let (response, mut fate);
+                // The surface's velocity at the hit (zero for a static object).
+                let mut surface = None;
                 if k < statics {
                     response = scene.response(k);
                     (v, fate) = response.respond(v, n);
@@ -423,6 +426,7 @@ pub(crate) fn resolve<
                     let (rel, f) = response.respond(v - u, n);
                     fate = f;
                     v = if fate == Fate::Killed { rel } else { rel + u };
+                    surface = Some(j);
                 }
                 if let Some(l) = life.as_deref_mut() {
                     if response.lifetime_loss() > 0.0 {
@@ -450,6 +454,11 @@ pub(crate) fn resolve<
                 hits += 1;
                 remaining *= 1.0 - h.toi;
                 if hits >= max_bounces || !(remaining > 0.0) || fate != Fate::Bounced {
+                    if let Some(j) = surface {
+                        // Ride the moving object for the rest of the step rather than be
+                        // left where it was (it would sweep over the particle).
+                        p = movers.carry(j, p, time, dt);
+                    }
                     return Resolved {
                         position: p,
                         velocity: v,
