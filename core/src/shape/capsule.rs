@@ -3,8 +3,8 @@
 
 use super::csg::{convex_spans, RaySpans, SpanList};
 use super::geom::{
-    ball_roots, center_bound, checked_hit, closest_on_segment, pad_box, quadratic_roots,
-    slab_interval, unit_scale,
+    ball_roots, cast_radius, center_bound, checked_hit, closest_on_segment, pad_box,
+    quadratic_roots, slab_interval, unit_scale,
 };
 use super::{finite3, RayHit, Shape};
 use crate::aabb::Aabb;
@@ -174,6 +174,32 @@ impl Shape for Capsule {
             return checked_hit(max_toi, self.normal_at(end, -dir), -dir, max_toi);
         }
         None
+    }
+
+    /// The capsule of radius `self.radius + radius` around the same segment with this ray
+    /// query. A negative or NaN `radius` is 0.
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        let r = cast_radius(radius);
+        if r == 0.0 {
+            return self.cast_local_ray(origin, dir, max_toi);
+        }
+        let grown = Capsule {
+            a: self.a,
+            b: self.b,
+            radius: self.radius + r,
+        };
+        grown.cast_local_ray(origin, dir, max_toi)
+    }
+
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        true
     }
 
     #[inline]

@@ -116,3 +116,55 @@ pub(crate) fn pad_box(min: Vec3, max: Vec3) -> crate::aabb::Aabb {
     let pad = m * 4.0e-7 + f32::MIN_POSITIVE;
     crate::aabb::Aabb::new(min - Vec3::splat(pad), max + Vec3::splat(pad))
 }
+
+/// The radius a sphere cast uses: `radius` when it is above zero (`+inf` included), else 0. A
+/// negative or NaN radius is a point.
+#[inline(always)]
+pub(crate) fn cast_radius(radius: f32) -> f32 {
+    if radius > 0.0 {
+        radius
+    } else {
+        0.0
+    }
+}
+
+/// `v` normalised after scaling it to a unit largest component (so that tiny and huge vectors
+/// normalise too), or `fallback` for a zero or non-finite `v`.
+#[inline]
+pub(crate) fn unit_or(v: Vec3, fallback: Vec3) -> Vec3 {
+    let m = v.abs().max_element();
+    if m > 0.0 && m.is_finite() {
+        (v / m).try_normalize().unwrap_or(fallback)
+    } else {
+        fallback
+    }
+}
+
+/// Both roots of `|w + t v|² = r2` in `t`, ascending, or `None` when the line misses the ball
+/// (or `v = 0`). The discriminant is taken from the line's distance to the centre,
+/// `a (r2 - |w - v (w·v)/a|²)`, rather than `b² - a c`, which cancels when the line passes
+/// close to the centre of a small ball (a small radius).
+#[inline]
+pub(crate) fn ball_roots_near(w: Vec3, v: Vec3, r2: f32) -> Option<(f32, f32)> {
+    let a = v.length_squared();
+    if !(a > 0.0) {
+        return None;
+    }
+    let b = w.dot(v);
+    let perp = w - v * (b / a);
+    let disc = a * (r2 - perp.length_squared());
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let c = w.length_squared() - r2;
+    let q = -(b + libm::copysignf(libm::sqrtf(disc), b));
+    if q == 0.0 {
+        return Some((0.0, 0.0));
+    }
+    let (r0, r1) = (q / a, c / q);
+    if r0 <= r1 {
+        Some((r0, r1))
+    } else {
+        Some((r1, r0))
+    }
+}

@@ -1,5 +1,6 @@
 //! Solid half-space (an infinite plane with a solid side).
 
+use super::geom::cast_radius;
 use super::{finite3, RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
@@ -119,6 +120,32 @@ impl Shape for HalfSpace {
             return self.crossing(s0, s1, max_toi);
         }
         self.cast_rest(s0, dir)
+    }
+
+    /// The half-space behind the plane moved out by `radius` (`normal · x <= offset + radius`)
+    /// with this ray query; the normal is the plane's. A negative or NaN `radius` is 0.
+    #[inline]
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        let r = cast_radius(radius);
+        if r == 0.0 {
+            return self.cast_local_ray(origin, dir, max_toi);
+        }
+        let grown = HalfSpace {
+            normal: self.normal,
+            offset: self.offset + r,
+        };
+        grown.cast_local_ray(origin, dir, max_toi)
+    }
+
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        true
     }
 
     #[inline]

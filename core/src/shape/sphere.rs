@@ -1,5 +1,6 @@
 //! Solid sphere.
 
+use super::geom::cast_radius;
 use super::{finite3, RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
@@ -126,6 +127,32 @@ impl Shape for Sphere {
             return self.cast_approaching(w, c, b, dir, max_toi, end);
         }
         self.cast_approaching(w, c, b, dir, max_toi, f32::INFINITY)
+    }
+
+    /// The sphere of radius `self.radius + radius` (the ball grown by a sphere of `radius`)
+    /// with this ray query. A negative or NaN `radius` is 0; an infinite one fills space.
+    #[inline]
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        let r = cast_radius(radius);
+        if r == 0.0 {
+            return self.cast_local_ray(origin, dir, max_toi);
+        }
+        let grown = Sphere {
+            center: self.center,
+            radius: self.radius + r,
+        };
+        grown.cast_local_ray(origin, dir, max_toi)
+    }
+
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        true
     }
 
     #[inline]
