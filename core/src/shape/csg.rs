@@ -341,6 +341,27 @@ fn first_entry<S: RaySpans + ?Sized>(
     None
 }
 
+/// The earlier of two shapes' sphere casts (`a` on a tie). Regularisation does not apply: a
+/// ball that only touches an operand hits it.
+fn earliest_sphere<A: Shape + ?Sized, B: Shape + ?Sized>(
+    a: &A,
+    b: &B,
+    origin: Vec3,
+    dir: Vec3,
+    max_toi: f32,
+    radius: f32,
+) -> Option<RayHit> {
+    let ha = a.cast_local_sphere(origin, dir, max_toi, radius);
+    if ha.is_some_and(|h| h.toi == 0.0) {
+        return ha;
+    }
+    let hb = b.cast_local_sphere(origin, dir, max_toi, radius);
+    match (ha, hb) {
+        (Some(x), Some(y)) => Some(if y.toi < x.toi { y } else { x }),
+        (x, y) => x.or(y),
+    }
+}
+
 #[inline]
 fn hit(f: &Span, dir: Vec3, max_toi: f32) -> Option<RayHit> {
     super::geom::checked_hit(f.enter, f.enter_normal, -dir, max_toi.max(0.0))
@@ -394,6 +415,29 @@ macro_rules! csg_node {
             #[inline]
             fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
                 first_entry(self, origin, dir, max_toi)
+            }
+
+            /// A union: the earliest of the operands' sphere casts (the union grown by a ball
+            /// is the union of the grown operands). An intersection or a difference: the ray
+            /// cast, ignoring the radius (not supported). A negative or NaN `radius` is 0.
+            #[inline]
+            fn cast_local_sphere(
+                &self,
+                origin: Vec3,
+                dir: Vec3,
+                max_toi: f32,
+                radius: f32,
+            ) -> Option<RayHit> {
+                let r = super::geom::cast_radius(radius);
+                if r == 0.0 || $op != Op::Union {
+                    return self.cast_local_ray(origin, dir, max_toi);
+                }
+                earliest_sphere(&self.a, &self.b, origin, dir, max_toi, r)
+            }
+
+            #[inline]
+            fn supports_radius(&self) -> bool {
+                $op == Op::Union && self.a.supports_radius() && self.b.supports_radius()
             }
 
             fn local_aabb(&self) -> Aabb {

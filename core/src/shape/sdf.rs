@@ -1,7 +1,7 @@
 //! User shapes from a signed distance function, ray cast by sphere tracing.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-aware comparisons: a NaN takes the safe branch
 
-use super::geom::{checked_hit, slab_interval, unit_scale};
+use super::geom::{cast_radius, checked_hit, slab_interval, unit_scale};
 use super::{RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::ShapeError;
@@ -156,9 +156,13 @@ impl<F: Sdf> SphereTraced<F> {
     }
 }
 
-impl<F: Sdf> Shape for SphereTraced<F> {
-    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
-        let d0 = self.sdf.distance(origin);
+impl<F: Sdf> SphereTraced<F> {
+    /// Sphere tracing of the field minus `radius` (`>= 0`): the ray cast for 0, the sphere
+    /// cast otherwise. `x - 0.0 == x` for every `x`, so the ray cast's bits do not depend on
+    /// sharing this code.
+    #[inline]
+    fn trace(&self, origin: Vec3, dir: Vec3, max_toi: f32, radius: f32) -> Option<RayHit> {
+        let d0 = self.sdf.distance(origin) - radius;
         if d0.is_nan() {
             return None;
         }
@@ -172,7 +176,7 @@ impl<F: Sdf> Shape for SphereTraced<F> {
         let (u, m) = unit_scale(dir)?;
         let len = u.length(); // in [1, √3]
                               // Clip to the bounds grown by the tolerance (units of u).
-        let b = self.bounds.padded(self.tolerance);
+        let b = self.bounds.padded(self.tolerance + radius);
         let (mut lo, mut hi) = (0.0_f32, max_toi * m);
         for i in 0..3 {
             let (t0, t1) = slab_interval(origin[i], u[i], b.min[i], b.max[i])?;
@@ -186,7 +190,7 @@ impl<F: Sdf> Shape for SphereTraced<F> {
         let mut d = if lo == 0.0 {
             d0
         } else {
-            self.sdf.distance(origin + u * t)
+            self.sdf.distance(origin + u * t) - radius
         };
         for _ in 0..self.max_steps {
             if d.is_nan() {
@@ -201,9 +205,41 @@ impl<F: Sdf> Shape for SphereTraced<F> {
             if !(t <= hi) {
                 return None;
             }
-            d = self.sdf.distance(origin + u * t);
+            d = self.sdf.distance(origin + u * t) - radius;
         }
         None
+    }
+}
+
+impl<F: Sdf> Shape for SphereTraced<F> {
+    #[inline]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        self.trace(origin, dir, max_toi, 0.0)
+    }
+
+    /// Sphere tracing of `distance(p) - radius`, the field of the solid grown by `radius`
+    /// (exact where `distance` is the true distance outside the solid; a field that is only
+    /// a bound there may report the grown solid larger, never smaller), clipped to the bounds
+    /// grown by `radius` and the tolerance; the normal is the field's gradient there. A
+    /// negative or NaN `radius` is 0.
+    #[inline]
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        let r = cast_radius(radius);
+        if r == 0.0 {
+            return self.cast_local_ray(origin, dir, max_toi);
+        }
+        self.trace(origin, dir, max_toi, r)
+    }
+
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        true
     }
 
     #[inline]

@@ -1,5 +1,6 @@
 //! A shape placed by a rigid transform.
 
+use super::geom::{cast_radius, pad_box};
 use super::{segment_misses_box, RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
@@ -120,6 +121,45 @@ impl<S: Shape> Shape for Transformed<S> {
             toi: h.toi,
             normal: self.rotation * h.normal,
         })
+    }
+
+    /// The centre and direction brought into the shape's frame, where the inner shape's sphere
+    /// cast answers (a rigid motion keeps distances, so the grown solid moves with the shape);
+    /// the normal is rotated back. The world box that rejects segments grows by `radius`. A
+    /// negative or NaN `radius` is 0.
+    #[inline]
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        let r = cast_radius(radius);
+        if r == 0.0 {
+            return self.cast_local_ray(origin, dir, max_toi);
+        }
+        if max_toi.is_finite() && self.bounds.is_finite() {
+            let b = &self.bounds;
+            let reach = pad_box(b.min - Vec3::splat(r), b.max + Vec3::splat(r));
+            if segment_misses_box(origin, dir * max_toi, &reach) {
+                return None;
+            }
+        }
+        let o = self.to_local(origin);
+        let d = self.inverse * dir;
+        self.shape
+            .cast_local_sphere(o, d, max_toi, r)
+            .map(|h| RayHit {
+                toi: h.toi,
+                normal: self.rotation * h.normal,
+            })
+    }
+
+    /// Whether the inner shape's sphere cast is exact.
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        self.shape.supports_radius()
     }
 
     #[inline]
