@@ -562,7 +562,6 @@ fn step_rejects_mismatched_slices() {
     assert_eq!(r, Err(StepError::LengthMismatch), "accelerated step");
     let r = reference::step(&s, &mut parts, DT, BOUNCES);
     assert_eq!(r, Err(StepError::LengthMismatch), "reference step");
-    drop(parts);
     assert!(pos.iter().zip(&p0).all(|(a, b)| same_bits(*a, *b)) && short == v0);
 }
 

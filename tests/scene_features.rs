@@ -392,7 +392,6 @@ fn radius_errors() {
         .with_radius(0.2)
         .unwrap();
     assert_eq!(pipe.step(&mut parts, 0.1), Err(StepError::InvalidRadius));
-    drop(parts);
     assert_eq!(p[0], Vec3::new(2.0, 0.0, 0.0));
     let cyl = [Collider::new(
         Cylinder::new(Vec3::ZERO, Vec3::Y, 1.0).unwrap(),
@@ -493,7 +492,6 @@ fn drop_on_floor(
         parts
     };
     let s = pipe.step(&mut parts, 0.1).unwrap();
-    drop(parts);
     (p[0], vv[0], life.map(|_| l[0]), s)
 }
 

@@ -33,6 +33,11 @@
 //! (seconds) from the particle's lifetime ([`crate::Particles::with_life`]) and kills it when
 //! that reaches 0.
 //!
+//! A finite particle never becomes NaN at a hit: when a hit cannot be represented in `f32`
+//! (a travel `v dt`, a speed or a push-out that overflows, near `f32::MAX`), the particle
+//! stops at the start of that segment — the last finite point of its path — with velocity 0,
+//! and is reported as [`Fate::Stuck`].
+//!
 //! A segment with no hit ends at exactly `p + v dt`: the same expression the culled path uses,
 //! so a particle the accelerated path does not cull gets the reference's bits.
 
@@ -40,6 +45,7 @@ use crate::events::{EventSink, HitEvent};
 use crate::kinematic::KinematicSet;
 use crate::scene::{keep_earliest, Probe, Scene};
 use crate::shape::RayHit;
+use crate::reference::finite;
 use crate::ShapeError;
 use glam::Vec3;
 
@@ -408,6 +414,7 @@ pub(crate) fn resolve<
                 };
             }
             Some((k, h)) => {
+                let start = p;
                 let x = p + d * h.toi;
                 let n = h.normal;
                 let before = v;
@@ -440,11 +447,19 @@ pub(crate) fn resolve<
                         *l = 0.0;
                     }
                 }
+                if !(finite(p) & finite(v)) {
+                    // The hit cannot be represented in f32 (the travel, the speed or the
+                    // push-out overflows): stop at the segment's start, the last finite
+                    // point of the path, rather than let a NaN or an infinity in.
+                    p = start;
+                    v = Vec3::ZERO;
+                    fate = Fate::Stuck;
+                }
                 events.hit(HitEvent {
                     particle: index as u32,
                     object: k as u32,
                     bounce: hits,
-                    point: x,
+                    point: if finite(x) { x } else { p },
                     normal: n,
                     velocity_before: before,
                     velocity_after: v,

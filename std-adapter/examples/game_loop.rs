@@ -164,7 +164,6 @@ fn main() {
         let stats = pipeline
             .step_with_events(&mut particles, dt, &mut events)
             .unwrap();
-        drop(particles);
         assert_eq!(stats.accounted(), SLOTS as u64, "every particle is counted");
         dropped += events.dropped();
         for e in events.sorted() {
