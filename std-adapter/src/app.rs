@@ -78,6 +78,16 @@ pub enum Command {
     /// list asks for (fig5-frameN.png).
     #[command(after_long_help = AFTER_HELP)]
     Run(RunArgs),
+    /// Measure the speed/accuracy trade of the culling settings.
+    ///
+    /// Sweeps rays per cone, error factor, grid resolution and conversion (sampled
+    /// culling), conservative culling and brute force over four scenes (the paper's plume,
+    /// rain on boxes, sparks at thin edges and capsules, particles in a closed box), every
+    /// setting stepping the same states. Prints a table per scene and writes into --out
+    /// trade.csv (one row per scene and setting) and trade.png (miss rate against speed-up,
+    /// with the Pareto front). The last line printed is
+    ///   summary: settings=N scenes=N conservative_missed=N best_sampled_speedup=X.XX
+    Trade(crate::trade::TradeArgs),
 }
 
 /// Options of both commands.
@@ -226,6 +236,7 @@ where
     let result = match cli.command {
         Command::Paper(a) => run_paper(&a),
         Command::Run(a) => run_scene_file(&a),
+        Command::Trade(a) => crate::trade::run_command(&a),
     };
     match result {
         Ok(summary) => {

@@ -15,7 +15,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 /// The font family name the figures ask for (every family is drawn with the embedded font).
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 /// The embedded font (Ubuntu Light, shipped by `epaint_default_fonts`).
 fn font() -> &'static FontRef<'static> {
@@ -28,12 +28,12 @@ fn font() -> &'static FontRef<'static> {
 
 /// A bitmap backend whose text is laid out and rasterised here, with the embedded font
 /// (glyph bearings, kerning and anti-aliasing), so no system font is needed.
-struct Canvas<'a> {
+pub(crate) struct Canvas<'a> {
     inner: BitMapBackend<'a>,
 }
 
 impl<'a> Canvas<'a> {
-    fn new(buf: &'a mut [u8], size: (u32, u32)) -> Canvas<'a> {
+    pub(crate) fn new(buf: &'a mut [u8], size: (u32, u32)) -> Canvas<'a> {
         Canvas {
             inner: BitMapBackend::with_buffer(buf, size),
         }
@@ -206,11 +206,11 @@ impl std::fmt::Display for FigureError {
 
 impl std::error::Error for FigureError {}
 
-fn err(e: impl std::fmt::Display) -> FigureError {
+pub(crate) fn err(e: impl std::fmt::Display) -> FigureError {
     FigureError(e.to_string())
 }
 
-fn save(path: &Path, width: u32, height: u32, buf: Vec<u8>) -> Result<(), FigureError> {
+pub(crate) fn save(path: &Path, width: u32, height: u32, buf: Vec<u8>) -> Result<(), FigureError> {
     let img = RgbImage::from_raw(width, height, buf)
         .ok_or_else(|| err("image buffer has the wrong size"))?;
     img.save(path)

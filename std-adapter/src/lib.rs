@@ -4,8 +4,8 @@
 //! core's single-threaded step ([`parallel`]), the reference scenarios (the paper's smoke
 //! plume and others, [`scenario`]), the per-frame experiment that steps the accelerated and
 //! the brute-force paths from identical states ([`experiment`]), per-frame reporting
-//! ([`report`]), scene files ([`scene_file`]), figures ([`figures`]) and the `pentagrid`
-//! command-line program ([`app`]).
+//! ([`report`]), scene files ([`scene_file`]), figures ([`figures`]), the speed/accuracy sweep
+//! ([`trade`]) and the `pentagrid` command-line program ([`app`]).
 //!
 //! This crate holds no collision logic: everything it steps goes through the core's
 //! [`pentagrid::Pipeline`] and [`pentagrid::reference`].
@@ -19,3 +19,4 @@ pub mod parallel;
 pub mod report;
 pub mod scenario;
 pub mod scene_file;
+pub mod trade;
