@@ -138,17 +138,18 @@ impl Resolution {
         }
     }
 
-    /// Cell-table slots (the table takes 7/8 of them), sized so that no scene fills it.
+    /// Cell-table slots (the table takes 7/8 of them), sized so that no scene of the
+    /// sweep fills it (the coarse grid's 65,536 cells all fit).
     fn cell_slots(self) -> usize {
         match self {
-            Resolution::Coarse => 1 << 14,
-            Resolution::Paper => 1 << 16,
-            Resolution::Fine => 1 << 18,
+            Resolution::Coarse => 1 << 17,
+            Resolution::Paper => 1 << 18,
+            Resolution::Fine => 1 << 19,
         }
     }
 
     fn pool_entries(self) -> usize {
-        self.cell_slots() * 4
+        self.cell_slots() * 2
     }
 }
 
@@ -587,20 +588,18 @@ impl Sweep {
                 if front.contains(&i) { "*" } else { "" }
             );
         }
-        for r in &rows {
-            let full = r.stats.over_capacity + r.stats.pool_overflows;
-            if full > 0 {
-                let _ = writeln!(
-                    s,
-                    "note: {} {} rays {} e {} {}: {} particle steps tested against every object because a table was full",
-                    r.setting.mode(),
-                    r.setting.rays(),
-                    r.setting.error_factor(),
-                    r.setting.grid_label(),
-                    r.setting.conversion_label(),
-                    thousands(full)
-                );
-            }
+        let full: Vec<u64> = rows
+            .iter()
+            .map(|r| r.stats.over_capacity + r.stats.pool_overflows)
+            .filter(|&n| n > 0)
+            .collect();
+        if let Some(most) = full.iter().max() {
+            let _ = writeln!(
+                s,
+                "note: a table filled up in {} settings (up to {} particle steps tested against every object)",
+                full.len(),
+                thousands(*most)
+            );
         }
         s
     }
