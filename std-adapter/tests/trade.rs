@@ -225,11 +225,11 @@ fn pareto_front_keeps_the_best_speedup_per_miss_rate() {
     assert_eq!(pareto_front(&refs), vec![1, 3, 5]);
 }
 
-/// The program's quick sweep takes seconds in release builds and minutes in debug builds.
+/// The program's quick sweep, which takes about 3 s in a release build.
 #[test]
 #[cfg_attr(
     debug_assertions,
-    ignore = "minutes in a debug build: run with `cargo test --release`"
+    ignore = "slow in a debug build: run with `cargo test --release`"
 )]
 fn quick_run_from_the_command_line() {
     let dir = tempfile::tempdir().unwrap();
