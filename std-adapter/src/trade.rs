@@ -28,8 +28,10 @@
 //!   `brute`, the reference's);
 //! - `missed`: particles whose position or velocity bits differ from the reference's after
 //!   the frame's step, summed over the frames. From the same state the accelerated path gives
-//!   the reference's bits to every particle it does not cull, so these are the collisions
-//!   the culling lost. Always 0 for `brute` (the reference against itself);
+//!   the reference's bits to every particle unless its culling skipped an object the
+//!   reference hits first, so these are the collisions the culling lost (some of those
+//!   particles hit another object instead, so `collisions` drops by less). Always 0 for
+//!   `brute` (the reference against itself);
 //! - `miss_rate`: `missed` over the reference's collisions in the same frames;
 //! - `candidates_per_particle`: exact segment-versus-object tests per particle and frame
 //!   ([`StepStats::object_tests`] over the particles stepped); for `brute`, about the
