@@ -1,11 +1,15 @@
 //! Shared helpers for the workspace integration tests: seeded random geometry, heap-backed
-//! pipeline storage, a mixed scene of every built-in shape, and bit-level comparisons.
+//! pipeline storage, a mixed scene of every built-in shape, bit-level comparisons, and
+//! per-particle hit counts for comparing the accelerated step with the reference.
 //!
 //! Everything here is deterministic: the same seed gives the same values on every run.
 
 use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
-use pentagrid::{Aabb, CellEntry, Collider, PoolEntry, PositionEntry, Response, Storage};
+use pentagrid::{
+    reference, Aabb, CellEntry, Collider, EventSink, HitEvent, Particles, Pipeline, PoolEntry,
+    PositionEntry, Response, Scene, StepError, StepStats, Storage,
+};
 
 pub use pentagrid_std::scenario::Rng;
 
@@ -259,4 +263,144 @@ pub fn random_velocity(rng: &mut Rng, speed: (f32, f32)) -> Vec3 {
 pub fn free_flight(p: Vec3, v: Vec3, dt: f32) -> Vec3 {
     let d = v * dt;
     p + d
+}
+
+/// Hits per particle in one step, collected from the step's hit events.
+#[derive(Debug, Clone, Default)]
+pub struct HitCounts(pub Vec<u32>);
+
+impl HitCounts {
+    /// Zero hits for each of `n` particles.
+    #[must_use]
+    pub fn new(n: usize) -> HitCounts {
+        HitCounts(vec![0; n])
+    }
+
+    /// Forget every hit and resize to `n` particles.
+    pub fn reset(&mut self, n: usize) {
+        self.0.clear();
+        self.0.resize(n, 0);
+    }
+
+    /// Whether particle `i` hit something.
+    #[must_use]
+    pub fn collided(&self, i: usize) -> bool {
+        self.0.get(i).is_some_and(|&h| h > 0)
+    }
+
+    /// Number of particles that hit something.
+    #[must_use]
+    pub fn count(&self) -> usize {
+        self.0.iter().filter(|&&h| h > 0).count()
+    }
+}
+
+impl EventSink for HitCounts {
+    fn hit(&mut self, event: HitEvent) {
+        if let Some(h) = self.0.get_mut(event.particle as usize) {
+            *h += 1;
+        }
+    }
+}
+
+/// What comparing an accelerated step with the reference step from the same state found,
+/// summed over particle-steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Tally {
+    /// Particle-steps compared.
+    pub particle_steps: u64,
+    /// Particle-steps in which the reference found a hit.
+    pub collisions: u64,
+    /// Particle-steps in which the reference found a hit and the accelerated path none: the
+    /// collisions culling lost.
+    pub misses: u64,
+    /// Particle-steps in which the accelerated path found a hit and the reference none.
+    pub extra: u64,
+    /// Particle-steps whose position or velocity bits differ from the reference's.
+    pub differ: u64,
+    /// Bit differences in particle-steps where the reference found no hit (culling cannot
+    /// explain those: it only ever skips exact tests).
+    pub unexplained: u64,
+}
+
+impl Tally {
+    /// Add `other`'s counts.
+    pub fn add(&mut self, other: &Tally) {
+        self.particle_steps += other.particle_steps;
+        self.collisions += other.collisions;
+        self.misses += other.misses;
+        self.extra += other.extra;
+        self.differ += other.differ;
+        self.unexplained += other.unexplained;
+    }
+
+    /// Compare an accelerated result (`pos`, `vel`, `hits`) with the reference's from the
+    /// same start. Returns the counts and the first differing particle, if any.
+    #[must_use]
+    pub fn compare(
+        pos: &[Vec3],
+        vel: &[Vec3],
+        hits: &HitCounts,
+        ref_pos: &[Vec3],
+        ref_vel: &[Vec3],
+        ref_hits: &HitCounts,
+    ) -> (Tally, Option<usize>) {
+        assert_eq!(pos.len(), ref_pos.len(), "position slices differ in length");
+        assert_eq!(vel.len(), ref_vel.len(), "velocity slices differ in length");
+        let mut t = Tally {
+            particle_steps: pos.len() as u64,
+            ..Tally::default()
+        };
+        let mut first = None;
+        for i in 0..pos.len() {
+            let (a, r) = (hits.collided(i), ref_hits.collided(i));
+            t.collisions += u64::from(r);
+            t.misses += u64::from(r && !a);
+            t.extra += u64::from(a && !r);
+            if !same_bits(pos[i], ref_pos[i]) || !same_bits(vel[i], ref_vel[i]) {
+                t.differ += 1;
+                t.unexplained += u64::from(!r);
+                first.get_or_insert(i);
+            }
+        }
+        (t, first)
+    }
+}
+
+/// `Pipeline::step_with_events` into `hits` (reset to the particle count first).
+pub fn accelerated_step<
+    S: Scene,
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+>(
+    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+    pos: &mut [Vec3],
+    vel: &mut [Vec3],
+    dt: f32,
+    hits: &mut HitCounts,
+) -> Result<StepStats, StepError> {
+    hits.reset(pos.len());
+    pipeline.step_with_events(&mut Particles::new(pos, vel)?, dt, hits)
+}
+
+/// `reference::step_with_events` into `hits` (reset to the particle count first).
+pub fn reference_step<S: Scene + ?Sized>(
+    scene: &S,
+    pos: &mut [Vec3],
+    vel: &mut [Vec3],
+    dt: f32,
+    max_bounces: u32,
+    hits: &mut HitCounts,
+) -> Result<StepStats, StepError> {
+    hits.reset(pos.len());
+    reference::step_with_events(scene, &mut Particles::new(pos, vel)?, dt, max_bounces, hits)
+}
+
+/// Panic unless a step counted every one of its `n` particles exactly once.
+pub fn assert_accounted(what: &str, n: usize, s: &StepStats) {
+    assert_eq!(s.particles, n as u64, "{what}: particles counted {s:?}");
+    assert_eq!(s.accounted(), s.particles, "{what}: categories {s:?}");
 }
