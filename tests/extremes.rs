@@ -443,15 +443,21 @@ fn huge_speeds_match_the_reference() {
     }
 }
 
-/// A finite particle whose travel `v dt` overflows to infinity (here `|v| = f32::MAX`,
-/// `dt = 100`) and that hits a surface gets a NaN position: the hit point `p + d toi` is
-/// `p + ∞ · 0` when the time of impact rounds to 0 (a half-space's `s0 / (s0 - s1)` with
-/// `s1 = -∞`). Reproducer: `reference::step` of a ground `HalfSpace::new(Vec3::ZERO,
-/// Vec3::Y)` with one particle at `(0, 1, 0)`, velocity `(0, -f32::MAX, 0)`, `dt = 100`
-/// gives position `(0, NaN, 0)`; `Pipeline::step` gives the same bits.
+/// A finite particle whose speed or travel is beyond the `f32` range and that hits a surface
+/// gets a NaN position or velocity (both paths alike; the arithmetic is in `response.rs`):
+/// - `v dt` overflows to infinity (here `|v| = f32::MAX`, `dt = 100`): the hit point
+///   `p + d toi` is `p + ∞ · 0` when the time of impact rounds to 0 (a half-space's
+///   `s0 / (s0 - s1)` with `s1 = -∞`). Reproducer: `reference::step` of a ground
+///   `HalfSpace::new(Vec3::ZERO, Vec3::Y)` with one particle at `(0, 1, 0)`, velocity
+///   `(0, -f32::MAX, 0)`, `dt = 100` gives position `(0, NaN, 0)`.
+/// - `|v|` overflows (`v = (-f32::MAX, -f32::MAX, 0)`, `dt = 1`, `v dt` finite): in
+///   `Response::reflect`, `v · n` and the normal and tangential parts overflow, and
+///   `∞ - ∞` or `∞ · 0` gives a NaN velocity. Reproducer: a sphere of radius 4.24681 at
+///   `(-8.624533, 0, 5.216523)`, restitution 0, a particle at `(0, 11.443385, 4.257009)` with
+///   that velocity: its velocity becomes NaN.
 #[test]
-#[ignore = "a finite particle whose v*dt overflows to infinity gets a NaN position at a hit (p + inf * 0 in response::resolve)"]
-fn overflowing_travel_never_produces_nan() {
+#[ignore = "a finite particle whose |v| or |v*dt| overflows f32 gets a NaN position or velocity at a hit (response::resolve, Response::reflect)"]
+fn overflowing_speed_never_produces_nan() {
     let ground = [Collider::new(
         HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
         Response::default(),
@@ -464,7 +470,28 @@ fn overflowing_travel_never_produces_nan() {
         BOUNCES,
     )
     .unwrap();
-    assert!(!p[0].is_nan() && !v[0].is_nan(), "{} {}", p[0], v[0]);
+    let travel = (p[0], v[0]);
+    let ball = [Collider::new(
+        Sphere::new(Vec3::new(-8.624533, 0.0, 5.216523), 4.24681).unwrap(),
+        Response::new(0.0, 0.0).unwrap(),
+    )];
+    let (mut p, mut v) = (
+        [Vec3::new(0.0, 11.443385, 4.257009)],
+        [Vec3::new(-f32::MAX, -f32::MAX, 0.0)],
+    );
+    reference::step(
+        &ball,
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        1.0,
+        BOUNCES,
+    )
+    .unwrap();
+    let speed = (p[0], v[0]);
+    let nan: Vec<_> = [("v dt overflows", travel), ("|v| overflows", speed)]
+        .into_iter()
+        .filter(|(_, (p, v))| p.is_nan() || v.is_nan())
+        .collect();
+    assert!(nan.is_empty(), "NaN from finite particles: {nan:?}");
     let s = scene();
     let (mut p, mut v) = huge_speed_particles();
     agree(
