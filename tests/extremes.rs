@@ -443,8 +443,9 @@ fn huge_speeds_match_the_reference() {
     }
 }
 
-/// A finite particle whose speed or travel is beyond the `f32` range and that hits a surface
-/// gets a NaN position or velocity (both paths alike; the arithmetic is in `response.rs`):
+/// A finite particle whose position, speed or travel is at the edge of the `f32` range and
+/// that hits a surface gets a NaN position or velocity (both paths alike; the arithmetic is
+/// in `response.rs`):
 /// - `v dt` overflows to infinity (here `|v| = f32::MAX`, `dt = 100`): the hit point
 ///   `p + d toi` is `p + ∞ · 0` when the time of impact rounds to 0 (a half-space's
 ///   `s0 / (s0 - s1)` with `s1 = -∞`). Reproducer: `reference::step` of a ground
@@ -455,9 +456,14 @@ fn huge_speeds_match_the_reference() {
 ///   `∞ - ∞` or `∞ · 0` gives a NaN velocity. Reproducer: a sphere of radius 4.24681 at
 ///   `(-8.624533, 0, 5.216523)`, restitution 0, a particle at `(0, 11.443385, 4.257009)` with
 ///   that velocity: its velocity becomes NaN.
+/// - the push-out overflows: a particle at `(0, -f32::MAX, -f32::MAX)` with velocity
+///   `(0, -85.28649, 0)`, `dt = 1`, inside two half-spaces through the origin (normals
+///   `(0, -0.9012711, 0.43325552)` and `(0, 0.9957112, -0.092515476)`, restitution 0 and
+///   0.95, 2 bounces): the push-out `x + n skin(x)`, with `skin = 8 ε |x|∞ = 3.2e32`, rounds
+///   to infinity, and the next segment's `∞ - ∞` gives a NaN position.
 #[test]
-#[ignore = "a finite particle whose |v| or |v*dt| overflows f32 gets a NaN position or velocity at a hit (response::resolve, Response::reflect)"]
-fn overflowing_speed_never_produces_nan() {
+#[ignore = "a finite particle near the f32 limit (|p|, |v| or |v*dt|) gets a NaN position or velocity at a hit (response::resolve, Response::reflect)"]
+fn overflowing_values_never_produce_nan() {
     let ground = [Collider::new(
         HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
         Response::default(),
@@ -487,10 +493,37 @@ fn overflowing_speed_never_produces_nan() {
     )
     .unwrap();
     let speed = (p[0], v[0]);
-    let nan: Vec<_> = [("v dt overflows", travel), ("|v| overflows", speed)]
-        .into_iter()
-        .filter(|(_, (p, v))| p.is_nan() || v.is_nan())
-        .collect();
+    let r = Response::new(0.0, 0.0).unwrap();
+    let planes = [
+        Collider::new(
+            HalfSpace::new(Vec3::ZERO, Vec3::new(0.0, -0.9012711, 0.43325552)).unwrap(),
+            r,
+        ),
+        Collider::new(
+            HalfSpace::new(Vec3::ZERO, Vec3::new(0.0, 0.9957112, -0.092515476)).unwrap(),
+            Response::new(0.95146704, 0.0).unwrap(),
+        ),
+    ];
+    let (mut p, mut v) = (
+        [Vec3::new(0.0, -f32::MAX, -f32::MAX)],
+        [Vec3::new(0.0, -85.28649, 0.0)],
+    );
+    reference::step(
+        &planes,
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        1.0,
+        2,
+    )
+    .unwrap();
+    let push_out = (p[0], v[0]);
+    let nan: Vec<_> = [
+        ("v dt overflows", travel),
+        ("|v| overflows", speed),
+        ("the push-out overflows", push_out),
+    ]
+    .into_iter()
+    .filter(|(_, (p, v))| p.is_nan() || v.is_nan())
+    .collect();
     assert!(nan.is_empty(), "NaN from finite particles: {nan:?}");
     let s = scene();
     let (mut p, mut v) = huge_speed_particles();
