@@ -8,7 +8,7 @@
 //! stay fast, and up to 4 bounces are resolved per step (corners take three). Steps run on a
 //! 2-thread rayon pool through `ParallelStepper`, which gives `Pipeline::step`'s bits.
 //!
-//! A run of 100 steps with the paper's sampled culling is measured, not asserted (printed with
+//! A run of 50 steps with the paper's sampled culling is measured, not asserted (printed with
 //! `--nocapture`): a sampled cone can miss a wall, and a particle that misses one keeps
 //! flying outside.
 
@@ -146,7 +146,7 @@ fn sampled_box_escapes_measured() {
         let settings = Settings::sampled(rays, e, 4)
             .unwrap()
             .with_nearest_shortcut(false);
-        let r = run(settings, 100, &pool);
+        let r = run(settings, 50, &pool);
         eprintln!(
             "sampled {rays} rays, error factor {e}, no nearest shortcut: {} of {} particle-steps \
              ended outside the box ({} of {PARTICLES} particles); {:.1} s",

@@ -19,7 +19,8 @@
 //! per step; (6) a mixture of everything, larger than the grid's bounds, seen through a
 //! partial direction window (particles outside the bounds and the window included).
 //!
-//! Run with `--nocapture` to see the totals.
+//! The scenes run two at a time on a 2-thread pool. Run with `--nocapture` to see the
+//! totals.
 
 use glam::{Quat, Vec3};
 use pentagrid::shape::{AnyShape, Capsule, Cuboid, Cylinder, HalfSpace, Obb, Sphere};
@@ -30,6 +31,7 @@ use pentagrid_tests::{
     accelerated_step, assert_accounted, log_uniform, random_rotation, reference_step, unit_vector,
     HeapStorage, HitCounts, Rng, Tally,
 };
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// A geometric description of an object, kept to aim particles at its features.
@@ -593,10 +595,19 @@ fn conservative_culling_never_misses() {
         "{:<44} {:>12} {:>10} {:>8} {:>7} {:>9} {:>9} {:>9}",
         "scene", "steps", "collided", "misses", "config", "culled", "nearest", "fallback"
     );
-    for (k, case) in cases.iter().enumerate() {
-        let t0 = Instant::now();
-        let (reference, totals, stats) = run(case, 1000 + k as u64);
-        eprintln!("{}: {:.1} s", case.name, t0.elapsed().as_secs_f64());
+    // The scenes are independent: two at a time, on a 2-thread pool.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let results: Vec<_> = pool.install(|| {
+        cases
+            .par_iter()
+            .enumerate()
+            .map(|(k, case)| run(case, 1000 + k as u64))
+            .collect()
+    });
+    for (case, (reference, totals, stats)) in cases.iter().zip(results) {
         for (c, (t, s)) in totals.iter().zip(&stats).enumerate() {
             eprintln!(
                 "{:<44} {:>12} {:>10} {:>8} {:>7} {:>9} {:>9} {:>9}",
