@@ -20,7 +20,10 @@
 //! partial direction window (particles outside the bounds and the window included).
 //!
 //! The scenes run two at a time on a 2-thread pool. Run with `--nocapture` to see the
-//! totals.
+//! totals: per scene and configuration (`P`/`F`: `Precise`/`Fast`, `+n`/`-n`: nearest
+//! shortcut on/off) the particle-steps, the reference's collisions, the misses, and the
+//! particles moved without an exact test (`far` + `culled`), tested against their nearest
+//! object only, and sent to every object (`fallbacks`).
 
 use glam::{Quat, Vec3};
 use pentagrid::shape::{AnyShape, Capsule, Cuboid, Cylinder, HalfSpace, Obb, Sphere};
@@ -593,7 +596,7 @@ fn conservative_culling_never_misses() {
     let mut compared = Tally::default();
     eprintln!(
         "{:<44} {:>12} {:>10} {:>8} {:>7} {:>9} {:>9} {:>9}",
-        "scene", "steps", "collided", "misses", "config", "culled", "nearest", "fallback"
+        "scene", "steps", "collided", "misses", "config", "untested", "nearest", "fallback"
     );
     // The scenes are independent: two at a time, on a 2-thread pool.
     let pool = rayon::ThreadPoolBuilder::new()
