@@ -317,7 +317,7 @@ impl Cuboid {
                 // piece's start it may be all but zero (a tiny radius, an entry rounded past
                 // the previous piece's end), and the previous piece's offset is the one.
                 let here = (w + v * t) * sides;
-                let offset = if t == lo && here.abs().max_element() * 2.0 < r2.sqrt() {
+                let offset = if t == lo && here.length_squared() * 4.0 < r2 {
                     (prev.0 + prev.1 * t) * prev.2
                 } else {
                     here
