@@ -444,8 +444,9 @@ fn huge_speeds_match_the_reference() {
 }
 
 /// A finite particle whose position, speed or travel is at the edge of the `f32` range and
-/// that hits a surface gets a NaN position or velocity (both paths alike; the arithmetic is
-/// in `response.rs`):
+/// that hits a surface never gets a NaN position or velocity. These three inputs did (both
+/// paths alike), until `response::resolve` learnt to stop a particle whose hit overflows at
+/// the start of that segment, the last finite point of its path:
 /// - `v dt` overflows to infinity (here `|v| = f32::MAX`, `dt = 100`): the hit point
 ///   `p + d toi` is `p + ∞ · 0` when the time of impact rounds to 0 (a half-space's
 ///   `s0 / (s0 - s1)` with `s1 = -∞`). Reproducer: `reference::step` of a ground
@@ -462,7 +463,6 @@ fn huge_speeds_match_the_reference() {
 ///   0.95, 2 bounces): the push-out `x + n skin(x)`, with `skin = 8 ε |x|∞ = 3.2e32`, rounds
 ///   to infinity, and the next segment's `∞ - ∞` gives a NaN position.
 #[test]
-#[ignore = "a finite particle near the f32 limit (|p|, |v| or |v*dt|) gets a NaN position or velocity at a hit (response::resolve, Response::reflect)"]
 fn overflowing_values_never_produce_nan() {
     let ground = [Collider::new(
         HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),

@@ -9,11 +9,12 @@
 //! - no panic; an invalid `dt` is `StepError::InvalidDt` and changes nothing;
 //! - `stats.particles` is the particle count and `stats.accounted() == stats.particles`,
 //!   for the pipeline and for the reference;
-//! - no NaN appears in a particle that was finite (position and velocity, both paths) —
-//!   except where its position, speed or travel is within a factor 1024 of `f32::MAX`, where
-//!   `v dt`, the response's `v · n` or the push-out after a hit overflows: a known defect,
-//!   see `extremes::overflowing_values_never_produce_nan` (ignored); such particle-steps are
-//!   counted and printed, and still checked for everything else;
+//! - no NaN appears in a particle that was finite (position and velocity, both paths),
+//!   including particles whose position, speed or travel is within a factor 1024 of
+//!   `f32::MAX`, where `v dt`, the response's `v · n` or the push-out after a hit can
+//!   overflow (the core then stops the particle at its last finite point; see
+//!   `extremes::overflowing_values_never_produce_nan`); those particle-steps are counted and
+//!   printed;
 //! - conservative culling: the pipeline's bits and collided particles are the reference's;
 //!   sampled: every particle whose bits differ is one the reference saw collide.
 //!
@@ -243,8 +244,8 @@ fn finite(p: Vec3, v: Vec3) -> bool {
     p.is_finite() && v.is_finite()
 }
 
-/// Whether the particle is in the known defect's domain: its position, speed or travel
-/// within a factor 1024 of `f32::MAX` (or beyond), where `v dt`, `v · n` or the push-out
+/// Whether the particle is near the `f32` limit: its position, speed or travel within a
+/// factor 1024 of `f32::MAX` (or beyond), where `v dt`, `v · n` or the push-out
 /// `x + n skin(x)` can overflow.
 fn overflows(p: Vec3, v: Vec3, dt: f32) -> bool {
     let limit = f64::from(f32::MAX) / 1024.0;
@@ -314,9 +315,7 @@ fn check<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, con
                 continue;
             }
             if overflows(p0[i], v0[i], dt) {
-                // The known overflow defect (see the module docs): not checked for NaN.
                 bump(&counts.overflowing, 1);
-                continue;
             }
             for (what, p, v) in [("pipeline", ap[i], av[i]), ("reference", pos[i], vel[i])] {
                 prop_assert!(
