@@ -1431,11 +1431,12 @@ fn tri_mesh_cast_cost() {
         build.as_secs_f64() * 1e3
     );
     assert!(hits_shell > rays.len() / 10);
-    // O(log n): well under the cost of testing every triangle (~10 µs).
+    // O(log n), like parry's BVH: a ratio to parry's time measured in the same run, so that
+    // a loaded machine slows both alike (the solid mode adds a parity ray from inside the box).
     if !cfg!(debug_assertions) {
         assert!(
-            ns_solid < 5_000.0 && ns_shell < 5_000.0,
-            "{ns_solid} {ns_shell}"
+            ns_solid < 4.0 * ns_parry && ns_shell < 3.0 * ns_parry,
+            "solid {ns_solid} ns, two-sided {ns_shell} ns, parry {ns_parry} ns"
         );
     }
 }
