@@ -32,7 +32,7 @@
 //! The stepper runs in the current rayon pool: wrap calls in [`rayon::ThreadPool::install`]
 //! to choose the thread count.
 
-use pentagrid::events::{EventSink, HitEvent};
+use pentagrid::events::{EventSink, HitEvent, NoEvents};
 use pentagrid::scene::Scene;
 use pentagrid::{
     reference, Class, ExactWork, KinematicSet, OnMiss, Particles, Pipeline, StepError, StepStats,
@@ -432,22 +432,44 @@ fn ms(t: Instant) -> f64 {
 /// The brute-force [`reference::step`] run on the current rayon pool, in chunks of
 /// [`DEFAULT_CHUNK`] particles: the same bits and counters as the single-threaded call.
 ///
-/// Errors (nothing is changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`].
+/// Errors (nothing is changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`],
+/// [`StepError::InvalidRadius`].
 pub fn reference_step<S: Scene + Sync + ?Sized>(
     scene: &S,
     particles: &mut Particles<'_>,
     dt: f32,
     max_bounces: u32,
 ) -> Result<StepStats, StepError> {
+    reference_step_with_kinematic(scene, &(), particles, dt, max_bounces)
+}
+
+/// [`reference_step`] with kinematic objects too ([`reference::step_with_kinematic`]): the
+/// same bits and counters as the single-threaded call.
+///
+/// Errors (nothing is changed): as [`reference_step`].
+pub fn reference_step_with_kinematic<S, K>(
+    scene: &S,
+    movers: &K,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    max_bounces: u32,
+) -> Result<StepStats, StepError>
+where
+    S: Scene + Sync + ?Sized,
+    K: KinematicSet + Sync + ?Sized,
+{
     if particles.position.len() != particles.velocity.len() {
         return Err(StepError::LengthMismatch);
     }
     // Validates dt and the radii before anything moves.
-    reference::check(scene, &(), particles)?;
-    reference::step(scene, &mut particles.range_mut(0, 0), dt, max_bounces)?;
+    reference::check(scene, movers, particles)?;
+    let step = |part: &mut Particles<'_>| {
+        reference::step_with_kinematic(scene, movers, part, dt, max_bounces, &mut NoEvents)
+    };
+    step(&mut particles.range_mut(0, 0))?;
     let stats = split(particles, DEFAULT_CHUNK)
         .par_iter_mut()
-        .map(|part| reference::step(scene, part, dt, max_bounces).unwrap_or_default())
+        .map(|part| step(part).unwrap_or_default())
         .reduce(StepStats::default, |mut a, b| {
             a.merge(&b);
             a

@@ -63,6 +63,19 @@ pub struct FrameReport {
     pub phases: PhaseTimes,
     /// The accelerated step's counters.
     pub counters: Counters,
+    /// Lifetime figures, when the particles have lifetimes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lifetimes: Option<Lifetimes>,
+}
+
+/// What became of the particles' lifetimes in a frame (see [`crate::experiment`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Lifetimes {
+    /// Particles whose life ran out by ageing at the start of this frame.
+    pub expired: u64,
+    /// Particles dead after this frame's step (life 0: ran out, used up by contacts or
+    /// killed), all frames so far.
+    pub dead: u64,
 }
 
 impl FrameReport {
@@ -93,6 +106,7 @@ impl FrameReport {
             },
             phases,
             counters,
+            lifetimes: None,
         }
     }
 
