@@ -10,8 +10,10 @@ use crate::scene_file::{self, culling_label, SceneConfig, SceneError};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use glam::Vec3;
 use pentagrid::scene::Scene;
+use pentagrid::shape::AnyShape;
 use pentagrid::{
-    CellEntry, Conversion, Culling, Grid, PaperStorage, Pipeline, PoolEntry, Settings, Storage,
+    CellEntry, Conversion, Culling, Grid, Kinematic, KinematicSet, PaperStorage, Pipeline,
+    PoolEntry, Settings, Storage,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -274,18 +276,30 @@ struct Snapshot {
     missed: Vec<usize>,
 }
 
-/// Run the experiment with a progress bar, capturing the frames in `snapshots`.
-fn drive<S, const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
+/// Run the experiment with a progress bar, capturing the frames in `snapshots`; `place`
+/// moves the kinematic objects before each frame (see [`experiment::run`]).
+#[allow(clippy::too_many_arguments)]
+fn drive<
+    S,
+    K,
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+>(
     pool: &rayon::ThreadPool,
-    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV, K>,
     population: &mut Population,
     frames: usize,
     dt: f32,
     snapshots: &[usize],
     common: &CommonArgs,
+    place: impl FnMut(&mut K, usize) -> Result<(), String> + Send,
 ) -> Result<(Vec<FrameReport>, Vec<Snapshot>), AppError>
 where
     S: Scene + Sync + Send,
+    K: KinematicSet + Sync + Send,
 {
     let bar = progress(frames, common.quiet);
     let mut shots = Vec::new();
@@ -297,6 +311,7 @@ where
                 frames,
                 dt,
                 common.mode(),
+                place,
                 |v: FrameView<'_>| {
                     bar.inc(1);
                     bar.set_message(format!(
@@ -371,6 +386,7 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
         paper::DT,
         &PAPER_SNAPSHOTS,
         &a.common,
+        |_: &mut (), _| Ok(()),
     )?;
     let report = Report {
         scene: "paper".into(),
@@ -472,14 +488,40 @@ fn run_config<
     let quiet = common.quiet;
     let grid = Grid::<NX, NY, NZ, NU, NV>::new(config.bounds, config.window, config.conversion)
         .map_err(|e| AppError::Failed(e.to_string()))?;
-    let scene: &[pentagrid::Collider<pentagrid::shape::AnyShape>] = &config.colliders;
+    let mut bvh = config.bvh_storage();
+    let shapes = config
+        .shapes(&mut bvh)
+        .map_err(|e| AppError::Failed(e.to_string()))?;
+    let scene = shapes.scene();
     let mut near = vec![Default::default(); Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
     let mut cells: Vec<CellEntry> = (0..config.cell_slots).map(|_| CellEntry::EMPTY).collect();
     let mut pool_entries = vec![PoolEntry::EMPTY; config.pool_entries];
     let storage = Storage::new(&mut near, &mut cells, &mut pool_entries);
-    let mut pipeline = Pipeline::new(grid, scene, config.settings, storage)
-        .map_err(|e| AppError::Failed(e.to_string()))?;
-    let mut population = Population::new(config.emitters.clone());
+    let mut movers = config.kinematic_objects();
+    let mut kinematic_table = if movers.is_empty() {
+        Vec::new()
+    } else {
+        vec![0.0; Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS]
+    };
+    let mut pipeline = Pipeline::with_kinematic(
+        grid,
+        scene,
+        &mut movers[..],
+        config.settings,
+        storage,
+        &mut kinematic_table,
+    )
+    .map_err(|e| AppError::Failed(e.to_string()))?;
+    let mut population = Population::with_groups(config.emitters.clone(), &config.groups);
+    let motions: Vec<_> = config.kinematic.iter().map(|k| k.motion).collect();
+    let dt = config.dt;
+    let place = |objects: &mut &mut [Kinematic<AnyShape>], frame: usize| {
+        let t = (frame - 1) as f32 * dt;
+        for (object, motion) in objects.iter_mut().zip(&motions) {
+            motion.place(object, t, dt).map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    };
     let threads = pool.current_num_threads();
     if !quiet {
         let per_frame: u64 = config.emitters.iter().map(|e| e.per_frame as u64).sum();
@@ -487,7 +529,7 @@ fn run_config<
         say(&format!(
             "pentagrid run {path}: {} frames, {} objects, {} particles emitted per frame, grid {nx}x{ny}x{nz} x {nu}x{nv}, {}, {} thread(s)",
             config.frames,
-            config.colliders.len(),
+            config.object_count(),
             thousands(per_frame),
             config.culling_label(),
             threads
@@ -502,6 +544,7 @@ fn run_config<
         config.dt,
         &snapshots,
         common,
+        place,
     )?;
     let report = Report {
         scene: path.to_string(),
@@ -536,7 +579,7 @@ fn run_config<
         )
     })?;
     for s in &shots {
-        render(out, scene, &camera, s, &mut written)?;
+        render(out, &scene, &camera, s, &mut written)?;
     }
     if !quiet {
         say("\nTable 1 for this scene (every fifth frame and the last):\n");
@@ -544,9 +587,30 @@ fn run_config<
         say(&format!("\n{}\n", phases_title(report.mode)));
         say(report.phases_text().trim_end());
         say(&format!("\n{}", report.totals_line()));
+        if let Some(line) = lifetimes_line(&report) {
+            say(&line);
+        }
         say(&format!("wrote {}: {}", out.display(), written.join(", ")));
     }
     Ok(report.summary_line())
+}
+
+/// What became of the particles' lifetimes, when they have them.
+fn lifetimes_line(report: &Report) -> Option<String> {
+    let last = report.last()?.lifetimes?;
+    let expired: u64 = report
+        .frames
+        .iter()
+        .filter_map(|f| f.lifetimes.map(|l| l.expired))
+        .sum();
+    let killed: u64 = report.frames.iter().map(|f| f.counters.killed).sum();
+    let stuck: u64 = report.frames.iter().map(|f| f.counters.stuck).sum();
+    Some(format!(
+        "lifetimes: {} of {} particles dead after the last frame ({expired} ran out of time; \
+         contacts killed {killed} and stuck {stuck} over the run)",
+        thousands(last.dead),
+        thousands(report.last().map_or(0, |f| f.particles))
+    ))
 }
 
 fn phases_title(mode: StepMode) -> &'static str {
