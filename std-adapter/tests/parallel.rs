@@ -251,6 +251,5 @@ fn errors_change_nothing() {
     let mut bad = Particles::new(&mut pos, &mut full).unwrap();
     bad.velocity = &mut short;
     assert!(stepper.step(&mut pipe, &mut bad, 0.1).is_err());
-    drop(bad);
     assert_eq!(pos, vec![Vec3::new(0.0, 4.0, 0.0); 3]);
 }
