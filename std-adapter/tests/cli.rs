@@ -292,7 +292,7 @@ fn phases_flag_times_the_exact_tests_apart() {
 #[test]
 fn every_shipped_scene_runs() {
     let dir = tempdir();
-    for name in ["paper.toml", "rain.toml", "obstacles.toml"] {
+    for name in ["paper.toml", "rain.toml", "obstacles.toml", "features.toml"] {
         let out = dir.path().join(name);
         let o = pentagrid(&[
             "run",
@@ -308,6 +308,50 @@ fn every_shipped_scene_runs() {
         assert_eq!(rows(&out.join("frames.csv")).len(), 4);
         assert!(out.join("fig4.png").exists());
     }
+}
+
+/// A scene whose particles have lifetimes reports them (the console line and report.json);
+/// one without does not (the paper's report is unchanged).
+#[test]
+fn lifetimes_are_reported_when_particles_have_them() {
+    let dir = tempdir();
+    let out = dir.path().join("features");
+    let o = pentagrid(&[
+        "run",
+        &scene("features.toml"),
+        "--frames",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("lifetimes: ") && text.contains("particles dead after the last frame"),
+        "{text}"
+    );
+    assert!(text.contains("14 objects"), "{text}");
+    let summary = summary(&o);
+    assert!(
+        summary.contains(&("missed".to_string(), "0".to_string())),
+        "{summary:?}"
+    );
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    assert!(json.contains("\"lifetimes\""), "{json}");
+
+    let out = dir.path().join("paper");
+    let o = pentagrid(&[
+        "run",
+        &scene("paper.toml"),
+        "--frames",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stdout(&o).contains("lifetimes"));
+    let json = std::fs::read_to_string(out.join("report.json")).unwrap();
+    assert!(!json.contains("lifetimes"));
 }
 
 /// Writes `text` as a scene file, runs it, and checks exit code 2, the message, and that
