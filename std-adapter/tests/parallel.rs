@@ -40,6 +40,14 @@ fn lattice() -> ([Collider<Sphere>; 9], [Collider<HalfSpace>; 1]) {
 /// parallel stepper on `threads` threads (chunks of `chunk` particles), from the same
 /// states, with `C` cell slots and `L` pool entries, and compares everything after every
 /// frame. Returns the summed counters.
+/// A boxed storage, built in a frame of its own: an unoptimised build makes the value on the
+/// stack before moving it into the box, and three of the large ones (16,384 cells and 32,768
+/// pool entries) in one frame overflowed a test thread's 2 MB stack.
+#[inline(never)]
+fn boxed_storage<const C: usize, const L: usize>() -> Box<FixedStorage<4096, C, L>> {
+    Box::new(FixedStorage::new())
+}
+
 fn same_as_core<S: Scene + Sync, const C: usize, const L: usize>(
     scene: &S,
     threads: usize,
@@ -51,9 +59,9 @@ fn same_as_core<S: Scene + Sync, const C: usize, const L: usize>(
         .num_threads(threads)
         .build()
         .unwrap();
-    let mut storage_a = Box::new(FixedStorage::<4096, C, L>::new());
-    let mut storage_b = Box::new(FixedStorage::<4096, C, L>::new());
-    let mut storage_c = Box::new(FixedStorage::<4096, C, L>::new());
+    let mut storage_a = boxed_storage::<C, L>();
+    let mut storage_b = boxed_storage::<C, L>();
+    let mut storage_c = boxed_storage::<C, L>();
     let grid = paper::grid(Conversion::Precise);
     let mut core = Pipeline::new(grid, scene, settings, storage_a.as_storage()).unwrap();
     let mut par = Pipeline::new(grid, scene, settings, storage_b.as_storage()).unwrap();
