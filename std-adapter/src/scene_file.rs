@@ -1359,11 +1359,10 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
     // The pipeline is built for the largest radius, which every object must support.
     let max_radius = groups.iter().map(|g| g.radius).fold(0.0, f32::max);
     if let (Some((i, r)), Some(object)) = (
-        spec.plume
-            .iter()
-            .enumerate()
-            .find_map(|(i, s)| s.get_ref().particle_radius.as_ref().map(|r| (i, r)))
-            .filter(|(_, r)| *r.get_ref() > 0.0),
+        spec.plume.iter().enumerate().find_map(|(i, s)| {
+            let r = s.get_ref().particle_radius.as_ref()?;
+            (*r.get_ref() > 0.0).then_some((i, r))
+        }),
         &no_radius,
     ) {
         return Err(cx.field(

@@ -1148,6 +1148,14 @@ fn emitter_group_errors_name_field_line_and_column() {
         "plume[0].particle_radius",
         "`sphere[0]` does not",
     );
+    // The second emitter's radius is found when the first one sets 0.
+    r(
+        "per_frame = 300\nmask = [1]",
+        "per_frame = 300\nmask = [1]\nparticle_radius = 0.1",
+        "0.1",
+        "plume[1].particle_radius",
+        "`sphere[0]` does not",
+    );
 }
 
 #[test]
