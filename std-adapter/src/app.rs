@@ -606,10 +606,13 @@ fn lifetimes_line(report: &Report) -> Option<String> {
     let killed: u64 = report.frames.iter().map(|f| f.counters.killed).sum();
     let stuck: u64 = report.frames.iter().map(|f| f.counters.stuck).sum();
     Some(format!(
-        "lifetimes: {} of {} particles dead after the last frame ({expired} ran out of time; \
-         contacts killed {killed} and stuck {stuck} over the run)",
+        "lifetimes: {} of {} particles dead after the last frame ({} ran out of time; \
+         contacts killed {} and stuck {} over the run)",
         thousands(last.dead),
-        thousands(report.last().map_or(0, |f| f.particles))
+        thousands(report.last().map_or(0, |f| f.particles)),
+        thousands(expired),
+        thousands(killed),
+        thousands(stuck)
     ))
 }
 
