@@ -68,11 +68,11 @@ pub fn with_large_stack<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'stati
 /// Fixed-capacity storage that lives for the rest of the process (benches build their
 /// pipelines once and keep them).
 #[must_use]
-pub fn leaked_storage<const P: usize, const C: usize, const L: usize>(
-) -> &'static mut FixedStorage<P, C, L> {
-    Box::leak(with_large_stack(
-        || Box::new(FixedStorage::<P, C, L>::new()),
-    ))
+pub fn leaked_storage<const P: usize, const C: usize, const L: usize, const Q: usize>(
+) -> &'static mut FixedStorage<P, C, L, Q> {
+    Box::leak(with_large_stack(|| {
+        Box::new(FixedStorage::<P, C, L, Q>::new())
+    }))
 }
 
 /// A value that lives for the rest of the process.
@@ -196,9 +196,10 @@ pub fn scattered(n: usize, spheres: &[Collider<Sphere>], seed: u64) -> State {
     state
 }
 
-/// Storage of the sphere scenes: 131,072 cell slots and 262,144 pairs (4.7 MB), enough for
+/// Storage of the sphere scenes: 131,072 cell slots and 262,144 pairs (4.7 MB; with the
+/// plane table of their 4,096 position cells), enough for
 /// every cell those scenes occupy near an object, so that none falls back to brute force.
-pub type SceneStorage = FixedStorage<4096, 131_072, 262_144>;
+pub type SceneStorage = FixedStorage<4096, 131_072, 262_144, 4096>;
 
 /// Accelerated pipeline over `K` spheres in [`WORLD`].
 pub type SpherePipeline<const K: usize> =

@@ -13,7 +13,7 @@
 use glam::Vec3;
 use pentagrid::{
     reference, CellEntry, Conversion, EventBuffer, HitEvent, OnMiss, PaperStorage, Particles,
-    Pipeline, PoolEntry, PositionEntry, Settings, StepStats, Storage,
+    Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings, StepStats, Storage,
 };
 use pentagrid_std::parallel::{reference_step, ParallelStepper};
 use pentagrid_std::scenario::paper;
@@ -133,6 +133,7 @@ struct Tables {
     near: Vec<PositionEntry>,
     cells: Vec<CellEntry>,
     pool: Vec<PoolEntry>,
+    planes: Vec<PlaneEntry>,
 }
 
 impl Tables {
@@ -141,11 +142,12 @@ impl Tables {
             near: vec![PositionEntry::EMPTY; 4096],
             cells: (0..16_384).map(|_| CellEntry::EMPTY).collect(),
             pool: vec![PoolEntry::EMPTY; 32_768],
+            planes: vec![PlaneEntry::EMPTY; 4096],
         }
     }
 
     fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
     }
 }
 

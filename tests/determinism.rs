@@ -35,7 +35,8 @@ use pentagrid::scene::Scene;
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
 use pentagrid::{
     reference, Aabb, CellEntry, Collider, Conversion, Culling, DirectionWindow, Grid, OnMiss,
-    Particles, Pipeline, PoolEntry, PositionEntry, Response, Settings, StepStats, Storage,
+    Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepStats,
+    Storage,
 };
 use pentagrid_std::parallel::ParallelStepper;
 use pentagrid_std::scenario::{paper, Plume, Rng};
@@ -44,19 +45,19 @@ use rayon::prelude::*;
 // The goldens. See the module docs before changing one.
 
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Precise`.
-const PAPER_SAMPLED_PRECISE: u64 = 0x00356D288A22A233;
+const PAPER_SAMPLED_PRECISE: u64 = 0x88344EF3EA0E1A36;
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Fast`.
-const PAPER_SAMPLED_FAST: u64 = 0x72CCB0523097F12D;
+const PAPER_SAMPLED_FAST: u64 = 0x4DE4A0DD8AD23528;
 /// The paper scene, conservative culling, `Conversion::Precise`.
-const PAPER_CONSERVATIVE_PRECISE: u64 = 0x8A07D615727F696D;
+const PAPER_CONSERVATIVE_PRECISE: u64 = 0x8E49BCDDE508ABD8;
 /// The paper scene, conservative culling, `Conversion::Fast`.
-const PAPER_CONSERVATIVE_FAST: u64 = 0x5165ABB99D3448A1;
+const PAPER_CONSERVATIVE_FAST: u64 = 0xC47E6101245AC42C;
 /// The mixed scene with small tables, `Conversion::Precise`.
-const MIXED_PRECISE: u64 = 0x9ABD5736728D3B73;
+const MIXED_PRECISE: u64 = 0x4C5B07DBB52626B5;
 /// The mixed scene with small tables, `Conversion::Fast`.
-const MIXED_FAST: u64 = 0xB3666B404A5EE7CC;
+const MIXED_FAST: u64 = 0x7EB739B1D8E5AC9A;
 /// The mixed scene stepped by brute force (`reference::step`; no grid, so no conversion).
-const MIXED_REFERENCE: u64 = 0x78D26A2DBC0F2B88;
+const MIXED_REFERENCE: u64 = 0x761DE0F59326CFA8;
 
 /// Frames of the paper scene: 5,000 particles emitted per frame, 100,000 at the end.
 const PAPER_FRAMES: usize = 20;
@@ -102,6 +103,7 @@ impl Digest {
             invalid,
             far,
             nearest_only,
+            plane_culled,
             culled,
             candidates,
             out_of_bounds,
@@ -121,6 +123,7 @@ impl Digest {
             invalid,
             far,
             nearest_only,
+            plane_culled,
             culled,
             candidates,
             out_of_bounds,
@@ -154,6 +157,7 @@ struct Tables {
     near: Vec<PositionEntry>,
     cells: Vec<CellEntry>,
     pool: Vec<PoolEntry>,
+    planes: Vec<PlaneEntry>,
 }
 
 impl Tables {
@@ -162,11 +166,12 @@ impl Tables {
             near: vec![PositionEntry::EMPTY; near],
             cells: (0..cells).map(|_| CellEntry::EMPTY).collect(),
             pool: vec![PoolEntry::EMPTY; pool],
+            planes: vec![PlaneEntry::EMPTY; near],
         }
     }
 
     fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
     }
 }
 
@@ -384,6 +389,8 @@ fn check(name: &str, golden: u64, adapter: AdapterCheck, digest: impl Fn(Driver)
     let single = digest(Driver::Single);
     if std::env::var_os("PENTAGRID_PRINT_GOLDENS").is_some() {
         println!("const {name}: u64 = {:#018X};", single.golden());
+        // The particles' digest alone: a change of counters only leaves it unchanged.
+        println!("// state digest of {name}: {:#018X}", single.state);
     }
     let mut failures = Vec::new();
     if single.golden() != golden {

@@ -243,7 +243,32 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
     #[inline(always)]
     #[must_use]
     pub fn position_cell_unchecked(&self, p: Vec3) -> (bool, u32) {
-        let f = (p - self.bounds.min) * self.inv_cell;
+        self.cell_mapper().cell(p)
+    }
+
+    /// The part of the grid that [`Grid::position_cell_unchecked`] reads, as a small value
+    /// to keep in registers over a loop.
+    #[inline(always)]
+    pub(crate) fn cell_mapper(&self) -> CellMapper<NX, NY, NZ> {
+        CellMapper {
+            min: self.bounds.min,
+            inv_cell: self.inv_cell,
+        }
+    }
+}
+
+/// Maps positions to position cells ([`Grid::position_cell_unchecked`]).
+#[derive(Clone, Copy)]
+pub(crate) struct CellMapper<const NX: usize, const NY: usize, const NZ: usize> {
+    min: Vec3,
+    inv_cell: Vec3,
+}
+
+impl<const NX: usize, const NY: usize, const NZ: usize> CellMapper<NX, NY, NZ> {
+    /// See [`Grid::position_cell_unchecked`].
+    #[inline(always)]
+    pub(crate) fn cell(&self, p: Vec3) -> (bool, u32) {
+        let f = (p - self.min) * self.inv_cell;
         // Out-of-range, NaN and infinite coordinates all map to indices >= N.
         let x = magic_floor(f.x);
         let y = magic_floor(f.y);
@@ -254,7 +279,11 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
             x.wrapping_add((NX as u32).wrapping_mul(y.wrapping_add((NY as u32).wrapping_mul(z)))),
         )
     }
+}
 
+impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>
+    Grid<NX, NY, NZ, NU, NV>
+{
     /// The spherical angles of `v` in the window's frame (with the grid's conversion).
     #[inline]
     #[must_use]

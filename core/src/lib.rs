@@ -99,7 +99,9 @@ pub use pipeline::{
 pub use response::{Contact, Fate, Response};
 pub use scene::{Collider, Probe, Scene};
 pub use stats::StepStats;
-pub use storage::{CellEntry, FixedStorage, PaperStorage, PoolEntry, PositionEntry, Storage};
+pub use storage::{
+    CellEntry, FixedStorage, PaperStorage, PlaneEntry, PoolEntry, PositionEntry, Storage,
+};
 
 pub use glam;
 

@@ -59,7 +59,7 @@ use crate::particles::{Body, Particles};
 use crate::response::{resolve, FirstTest, Plan, Subject};
 use crate::scene::Scene;
 use crate::stats::StepStats;
-use crate::storage::{CellEntry, PoolEntry, PositionEntry, Storage, EMPTY};
+use crate::storage::{CellEntry, PlaneEntry, PoolEntry, PositionEntry, Storage, EMPTY};
 use crate::{ConfigError, StepError};
 use glam::Vec3;
 
@@ -338,6 +338,10 @@ pub struct Pipeline<
     positions: &'a mut [PositionEntry],
     cells: &'a mut [CellEntry],
     pool: &'a mut [PoolEntry],
+    /// Per position cell (or empty): a plane with the cell's nearest object behind it.
+    planes: &'a mut [PlaneEntry],
+    /// Squared travel below which the plane test is used (its rounding margin assumes it).
+    plane_reach_sq: f32,
     /// Per position cell: squared distance bound to every kinematic object's sweep.
     kin: &'a mut [f32],
     cells_used: usize,
@@ -433,11 +437,17 @@ impl<
         {
             return Err(ConfigError::RadiusUnsupported);
         }
-        let Storage { near, cells, pool } = storage;
+        let Storage {
+            near,
+            cells,
+            pool,
+            planes,
+        } = storage;
         let positions = Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS;
-        if near.len() < positions {
+        if near.len() < positions || (!planes.is_empty() && planes.len() < positions) {
             return Err(ConfigError::StorageTooSmall);
         }
+        let plane_len = if planes.is_empty() { 0 } else { positions };
         let kin_len = if movers.is_empty() { 0 } else { positions };
         if kinematic_table.len() < kin_len {
             return Err(ConfigError::KinematicStorageTooSmall);
@@ -450,6 +460,8 @@ impl<
             positions: &mut near[..positions],
             cells,
             pool,
+            planes: &mut planes[..plane_len],
+            plane_reach_sq: 0.0,
             kin: &mut kinematic_table[..kin_len],
             cells_used: 0,
             pool_used: 0,
@@ -476,6 +488,7 @@ impl<
                 nearest: nearest as u16,
             };
         }
+        p.fill_planes();
         for k in p.kin.iter_mut() {
             *k = 0.0;
         }
@@ -664,20 +677,24 @@ impl<
         let end = chunk.len().min(CHUNK);
         let mut count = 0usize;
         if self.movers.is_empty() {
+            // Local copies: the stores into the particles could otherwise alias them.
+            let grid = self.grid.cell_mapper();
+            let table: &[PositionEntry] = self.positions;
+            let dt = frame.dt;
             for (j, (pos, vel)) in chunk.position[..end]
                 .iter_mut()
                 .zip(&chunk.velocity[..end])
                 .enumerate()
             {
                 let p = *pos;
-                let d = *vel * frame.dt;
+                let d = *vel * dt;
                 let l2 = d.length_squared();
-                let (inside, pc) = self.grid.position_cell_unchecked(p);
-                let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);
+                let (inside, pc) = grid.cell(p);
+                let near_sq = table.get(pc as usize).map_or(-1.0, |c| c.near_sq);
                 let far = inside & (l2 < near_sq);
                 // Move every particle; the listed ones keep their start in `near`.
                 *pos = p + d;
-                near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
+                near[count & (CHUNK - 1)] = (tag(j, inside), p);
                 count += usize::from(!far);
             }
         } else {
@@ -694,7 +711,7 @@ impl<
                 let kin_sq = self.kin.get(pc as usize).copied().unwrap_or(-1.0);
                 let far = inside & (l2 < near_sq) & (l2 < kin_sq);
                 *pos = p + d;
-                near[count & (CHUNK - 1)] = ((j as u32) | (u32::from(!inside) << 31), p);
+                near[count & (CHUNK - 1)] = (tag(j, inside), p);
                 count += usize::from(!far);
             }
         }
@@ -703,11 +720,15 @@ impl<
         stats.particles += m - listed as u64;
         stats.far += m - listed as u64;
         let mut nearest_misses = 0u64;
-        for &(tag, p) in &near[..listed] {
-            let i = (tag & 0x7FFF_FFFF) as usize;
+        let mut plane_misses = 0u64;
+        for &(t, p) in &near[..listed] {
+            let i = (t & 0xFF) as usize;
             chunk.position[i] = p;
-            let (_, pc) = self.grid.position_cell_unchecked(p);
-            let pc = if tag >> 31 == 1 { OUTSIDE } else { pc };
+            let pc = if t >> 31 == 1 {
+                OUTSIDE
+            } else {
+                self.grid.position_cell_unchecked(p).1
+            };
             let class = if pc == OUTSIDE {
                 self.classify_outside(&chunk.position[i], &chunk.velocity[i], stats)
             } else {
@@ -721,6 +742,11 @@ impl<
                 if self.settings.nearest_shortcut && l2 < cell.second_sq && l2 < self.kin_sq(pc) {
                     // Only the nearest object is within reach (and `d` is finite). The
                     // no-hit case is resolved here: the same `p + d` as `resolve`.
+                    if self.in_front(pc, p, d, l2) {
+                        plane_misses += 1;
+                        chunk.position[i] = p + d;
+                        continue;
+                    }
                     let k = usize::from(cell.nearest);
                     let probe = crate::scene::Probe {
                         radius: chunk.radius_of(i),
@@ -744,9 +770,65 @@ impl<
                 Class::Missing(key) => missing(i, key),
             }
         }
-        stats.particles += nearest_misses;
-        stats.nearest_only += nearest_misses;
+        stats.particles += nearest_misses + plane_misses;
+        stats.nearest_only += nearest_misses + plane_misses;
+        stats.plane_culled += plane_misses;
         stats.object_tests += nearest_misses;
+    }
+
+    /// Fill the plane table (if there is one) from the position table's nearest objects.
+    ///
+    /// The test it serves, `n · p >= offset && n · (p + d) >= offset`, is done in `f32`, as
+    /// is the exact test it stands in for; so the stored offset is raised by the particle
+    /// radius and by `1e-5 · (|offset| + |p|max + L)`, where `|p|max` bounds the length of a
+    /// position inside the grid and `L`, the grid's diagonal, bounds the travel the test is
+    /// used for — far more than the few ulps either computation can be off by.
+    fn fill_planes(&mut self) {
+        if self.planes.is_empty() {
+            return;
+        }
+        let bounds = *self.grid.bounds();
+        let reach = (bounds.max - bounds.min).length();
+        let far = bounds.min.length().max(bounds.max.length());
+        self.plane_reach_sq = if (reach * reach).is_finite() && far.is_finite() {
+            reach * reach
+        } else {
+            0.0
+        };
+        let r = self.settings.max_radius;
+        for (pc, slot) in self.planes.iter_mut().enumerate() {
+            let b = self.grid.cell_box(pc as u32);
+            let k = usize::from(self.positions[pc].nearest);
+            *slot = self
+                .scene
+                .separating_plane(k, &b)
+                .and_then(|pl| {
+                    let len = pl.normal.length();
+                    if !(len > 0.5 && len < 2.0 && pl.offset.is_finite()) {
+                        return None;
+                    }
+                    let (normal, offset) = (pl.normal / len, pl.offset / len);
+                    let margin = 1.0e-5 * (offset.abs() + far + reach);
+                    let offset = offset + r + margin;
+                    (normal.is_finite() && offset.is_finite())
+                        .then_some(PlaneEntry { normal, offset })
+                })
+                .unwrap_or(PlaneEntry::EMPTY);
+        }
+    }
+
+    /// Whether the step from `p` along `d` (`|d|² = l2`) stays in front of position cell
+    /// `pc`'s plane, so that it cannot reach the cell's nearest object.
+    #[inline(always)]
+    fn in_front(&self, pc: u32, p: Vec3, d: Vec3, l2: f32) -> bool {
+        match self.planes.get(pc as usize) {
+            Some(pl) => {
+                (pl.normal.dot(p) >= pl.offset)
+                    & (pl.normal.dot(p + d) >= pl.offset)
+                    & (l2 < self.plane_reach_sq)
+            }
+            None => false,
+        }
     }
 
     /// Squared distance bound from position cell `pc` to every kinematic sweep (infinite
@@ -911,6 +993,11 @@ impl<
             // the first pass of `step_slice`, so both count a particle alike.)
             stats.particles += 1;
             stats.nearest_only += 1;
+            if !movers && self.in_front(pc, p, d, l2) {
+                stats.plane_culled += 1;
+                *position = p + d;
+                return Class::Done;
+            }
             return Class::Exact(ExactWork {
                 slot: ExactWork::ONE,
                 travel: f32::from(cell.nearest),
@@ -1008,7 +1095,7 @@ impl<
             FirstTest::Nothing
         } else {
             match self.cells.get(work.slot as usize) {
-                None => FirstTest::All,
+                None => FirstTest::Near,
                 Some(e) => {
                     let start = e.start as usize;
                     let list = self.pool.get(start..start + e.len as usize).unwrap_or(&[]);
@@ -1058,7 +1145,7 @@ impl<
     fn reach(&self, p: Vec3, d: Vec3) -> FirstTest<'static> {
         let (inside, pc) = self.grid.position_cell_unchecked(p);
         let Some(cell) = self.positions.get(pc as usize).filter(|_| inside) else {
-            return FirstTest::All;
+            return FirstTest::Near;
         };
         let l2 = d.length_squared();
         if l2 < cell.near_sq {
@@ -1066,7 +1153,7 @@ impl<
         } else if self.settings.nearest_shortcut && l2 < cell.second_sq {
             FirstTest::One(usize::from(cell.nearest))
         } else {
-            FirstTest::All
+            FirstTest::Near
         }
     }
 
@@ -1214,6 +1301,14 @@ impl<
 
 /// Particles per chunk of [`Pipeline::step_slice`].
 const CHUNK: usize = 256;
+
+/// A listed particle of the first pass: its index in the chunk (bits 0-7) and whether it is
+/// outside the bounds (bit 31). (Its position cell is computed again in the second pass:
+/// cheaper than packing it here for every particle.)
+#[inline(always)]
+fn tag(j: usize, inside: bool) -> u32 {
+    (j as u32 & 0xFF) | (u32::from(!inside) << 31)
+}
 
 /// Marks a listed particle outside the bounds in [`Pipeline::step_slice`].
 const OUTSIDE: u32 = u32::MAX;

@@ -43,9 +43,9 @@
 
 use crate::events::{EventSink, HitEvent};
 use crate::kinematic::KinematicSet;
+use crate::reference::finite;
 use crate::scene::{keep_earliest, Probe, Scene};
 use crate::shape::RayHit;
-use crate::reference::finite;
 use crate::ShapeError;
 use glam::Vec3;
 
@@ -281,6 +281,9 @@ impl Response {
 pub(crate) enum FirstTest<'a> {
     /// Every object of the scene.
     All,
+    /// Every object whose distance lower bound to the segment's (padded) box does not rule
+    /// it out: the same hits as `All`, cheaper when most objects are far.
+    Near,
     /// Only this object (the only one within reach).
     One(usize),
     /// No object is within reach.
@@ -323,6 +326,10 @@ fn first_hit<S: Scene + ?Sized>(
         FirstTest::All => {
             *tests += scene.sweep(0, p, d, probe, &mut best);
         }
+        FirstTest::Near => {
+            let region = segment_region(p, d, probe.radius);
+            *tests += scene.sweep_within(0, p, d, probe, &region, &mut best);
+        }
         FirstTest::Nothing => {}
         FirstTest::One(k) => {
             *tests += 1;
@@ -343,6 +350,19 @@ fn first_hit<S: Scene + ?Sized>(
         }
     }
     best
+}
+
+/// The box of the segment from `p` along `d`, grown by the probe's `radius` and by a margin
+/// of `1e-5 · (|p| + |d|)` (plus the smallest normal float) that covers any rounding of the
+/// exact tests, so that an object whose distance bound to it is positive cannot be hit.
+#[inline]
+fn segment_region(p: Vec3, d: Vec3, radius: f32) -> crate::Aabb {
+    let e = p + d;
+    let pad = radius.max(0.0)
+        + 1.0e-5 * (p.abs().max_element() + d.abs().max_element())
+        + f32::MIN_POSITIVE;
+    let pad = Vec3::splat(pad);
+    crate::Aabb::new(p.min(e) - pad, p.max(e) + pad)
 }
 
 /// The particle being resolved: state, lifetime and probe.

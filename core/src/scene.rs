@@ -15,7 +15,7 @@
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use crate::response::Response;
-use crate::shape::{RayHit, Shape};
+use crate::shape::{Plane, RayHit, Shape};
 use glam::Vec3;
 
 /// What the exact test is asked about one particle: its radius (0 for a point) and its
@@ -115,6 +115,14 @@ pub trait Scene {
     /// [`Shape::cone_distance_bound`] of object `object`.
     fn cone_distance_bound(&self, object: usize, cone: &Cone) -> Option<f32>;
 
+    /// [`Shape::separating_plane`] of object `object`. Default: `None` (no plane; the
+    /// particles concerned take their exact test).
+    #[inline]
+    fn separating_plane(&self, object: usize, region: &Aabb) -> Option<Plane> {
+        let _ = (object, region);
+        None
+    }
+
     /// The response of object `object`.
     fn response(&self, object: usize) -> Response;
 
@@ -172,6 +180,32 @@ pub trait Scene {
         }
         self.len() as u32
     }
+
+    /// [`Scene::sweep`] restricted to the objects whose [`Scene::distance_lower_bound`] to
+    /// `region` (a box holding the whole segment, grown by the probe's radius and a rounding
+    /// margin) is not positive: the same hits, for a bound check per object. Returns the
+    /// number of exact tests. The default loops by index; collections override it.
+    #[inline]
+    fn sweep_within(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        probe: Probe,
+        region: &Aabb,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
+        let mut tests = 0;
+        for k in 0..self.len() {
+            if !(self.distance_lower_bound(k, region) > 0.0) {
+                tests += 1;
+                if let Some(h) = self.cast(k, origin, dir, 1.0, probe) {
+                    keep_earliest(best, base + k, h, dir);
+                }
+            }
+        }
+        tests
+    }
 }
 
 /// Keep `hit` of `object` in `best` if the segment moves into the surface there
@@ -201,6 +235,10 @@ impl<S: Shape> Scene for [Collider<S>] {
     #[inline]
     fn cone_distance_bound(&self, object: usize, cone: &Cone) -> Option<f32> {
         self.get(object)?.shape.cone_distance_bound(cone)
+    }
+    #[inline]
+    fn separating_plane(&self, object: usize, region: &Aabb) -> Option<Plane> {
+        self.get(object)?.shape.separating_plane(region)
     }
     #[inline]
     fn response(&self, object: usize) -> Response {
@@ -242,6 +280,27 @@ impl<S: Shape> Scene for [Collider<S>] {
         }
         <[Collider<S>]>::len(self) as u32
     }
+    #[inline]
+    fn sweep_within(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        probe: Probe,
+        region: &Aabb,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
+        let mut tests = 0;
+        for (k, c) in self.iter().enumerate() {
+            if !(c.shape.distance_lower_bound(region) > 0.0) {
+                tests += 1;
+                if let Some(h) = c.cast(origin, dir, 1.0, probe) {
+                    keep_earliest(best, base + k, h, dir);
+                }
+            }
+        }
+        tests
+    }
 }
 
 impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
@@ -260,6 +319,10 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
     #[inline]
     fn cone_distance_bound(&self, object: usize, cone: &Cone) -> Option<f32> {
         self.as_slice().cone_distance_bound(object, cone)
+    }
+    #[inline]
+    fn separating_plane(&self, object: usize, region: &Aabb) -> Option<Plane> {
+        self.as_slice().separating_plane(object, region)
     }
     #[inline]
     fn response(&self, object: usize) -> Response {
@@ -295,6 +358,19 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
     ) -> u32 {
         self.as_slice().sweep(base, origin, dir, probe, best)
     }
+    #[inline]
+    fn sweep_within(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        probe: Probe,
+        region: &Aabb,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
+        self.as_slice()
+            .sweep_within(base, origin, dir, probe, region, best)
+    }
 }
 
 impl<T: Scene + ?Sized> Scene for &T {
@@ -313,6 +389,10 @@ impl<T: Scene + ?Sized> Scene for &T {
     #[inline]
     fn cone_distance_bound(&self, object: usize, cone: &Cone) -> Option<f32> {
         (**self).cone_distance_bound(object, cone)
+    }
+    #[inline]
+    fn separating_plane(&self, object: usize, region: &Aabb) -> Option<Plane> {
+        (**self).separating_plane(object, region)
     }
     #[inline]
     fn response(&self, object: usize) -> Response {
@@ -347,6 +427,18 @@ impl<T: Scene + ?Sized> Scene for &T {
         best: &mut Option<(usize, RayHit)>,
     ) -> u32 {
         (**self).sweep(base, origin, dir, probe, best)
+    }
+    #[inline]
+    fn sweep_within(
+        &self,
+        base: usize,
+        origin: Vec3,
+        dir: Vec3,
+        probe: Probe,
+        region: &Aabb,
+        best: &mut Option<(usize, RayHit)>,
+    ) -> u32 {
+        (**self).sweep_within(base, origin, dir, probe, region, best)
     }
 }
 
@@ -385,6 +477,17 @@ macro_rules! tuple_scene {
                 $(
                     let n = self.$idx.len();
                     if o < n { return self.$idx.cone_distance_bound(o, cone); }
+                    o -= n;
+                )+
+                let _ = o;
+                None
+            }
+            #[inline]
+            fn separating_plane(&self, object: usize, region: &Aabb) -> Option<Plane> {
+                let mut o = object;
+                $(
+                    let n = self.$idx.len();
+                    if o < n { return self.$idx.separating_plane(o, region); }
                     o -= n;
                 )+
                 let _ = o;
@@ -440,6 +543,17 @@ macro_rules! tuple_scene {
                 let mut tests = 0;
                 $(
                     tests += self.$idx.sweep(b, origin, dir, probe, best);
+                    b += self.$idx.len();
+                )+
+                let _ = b;
+                tests
+            }
+            #[inline]
+            fn sweep_within(&self, base: usize, origin: Vec3, dir: Vec3, probe: Probe, region: &Aabb, best: &mut Option<(usize, RayHit)>) -> u32 {
+                let mut b = base;
+                let mut tests = 0;
+                $(
+                    tests += self.$idx.sweep_within(b, origin, dir, probe, region, best);
                     b += self.$idx.len();
                 )+
                 let _ = b;

@@ -19,6 +19,9 @@ pub struct StepStats {
     /// Particles whose travel reaches only the nearest object of their position cell: tested
     /// exactly against that object alone (see [`crate::Settings::with_nearest_shortcut`]).
     pub nearest_only: u64,
+    /// Of the `nearest_only` particles, those whose step stays in front of their position
+    /// cell's plane (see [`crate::Storage::with_planes`]): moved without the exact test.
+    pub plane_culled: u64,
     /// Particles culled by their 5-D cell's cone: moved without any exact test.
     pub culled: u64,
     /// Particles that got an exact test through their cell's object list.
@@ -80,6 +83,7 @@ impl StepStats {
         self.invalid += other.invalid;
         self.far += other.far;
         self.nearest_only += other.nearest_only;
+        self.plane_culled += other.plane_culled;
         self.culled += other.culled;
         self.candidates += other.candidates;
         self.out_of_bounds += other.out_of_bounds;

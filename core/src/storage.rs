@@ -1,6 +1,6 @@
 //! Caller-owned storage for the pipeline's per-cell data.
 //!
-//! The pipeline never allocates. It works in three tables that the caller hands in, either as
+//! The pipeline never allocates. It works in tables that the caller hands in, either as
 //! slices ([`Storage::new`], smoltcp-style) or as one fixed-capacity value
 //! ([`FixedStorage`], heapless-style) that can live in a `static`, on the stack or in a box:
 //!
@@ -9,12 +9,13 @@
 //! | position table | `Grid::POSITION_CELLS` | 12 | per position cell, lower bounds on the squared distances to the nearest and second-nearest objects, and the nearest one's index |
 //! | cell table | any (a hash table) | 20 | per *occupied* 5-D cell near an object: its cone's thresholds |
 //! | object pool | any | 8 | per (cell, object) pair: the travel a particle needs to reach the object |
+//! | plane table (optional, [`Storage::with_planes`]) | `Grid::POSITION_CELLS` or 0 | 16 | per position cell, a plane with its nearest object behind it |
 //!
 //! Nothing scales with the number of 5-D cells (2,097,152 for the paper's grid): only the
 //! cells that hold particles *near* an object get an entry, and the caller chooses how many
 //! may. When the cell table is 7/8 full, or the pool cannot take a cell's list, the
 //! particles concerned take the exact path (or test every object) and are counted, never
-//! dropped. The paper's configuration with [`PaperStorage`] uses 48 KiB + 320 KiB + 256 KiB.
+//! dropped. The paper's configuration with [`PaperStorage`] uses 48 KiB + 320 KiB + 256 KiB + 64 KiB.
 
 use core::sync::atomic::{AtomicU32, Ordering};
 
@@ -44,6 +45,28 @@ impl PositionEntry {
 impl Default for PositionEntry {
     fn default() -> Self {
         PositionEntry::EMPTY
+    }
+}
+
+/// One position cell's plane (16 bytes): its nearest object lies behind
+/// `normal · x = offset`, the offset raised by the particle radius and a rounding margin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneEntry {
+    pub(crate) normal: glam::Vec3,
+    pub(crate) offset: f32,
+}
+
+impl PlaneEntry {
+    /// An unused entry (no plane: nothing is in front of it), for initialising storage.
+    pub const EMPTY: PlaneEntry = PlaneEntry {
+        normal: glam::Vec3::ZERO,
+        offset: f32::INFINITY,
+    };
+}
+
+impl Default for PlaneEntry {
+    fn default() -> Self {
+        PlaneEntry::EMPTY
     }
 }
 
@@ -118,12 +141,13 @@ impl PoolEntry {
     }
 }
 
-/// The three tables, borrowed from the caller.
+/// The tables, borrowed from the caller.
 #[derive(Debug)]
 pub struct Storage<'a> {
     pub(crate) near: &'a mut [PositionEntry],
     pub(crate) cells: &'a mut [CellEntry],
     pub(crate) pool: &'a mut [PoolEntry],
+    pub(crate) planes: &'a mut [PlaneEntry],
 }
 
 impl<'a> Storage<'a> {
@@ -135,30 +159,53 @@ impl<'a> Storage<'a> {
         cells: &'a mut [CellEntry],
         pool: &'a mut [PoolEntry],
     ) -> Self {
-        Storage { near, cells, pool }
+        Storage {
+            near,
+            cells,
+            pool,
+            planes: &mut [],
+        }
     }
 
-    /// Bytes the three tables occupy.
+    /// Add the plane table: one [`PlaneEntry`] per position cell (at least
+    /// `Grid::POSITION_CELLS`, checked by [`crate::Pipeline::new`]; its contents are
+    /// overwritten). With it, a particle near only its cell's nearest object is first tested
+    /// against a plane that has the object behind it (two dot products), and takes the exact
+    /// test only if its step crosses the plane. Without it (the default of
+    /// [`Storage::new`]) every such particle takes the exact test; the results are the same
+    /// bits either way, only the cost differs.
+    #[must_use]
+    pub fn with_planes(mut self, planes: &'a mut [PlaneEntry]) -> Self {
+        self.planes = planes;
+        self
+    }
+
+    /// Bytes the tables occupy.
     #[must_use]
     pub fn bytes(&self) -> usize {
         core::mem::size_of_val(self.near)
             + core::mem::size_of_val(self.cells)
             + core::mem::size_of_val(self.pool)
+            + core::mem::size_of_val(self.planes)
     }
 }
 
-/// Fixed-capacity storage: `P` position cells, `C` cell-table slots, `L` pool entries.
+/// Fixed-capacity storage: `P` position cells, `C` cell-table slots, `L` pool entries and `Q`
+/// plane entries (`0`, the default: no plane table, or `P`: see [`Storage::with_planes`]; a
+/// plane table of another length is refused by [`crate::Pipeline::new`]).
 #[derive(Debug)]
-pub struct FixedStorage<const P: usize, const C: usize, const L: usize> {
+pub struct FixedStorage<const P: usize, const C: usize, const L: usize, const Q: usize = 0> {
     near: [PositionEntry; P],
     cells: [CellEntry; C],
     pool: [PoolEntry; L],
+    planes: [PlaneEntry; Q],
 }
 
-/// Storage for [`crate::PaperGrid`]: 4,096 position cells, 16,384 cell slots, 32,768 pairs.
-pub type PaperStorage = FixedStorage<4096, 16384, 32768>;
+/// Storage for [`crate::PaperGrid`]: 4,096 position cells with their planes, 16,384 cell
+/// slots, 32,768 pairs.
+pub type PaperStorage = FixedStorage<4096, 16384, 32768, 4096>;
 
-impl<const P: usize, const C: usize, const L: usize> FixedStorage<P, C, L> {
+impl<const P: usize, const C: usize, const L: usize, const Q: usize> FixedStorage<P, C, L, Q> {
     /// Empty storage (a `const fn`, so it can initialise a `static`).
     #[must_use]
     pub const fn new() -> Self {
@@ -166,20 +213,25 @@ impl<const P: usize, const C: usize, const L: usize> FixedStorage<P, C, L> {
             near: [PositionEntry::EMPTY; P],
             cells: [CellEntry::EMPTY; C],
             pool: [PoolEntry::EMPTY; L],
+            planes: [PlaneEntry::EMPTY; Q],
         }
     }
 
-    /// Borrow as [`Storage`].
+    /// Borrow as [`Storage`] (with its plane table if `Q > 0`).
     pub fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
     }
 
     /// Bytes this storage occupies.
-    pub const BYTES: usize =
-        P * core::mem::size_of::<PositionEntry>() + C * core::mem::size_of::<CellEntry>() + L * 8;
+    pub const BYTES: usize = P * core::mem::size_of::<PositionEntry>()
+        + C * core::mem::size_of::<CellEntry>()
+        + L * 8
+        + Q * core::mem::size_of::<PlaneEntry>();
 }
 
-impl<const P: usize, const C: usize, const L: usize> Default for FixedStorage<P, C, L> {
+impl<const P: usize, const C: usize, const L: usize, const Q: usize> Default
+    for FixedStorage<P, C, L, Q>
+{
     fn default() -> Self {
         Self::new()
     }

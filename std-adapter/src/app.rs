@@ -14,7 +14,7 @@ use pentagrid::scene::Scene;
 use pentagrid::shape::AnyShape;
 use pentagrid::{
     CellEntry, Conversion, Culling, Grid, Kinematic, KinematicSet, PaperStorage, Pipeline,
-    PoolEntry, Settings, Storage,
+    PlaneEntry, PoolEntry, Settings, Storage,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -563,7 +563,8 @@ fn run_config<
     let mut near = vec![Default::default(); Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
     let mut cells: Vec<CellEntry> = (0..config.cell_slots).map(|_| CellEntry::EMPTY).collect();
     let mut pool_entries = vec![PoolEntry::EMPTY; config.pool_entries];
-    let storage = Storage::new(&mut near, &mut cells, &mut pool_entries);
+    let mut planes = vec![PlaneEntry::EMPTY; Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
+    let storage = Storage::new(&mut near, &mut cells, &mut pool_entries).with_planes(&mut planes);
     let mut movers = config.kinematic_objects();
     let mut kinematic_table = if movers.is_empty() {
         Vec::new()

@@ -30,7 +30,7 @@ use glam::{EulerRot, Quat, Vec3};
 use pentagrid::scene::Scene;
 use pentagrid::shape::{BvhNode, Cuboid, HalfSpace, MeshMode, Obb, Sphere, TriMesh};
 use pentagrid::{
-    Aabb, CellEntry, Collider, Conversion, DirectionWindow, Grid, Particles, PoolEntry,
+    Aabb, CellEntry, Collider, Conversion, DirectionWindow, Grid, Particles, PlaneEntry, PoolEntry,
     PositionEntry, Response, Storage,
 };
 use std::ops::Range;
@@ -266,6 +266,7 @@ pub struct Tables {
     near: Vec<PositionEntry>,
     cells: Vec<CellEntry>,
     pool: Vec<PoolEntry>,
+    planes: Vec<PlaneEntry>,
 }
 
 impl Tables {
@@ -279,6 +280,7 @@ impl Tables {
                 .take(cell_slots)
                 .collect(),
             pool: vec![PoolEntry::EMPTY; pool_entries],
+            planes: vec![PlaneEntry::EMPTY; position_cells],
         }
     }
 
@@ -290,15 +292,16 @@ impl Tables {
 
     /// Borrow as the core's [`Storage`].
     pub fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
     }
 
-    /// Bytes the three tables occupy.
+    /// Bytes the tables occupy.
     #[must_use]
     pub fn bytes(&self) -> usize {
         core::mem::size_of_val(self.near.as_slice())
             + core::mem::size_of_val(self.cells.as_slice())
             + core::mem::size_of_val(self.pool.as_slice())
+            + core::mem::size_of_val(self.planes.as_slice())
     }
 }
 

@@ -67,7 +67,8 @@ use pentagrid::scene::Scene;
 use pentagrid::shape::{Capsule, Cuboid, HalfSpace, Obb};
 use pentagrid::{
     Aabb, CellEntry, Collider, ConfigError, Conversion, Culling, DirectionWindow, Grid, Particles,
-    Pipeline, PoolEntry, PositionEntry, Response, Settings, StepError, StepStats, Storage,
+    Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepError, StepStats,
+    Storage,
 };
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -953,6 +954,7 @@ struct Tables {
     near: Vec<PositionEntry>,
     cells: Vec<CellEntry>,
     pool: Vec<PoolEntry>,
+    planes: Vec<PlaneEntry>,
 }
 
 impl Tables {
@@ -961,6 +963,7 @@ impl Tables {
             near: vec![PositionEntry::EMPTY; grid.position_cells()],
             cells: (0..grid.cell_slots()).map(|_| CellEntry::EMPTY).collect(),
             pool: vec![PoolEntry::EMPTY; grid.pool_entries()],
+            planes: vec![PlaneEntry::EMPTY; grid.position_cells()],
         }
     }
 }
@@ -1000,7 +1003,8 @@ fn accelerated<'a, S: Scene + Sync>(
 ) -> Result<Box<dyn Accelerated + 'a>, ConfigError> {
     let settings = Settings::new(culling, MAX_BOUNCES)?;
     let window = DirectionWindow::full(spec.base)?;
-    let storage = Storage::new(&mut tables.near, &mut tables.cells, &mut tables.pool);
+    let storage = Storage::new(&mut tables.near, &mut tables.cells, &mut tables.pool)
+        .with_planes(&mut tables.planes);
     let (scene, bounds) = (&spec.scene, spec.bounds);
     match grid {
         Resolution::Coarse => {

@@ -3,8 +3,8 @@
 
 use glam::Vec3;
 use pentagrid::{
-    CellEntry, Conversion, PaperGrid, PaperStorage, Particles, Pipeline, PoolEntry, Settings,
-    Storage,
+    CellEntry, Conversion, PaperGrid, PaperStorage, Particles, Pipeline, PlaneEntry, PoolEntry,
+    Settings, Storage,
 };
 use pentagrid_std::experiment::{Group, Population};
 use pentagrid_std::scenario::paper;
@@ -69,12 +69,13 @@ fn paper_toml_is_the_paper_experiment_bit_for_bit() {
     let mut near = vec![Default::default(); PaperGrid::POSITION_CELLS];
     let mut cells: Vec<CellEntry> = (0..config.cell_slots).map(|_| CellEntry::EMPTY).collect();
     let mut pool = vec![PoolEntry::EMPTY; config.pool_entries];
+    let mut planes = vec![PlaneEntry::EMPTY; PaperGrid::POSITION_CELLS];
     let colliders = &config.colliders[..];
     let mut b = Pipeline::new(
         grid,
         colliders,
         config.settings,
-        Storage::new(&mut near, &mut cells, &mut pool),
+        Storage::new(&mut near, &mut cells, &mut pool).with_planes(&mut planes),
     )
     .unwrap();
     let mut pa = Population::new(vec![paper::plume()]);
@@ -371,6 +372,7 @@ fn run_config<
     let mut near = vec![Default::default(); Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
     let mut cells: Vec<CellEntry> = (0..config.cell_slots).map(|_| CellEntry::EMPTY).collect();
     let mut pool = vec![PoolEntry::EMPTY; config.pool_entries];
+    let mut planes = vec![PlaneEntry::EMPTY; Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
     let mut movers = config.kinematic_objects();
     let mut table = vec![0.0; Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
     let mut pipeline = Pipeline::with_kinematic(
@@ -378,7 +380,7 @@ fn run_config<
         shapes.scene(),
         &mut movers[..],
         config.settings,
-        Storage::new(&mut near, &mut cells, &mut pool),
+        Storage::new(&mut near, &mut cells, &mut pool).with_planes(&mut planes),
         &mut table,
     )
     .unwrap();
@@ -1139,14 +1141,14 @@ fn emitter_group_errors_name_field_line_and_column() {
         "plume[0].lifetime",
         "unknown field",
     );
-    // No shape of the core supports a particle radius yet: a radius is refused, naming the
-    // emitter and the first object that cannot grow by it.
+    // Spheres, planes, boxes and capsules grow by a particle radius; a cylinder does not: a
+    // radius is refused, naming the emitter and the first object that cannot grow by it.
     r(
         "particle_radius = 0",
         "particle_radius = 0.05",
         "0.05",
         "plume[0].particle_radius",
-        "`sphere[0]` does not",
+        "`cylinder[0]` does not",
     );
     // The second emitter's radius is found when the first one sets 0.
     r(
@@ -1154,7 +1156,7 @@ fn emitter_group_errors_name_field_line_and_column() {
         "per_frame = 300\nmask = [1]\nparticle_radius = 0.1",
         "0.1",
         "plume[1].particle_radius",
-        "`sphere[0]` does not",
+        "`cylinder[0]` does not",
     );
 }
 

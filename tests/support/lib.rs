@@ -7,8 +7,8 @@
 use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
 use pentagrid::{
-    reference, Aabb, CellEntry, Collider, EventSink, HitEvent, Particles, Pipeline, PoolEntry,
-    PositionEntry, Response, Scene, StepError, StepStats, Storage,
+    reference, Aabb, CellEntry, Collider, EventSink, HitEvent, Particles, Pipeline, PlaneEntry,
+    PoolEntry, PositionEntry, Response, Scene, StepError, StepStats, Storage,
 };
 
 pub use pentagrid_std::scenario::Rng;
@@ -87,11 +87,13 @@ pub fn random_response(rng: &mut Rng) -> Response {
     Response::new(rng.unit(), 0.5 * rng.unit()).expect("valid response")
 }
 
-/// The three pipeline tables on the heap, with chosen lengths.
+/// The pipeline tables on the heap, with chosen lengths (the plane table as long as the
+/// position table).
 pub struct HeapStorage {
     near: Vec<PositionEntry>,
     cells: Vec<CellEntry>,
     pool: Vec<PoolEntry>,
+    planes: Vec<PlaneEntry>,
 }
 
 impl HeapStorage {
@@ -102,11 +104,17 @@ impl HeapStorage {
             near: vec![PositionEntry::EMPTY; near],
             cells: (0..cells).map(|_| CellEntry::EMPTY).collect(),
             pool: vec![PoolEntry::EMPTY; pool],
+            planes: vec![PlaneEntry::EMPTY; near],
         }
     }
 
     /// Borrow as pipeline storage.
     pub fn as_storage(&mut self) -> Storage<'_> {
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
+    }
+
+    /// Borrow as pipeline storage without the plane table.
+    pub fn without_planes(&mut self) -> Storage<'_> {
         Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
     }
 }

@@ -154,6 +154,16 @@ impl Shape for HalfSpace {
     }
 
     #[inline]
+    /// Its own boundary (exact: a step in front of it cannot reach the solid).
+    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
+        let _ = region;
+        Some(super::Plane {
+            normal: self.normal,
+            offset: self.offset,
+        })
+    }
+
+    #[inline]
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
         // The region's corner deepest along -normal.
         let n = self.normal;

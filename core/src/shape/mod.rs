@@ -55,6 +55,39 @@ pub struct RayHit {
     pub normal: Vec3,
 }
 
+/// A plane with a solid behind it: the solid lies in `normal · x <= offset` (see
+/// [`Shape::separating_plane`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    /// Unit normal, pointing away from the solid.
+    pub normal: Vec3,
+    /// The plane is `normal · x = offset`.
+    pub offset: f32,
+}
+
+impl Plane {
+    /// The face plane of box `solid` that box `region` is furthest in front of (the largest
+    /// gap along an axis, which may be negative when the boxes overlap), or `None` if every
+    /// face is at infinity or a box is NaN.
+    #[must_use]
+    pub fn between_boxes(solid: &Aabb, region: &Aabb) -> Option<Plane> {
+        let mut best: Option<(f32, Plane)> = None;
+        for axis in 0..3 {
+            let e = Vec3::AXES[axis];
+            // The region on the axis's positive side of the solid, then on its negative side.
+            for (gap, normal, offset) in [
+                (region.min[axis] - solid.max[axis], e, solid.max[axis]),
+                (solid.min[axis] - region.max[axis], -e, -solid.min[axis]),
+            ] {
+                if !gap.is_nan() && offset.is_finite() && best.is_none_or(|(g, _)| gap > g) {
+                    best = Some((gap, Plane { normal, offset }));
+                }
+            }
+        }
+        best.map(|(_, p)| p)
+    }
+}
+
 /// A solid that particles collide with. See the [module docs](self) for the ray semantics.
 ///
 /// Implementations must be deterministic functions of their inputs (no hidden state) and must
@@ -116,6 +149,17 @@ pub trait Shape {
         cone.sphere_distance_bound(b.center(), b.half_extents().length())
             .map(|m| m.max(d))
     }
+
+    /// A plane with the whole solid behind it ([`Plane`]), chosen for particles in `region`,
+    /// or `None`. The pipeline keeps one per position cell for the cell's nearest object: a
+    /// particle that can reach only that object and whose step starts and ends in front of
+    /// the plane cannot touch it, and moves without an exact test. The more of the region's
+    /// motions stay in front, the better. Default: [`Plane::between_boxes`] of the bounding
+    /// box and the region.
+    #[inline]
+    fn separating_plane(&self, region: &Aabb) -> Option<Plane> {
+        Plane::between_boxes(&self.local_aabb(), region)
+    }
 }
 
 impl<S: Shape + ?Sized> Shape for &S {
@@ -148,6 +192,10 @@ impl<S: Shape + ?Sized> Shape for &S {
     #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         (**self).cone_distance_bound(cone)
+    }
+    #[inline]
+    fn separating_plane(&self, region: &Aabb) -> Option<Plane> {
+        (**self).separating_plane(region)
     }
 }
 
@@ -237,5 +285,9 @@ impl Shape for AnyShape {
     #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         any_dispatch!(self, s => s.cone_distance_bound(cone))
+    }
+    #[inline]
+    fn separating_plane(&self, region: &Aabb) -> Option<Plane> {
+        any_dispatch!(self, s => s.separating_plane(region))
     }
 }

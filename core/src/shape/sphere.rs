@@ -168,6 +168,19 @@ impl Shape for Sphere {
         (region.distance_to_point(self.center) - self.radius).max(0.0)
     }
 
+    /// The tangent plane facing the region's point nearest the centre (every point of a box
+    /// is at least as far along that direction as its nearest point); `None` if the region
+    /// holds the centre.
+    #[inline]
+    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
+        let q = self.center.clamp(region.min, region.max);
+        let normal = (q - self.center).try_normalize()?;
+        let offset = normal.dot(self.center) + self.radius;
+        offset
+            .is_finite()
+            .then_some(super::Plane { normal, offset })
+    }
+
     #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         cone.sphere_distance_bound(self.center, self.radius)

@@ -172,6 +172,38 @@ impl<S: Shape> Shape for Transformed<S> {
         self.bounds.distance_to_aabb(region)
     }
 
+    /// The inner shape's plane against the local box that holds the region, carried to the
+    /// world (a face plane for an oriented box), or the world boxes' plane when that one is
+    /// further from the region.
+    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
+        let world = super::Plane::between_boxes(&self.bounds, region);
+        let local = if region.is_finite() {
+            let c = self.to_local(region.center());
+            let h = region.half_extents();
+            let m = glam::Mat3::from_quat(self.inverse);
+            let e = m.x_axis.abs() * h.x + m.y_axis.abs() * h.y + m.z_axis.abs() * h.z;
+            let boxed = Aabb::new(c - e, c + e);
+            self.shape.separating_plane(&boxed).and_then(|p| {
+                let normal = (self.rotation * p.normal).try_normalize()?;
+                let offset = p.offset + normal.dot(self.translation);
+                offset
+                    .is_finite()
+                    .then_some(super::Plane { normal, offset })
+            })
+        } else {
+            None
+        };
+        // Keep the plane the region's nearest corner is furthest in front of.
+        let gap = |p: &super::Plane| {
+            let corner = Vec3::select(p.normal.cmpge(Vec3::ZERO), region.min, region.max);
+            p.normal.dot(corner) - p.offset
+        };
+        match (world, local) {
+            (Some(w), Some(l)) => Some(if gap(&l) >= gap(&w) { l } else { w }),
+            (w, l) => l.or(w),
+        }
+    }
+
     #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         let local = Cone {
