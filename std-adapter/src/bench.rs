@@ -9,8 +9,8 @@
 //! by an untimed step first, as in a running effect.
 //!
 //! With more than one thread the accelerated variants run through
-//! [`ParallelStepper`](crate::parallel::ParallelStepper), brute force through
-//! [`reference_step`](crate::parallel::reference_step) and the floor in parallel chunks; with
+//! [`ParallelStepper`], brute force through
+//! [`reference_step`] and the floor in parallel chunks; with
 //! one thread, the core's own single-threaded functions.
 //!
 //! A ray-cast baseline over a bounding-volume hierarchy (parry3d) is timed by the criterion

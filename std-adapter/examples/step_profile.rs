@@ -1,0 +1,95 @@
+//! One variant of one scene stepped over and over, single-threaded, for a profiler
+//! (callgrind counts instructions repeatably; `perf record -e cpu-clock` samples time).
+//!
+//! `cargo run --release -p pentagrid-std --example step_profile -- SCENE VARIANT [STEPS]`
+//! with SCENE `paper` (200,000 particles) or `game` (1,000,000), VARIANT `accelerated`,
+//! `brute` or `floor`. Every step starts from the same state; the last line gives the
+//! median time of a step.
+
+use pentagrid::{integrate, reference, Conversion, PaperStorage, Particles, Pipeline, Settings};
+use pentagrid_std::game::{self, Rock, Tables};
+use pentagrid_std::scenario::paper;
+use std::time::Instant;
+
+/// Discard a step's result (a profile needs only its cost).
+fn ignore<T>(_: T) {}
+
+fn run(
+    mut step: impl FnMut(&mut Particles<'_>),
+    state: &(Vec<glam::Vec3>, Vec<glam::Vec3>),
+    steps: usize,
+) {
+    let mut times = Vec::new();
+    for _ in 0..steps {
+        let (mut p, mut v) = state.clone();
+        let mut particles = Particles::new(&mut p, &mut v).expect("equal lengths");
+        let t = Instant::now();
+        step(&mut particles);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    let n = state.0.len();
+    let ms = times[times.len() / 2];
+    println!(
+        "{n} particles, median {ms:.3} ms per step, {:.2} ns per particle",
+        ms * 1e6 / n as f64
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let scene_name = args.first().map_or("paper", String::as_str);
+    let variant = args.get(1).map_or("accelerated", String::as_str);
+    let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let settings = Settings::default();
+    match scene_name {
+        "paper" => {
+            let scene = paper::scene();
+            let mut storage = Box::new(PaperStorage::new());
+            let grid = paper::grid(Conversion::Fast);
+            let mut pipeline = Pipeline::new(grid, &scene, settings, storage.as_storage())
+                .expect("valid pipeline");
+            let mut plume = paper::plume();
+            let (mut p, mut v) = (Vec::new(), Vec::new());
+            for _ in 0..paper::FRAMES {
+                plume.perturb(&mut v);
+                plume.emit(&mut p, &mut v);
+                let _ = pipeline.step(&mut Particles::new(&mut p, &mut v).unwrap(), paper::DT);
+            }
+            let state = (p, v);
+            match variant {
+                "brute" => run(
+                    |ps| ignore(reference::step(&scene, ps, paper::DT, 4)),
+                    &state,
+                    steps,
+                ),
+                "floor" => run(|ps| ignore(integrate(ps, paper::DT)), &state, steps),
+                _ => run(|ps| ignore(pipeline.step(ps, paper::DT)), &state, steps),
+            }
+        }
+        _ => {
+            let mut rock = Rock::new();
+            let scene = game::scene(&mut rock);
+            let mut tables = Tables::for_game();
+            let grid = game::grid(Conversion::Fast);
+            let mut pipeline =
+                Pipeline::new(grid, &scene, settings, tables.as_storage()).expect("valid pipeline");
+            let s = game::particles(&scene, game::PARTICLES, game::PARTICLE_SEED);
+            let state = (s.position, s.velocity);
+            {
+                let (mut p, mut v) = state.clone();
+                let stats = pipeline.step(&mut Particles::new(&mut p, &mut v).unwrap(), game::DT);
+                println!("first step: {stats:?}");
+            }
+            match variant {
+                "brute" => run(
+                    |ps| ignore(reference::step(&scene, ps, game::DT, 4)),
+                    &state,
+                    steps,
+                ),
+                "floor" => run(|ps| ignore(integrate(ps, game::DT)), &state, steps),
+                _ => run(|ps| ignore(pipeline.step(ps, game::DT)), &state, steps),
+            }
+        }
+    }
+}
