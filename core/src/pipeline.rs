@@ -694,7 +694,7 @@ impl<
                 let far = inside & (l2 < near_sq);
                 // Move every particle; the listed ones keep their start in `near`.
                 *pos = p + d;
-                near[count & (CHUNK - 1)] = (tag(j, inside), p);
+                near[count & (CHUNK - 1)] = (j as u32, p);
                 count += usize::from(!far);
             }
         } else {
@@ -711,7 +711,7 @@ impl<
                 let kin_sq = self.kin.get(pc as usize).copied().unwrap_or(-1.0);
                 let far = inside & (l2 < near_sq) & (l2 < kin_sq);
                 *pos = p + d;
-                near[count & (CHUNK - 1)] = (tag(j, inside), p);
+                near[count & (CHUNK - 1)] = (j as u32, p);
                 count += usize::from(!far);
             }
         }
@@ -721,14 +721,12 @@ impl<
         stats.far += m - listed as u64;
         let mut nearest_misses = 0u64;
         let mut plane_misses = 0u64;
-        for &(t, p) in &near[..listed] {
-            let i = (t & 0xFF) as usize;
+        for &(j, p) in &near[..listed] {
+            let i = j as usize;
             chunk.position[i] = p;
-            let pc = if t >> 31 == 1 {
-                OUTSIDE
-            } else {
-                self.grid.position_cell_unchecked(p).1
-            };
+            // The cell again: cheaper here, for the listed particles, than carried for all.
+            let (inside, pc) = self.grid.position_cell_unchecked(p);
+            let pc = if inside { pc } else { OUTSIDE };
             let class = if pc == OUTSIDE {
                 self.classify_outside(&chunk.position[i], &chunk.velocity[i], stats)
             } else {
@@ -1301,14 +1299,6 @@ impl<
 
 /// Particles per chunk of [`Pipeline::step_slice`].
 const CHUNK: usize = 256;
-
-/// A listed particle of the first pass: its index in the chunk (bits 0-7) and whether it is
-/// outside the bounds (bit 31). (Its position cell is computed again in the second pass:
-/// cheaper than packing it here for every particle.)
-#[inline(always)]
-fn tag(j: usize, inside: bool) -> u32 {
-    (j as u32 & 0xFF) | (u32::from(!inside) << 31)
-}
 
 /// Marks a listed particle outside the bounds in [`Pipeline::step_slice`].
 const OUTSIDE: u32 = u32::MAX;

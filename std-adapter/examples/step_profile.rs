@@ -43,10 +43,34 @@ fn main() {
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
     let settings = Settings::default();
     match scene_name {
-        "paper" => {
+        "paper" | "paper32" => {
             let scene = paper::scene();
+            let window = pentagrid::DirectionWindow::full(glam::Vec3::Y).expect("valid window");
+            let fine = scene_name == "paper32";
             let mut storage = Box::new(PaperStorage::new());
+            let mut fine_storage =
+                Box::new(pentagrid::FixedStorage::<32768, 16384, 32768, 32768>::new());
             let grid = paper::grid(Conversion::Fast);
+            if fine {
+                let grid = pentagrid::Grid::<32, 32, 32, 32, 16>::new(
+                    paper::bounds(),
+                    window,
+                    Conversion::Fast,
+                )
+                .unwrap();
+                let mut pipeline =
+                    Pipeline::new(grid, &scene, settings, fine_storage.as_storage()).unwrap();
+                let mut plume = paper::plume();
+                let (mut p, mut v) = (Vec::new(), Vec::new());
+                for _ in 0..paper::FRAMES {
+                    plume.perturb(&mut v);
+                    plume.emit(&mut p, &mut v);
+                    let _ = pipeline.step(&mut Particles::new(&mut p, &mut v).unwrap(), paper::DT);
+                }
+                let state = (p, v);
+                run(|ps| ignore(pipeline.step(ps, paper::DT)), &state, steps);
+                return;
+            }
             let mut pipeline = Pipeline::new(grid, &scene, settings, storage.as_storage())
                 .expect("valid pipeline");
             let mut plume = paper::plume();
