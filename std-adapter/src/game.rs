@@ -55,6 +55,10 @@ pub type GameScene<'a> = (
 );
 
 /// The game grid: 32 × 32 × 32 position cells of 4 × 1.5 × 4 m, times 32 × 16 directions.
+/// A 64 × 32 × 64 grid leaves fewer particles near an object (4.8% against 8.3%) and steps
+/// faster when its tables stay in the caches, but slower when other work runs between steps
+/// (its tables take 4.5 MB against 1.8 MB): `pentagrid bench`, which steps four variants in
+/// turn, measured 10.65 against 8.97 to 9.63 ns per particle.
 pub type GameGrid = Grid<32, 32, 32, 32, 16>;
 
 /// Position cells of [`GameGrid`] (the position table's length).
