@@ -98,7 +98,11 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("mesh10k");
     group.throughput(Throughput::Elements(N as u64));
 
-    let storage = || Box::leak(Box::new(FixedStorage::<CELLS, 65_536, 262_144, CELLS>::new()));
+    let storage = || {
+        Box::leak(Box::new(
+            FixedStorage::<CELLS, 65_536, 262_144, CELLS>::new(),
+        ))
+    };
     let mut pipeline = Pipeline::new(
         grid(),
         scene,

@@ -96,8 +96,8 @@ fn objects_fine_case<const K: usize>(
     let state = scattered(N, scene, 200_000);
     let storage: &'static mut FixedStorage<32_768, 131_072, 262_144, 32_768> = leaked_storage();
     let window = DirectionWindow::full(Vec3::Y).expect("valid window");
-    let grid = Grid::<32, 32, 32, 32, 16>::new(WORLD, window, Conversion::Precise)
-        .expect("valid grid");
+    let grid =
+        Grid::<32, 32, 32, 32, 16>::new(WORLD, window, Conversion::Precise).expect("valid grid");
     let mut pipeline =
         Pipeline::new(grid, scene, sampled(), storage.as_storage()).expect("valid pipeline");
     let stats = pipeline

@@ -1432,3 +1432,50 @@ fn fast_versus_precise_conversion() {
         }
     }
 }
+
+/// A ray from far away passes 14 units from a capsule of radius 1 (found by the fuzz target:
+/// `|w|² - r²` lost the radius at 116,000 units, and the capsule reported a tangent hit).
+/// Capsules, cylinders and CSG spheres take their discriminant from the line's distance to
+/// the axis or centre, so a far origin changes nothing.
+#[test]
+fn far_rays_do_not_touch_round_shapes_off_their_line() {
+    use pentagrid::shape::{Shape, Union};
+    let capsule = Capsule::new(
+        Vec3::new(-6.300_355_4, 0.0, 0.0),
+        Vec3::new(-6.300_355_4, 0.0, 3.302_203_2),
+        1.0,
+    )
+    .unwrap();
+    let cylinder =
+        Cylinder::new(Vec3::new(-6.3, 0.0, -1.0), Vec3::new(-6.3, 0.0, 3.0), 1.0).unwrap();
+    let union = Union::new(
+        Sphere::new(Vec3::new(-6.3, 0.0, 0.0), 1.0).unwrap(),
+        Sphere::new(Vec3::new(-6.3, 0.0, 2.0), 1.0).unwrap(),
+    );
+    let mut checked = 0;
+    for far in [1.0e3f32, 1.0e4, 1.161_425_55e5, 1.0e6, 1.0e7] {
+        for x in [7.889_915f32, 2.0, -4.0, -8.6] {
+            let origin = Vec3::new(x, -far, 0.0);
+            let dir = Vec3::new(-1.906_385_5e-28, 4.439_334e7, 0.0);
+            let t = 2.0 * far / dir.y;
+            for (name, hit) in [
+                ("capsule", capsule.cast_local_ray(origin, dir, t)),
+                ("cylinder", cylinder.cast_local_ray(origin, dir, t)),
+                ("union of spheres", union.cast_local_ray(origin, dir, t)),
+            ] {
+                assert!(hit.is_none(), "{name}: from {origin:?}: {hit:?}");
+                checked += 1;
+            }
+        }
+        // And one that does pass through them still hits, near y = 0.
+        let origin = Vec3::new(-6.3, -far, 0.5);
+        let h = capsule
+            .cast_local_ray(origin, Vec3::Y, 2.0 * far)
+            .expect("through the capsule");
+        assert!(
+            (h.toi - far).abs() <= 1.0 + 1.0e-6 * far,
+            "{h:?} from {far}"
+        );
+    }
+    assert_eq!(checked, 60);
+}

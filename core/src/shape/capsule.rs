@@ -3,8 +3,8 @@
 
 use super::csg::{convex_spans, RaySpans, SpanList};
 use super::geom::{
-    ball_roots, cast_radius, center_bound, checked_hit, closest_on_segment, pad_box,
-    quadratic_roots, slab_interval, unit_scale,
+    ball_roots, cast_radius, center_bound, checked_hit, closest_on_segment, pad_box, slab_interval,
+    unit_scale,
 };
 use super::{finite3, RayHit, Shape};
 use crate::aabb::Aabb;
@@ -123,7 +123,8 @@ impl Capsule {
             let (wa_e, u_e) = (wa.dot(e), u.dot(e));
             let wr = wa - e * wa_e;
             let ur = u - e * u_e;
-            let side = quadratic_roots(ur.length_squared(), wr.dot(ur), wr.length_squared() - r2);
+            // The radial problem is a ball's in the plane across the axis.
+            let side = ball_roots(wr, ur, r2);
             let slab = slab_interval(wa_e, u_e, 0.0, ab.length());
             if let (Some((s0, s1)), Some((a0, a1))) = (side, slab) {
                 let (t0, t1) = (s0.max(a0), s1.min(a1));

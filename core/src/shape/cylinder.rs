@@ -3,7 +3,7 @@
 
 use super::capsule::pieces;
 use super::csg::{convex_spans, RaySpans, SpanList};
-use super::geom::{center_bound, checked_hit, pad_box, quadratic_roots, slab_interval, unit_scale};
+use super::geom::{ball_roots, center_bound, checked_hit, pad_box, slab_interval, unit_scale};
 use super::{finite3, RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
@@ -143,7 +143,8 @@ impl Cylinder {
         let c = wr.length_squared() - r2;
         let a = ur.length_squared();
         let side = if a > 0.0 {
-            quadratic_roots(a, wr.dot(ur), c)?
+            // The radial problem is a ball's in the plane across the axis.
+            ball_roots(wr, ur, r2)?
         } else if c <= 0.0 {
             (f32::NEG_INFINITY, f32::INFINITY)
         } else {

@@ -46,33 +46,12 @@ pub(crate) fn closest_on_segment(a: Vec3, ab: Vec3, p: Vec3) -> (f32, Vec3) {
 }
 
 /// Both roots of `|w + t u|² = r2` in `t` (in units of `u`), ascending, or `None` when the
-/// line misses the ball (or `u = 0`). Cancellation-free.
+/// line misses the ball (or `u = 0`): [`ball_roots_near`], whose discriminant does not cancel
+/// when the origin is far from a small ball (`|w|² - r2` loses `r2` once `|w|` is large: a
+/// ray from 116,000 units away then "touched" a ball 14 units off its line).
 #[inline]
 pub(crate) fn ball_roots(w: Vec3, u: Vec3, r2: f32) -> Option<(f32, f32)> {
-    quadratic_roots(u.length_squared(), w.dot(u), w.length_squared() - r2)
-}
-
-/// Roots of `a t² + 2 b t + c = 0`, ascending, for `a > 0`; `None` when there are none.
-#[inline]
-pub(crate) fn quadratic_roots(a: f32, b: f32, c: f32) -> Option<(f32, f32)> {
-    if !(a > 0.0) {
-        return None;
-    }
-    let disc = b * b - a * c;
-    if !(disc >= 0.0) {
-        return None;
-    }
-    let q = -(b + libm::copysignf(libm::sqrtf(disc), b));
-    if q == 0.0 {
-        // b = 0 and disc = 0 (so c = 0): a double root at 0.
-        return Some((0.0, 0.0));
-    }
-    let (r0, r1) = (q / a, c / q);
-    if r0 <= r1 {
-        Some((r0, r1))
-    } else {
-        Some((r1, r0))
-    }
+    ball_roots_near(w, u, r2)
 }
 
 /// The `t` interval (units of `u`) where the line `o + t u` lies in the slab
