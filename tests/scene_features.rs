@@ -3,6 +3,7 @@
 //! reference on identical states.
 
 use glam::{Quat, Vec3};
+use pentagrid::events::EventSink;
 use pentagrid::shape::{Capsule, Cuboid, Cylinder, HalfSpace, Obb, Sphere};
 use pentagrid::{
     reference, Aabb, Collider, ConfigError, Contact, Conversion, DirectionWindow, EventBuffer,
@@ -580,4 +581,65 @@ fn events_carry_the_fate() {
     )
     .unwrap();
     assert_eq!(events.sorted()[0].fate, Fate::Killed);
+}
+
+/// A full event buffer keeps the same events, and counts the same overflow, whatever order
+/// the hits arrive in (the order threads would deliver them): the events of a real step are
+/// replayed forwards, backwards and interleaved into buffers smaller than their count.
+#[test]
+fn a_full_event_buffer_keeps_the_same_events_in_any_order() {
+    let scene = (
+        [Collider::new(
+            HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
+            Response::new(0.8, 0.1).unwrap(),
+        )],
+        [Collider::new(
+            Sphere::new(Vec3::new(0.0, 1.0, 0.0), 0.8).unwrap(),
+            Response::default(),
+        )],
+    );
+    let mut rng = Rng::new(0xE7E7);
+    let n = 4_000;
+    let mut p: Vec<Vec3> = (0..n).map(|_| point_in(&mut rng, &bounds())).collect();
+    let mut v: Vec<Vec3> = (0..n).map(|_| unit_vector(&mut rng) * 30.0).collect();
+    let mut all = vec![HitEvent::default(); 4 * n];
+    let mut buffer = EventBuffer::new(&mut all);
+    reference::step_with_events(
+        &scene,
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        0.1,
+        4,
+        &mut buffer,
+    )
+    .unwrap();
+    assert_eq!(buffer.dropped(), 0);
+    let events: Vec<HitEvent> = buffer.sorted().to_vec();
+    assert!(events.len() > 500, "{}", events.len());
+    let orders: [Vec<usize>; 3] = [
+        (0..events.len()).collect(),
+        (0..events.len()).rev().collect(),
+        (0..events.len())
+            .map(|i| {
+                if i % 2 == 0 {
+                    i / 2
+                } else {
+                    events.len() - 1 - i / 2
+                }
+            })
+            .collect(),
+    ];
+    for capacity in [0, 1, 37, events.len() / 3, events.len() - 1] {
+        let mut kept: Vec<(Vec<HitEvent>, u64)> = Vec::new();
+        for order in &orders {
+            let mut slots = vec![HitEvent::default(); capacity];
+            let mut small = EventBuffer::new(&mut slots);
+            for &i in order {
+                small.hit(events[i]);
+            }
+            kept.push((small.sorted().to_vec(), small.dropped()));
+        }
+        assert_eq!(kept[0].0, events[..capacity], "capacity {capacity}");
+        assert_eq!(kept[0].1, (events.len() - capacity) as u64);
+        assert!(kept.iter().all(|k| *k == kept[0]), "capacity {capacity}");
+    }
 }
