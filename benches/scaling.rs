@@ -8,9 +8,10 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
 use glam::Vec3;
-use pentagrid::{integrate, Conversion, DirectionWindow, FixedStorage, Grid, Pipeline};
+use pentagrid::shape::Sphere;
+use pentagrid::{integrate, Collider, Conversion, DirectionWindow, FixedStorage, Grid, Pipeline};
 use pentagrid_benches::{
-    leak, leaked_storage, sampled, scattered, sphere_pipeline, spheres, DT, WORLD,
+    leak, leaked_storage, sampled, scattered, sphere_pipeline, spheres, State, DT, WORLD,
 };
 use std::hint::black_box;
 use std::time::Duration;
@@ -61,19 +62,27 @@ fn particles(c: &mut Criterion) {
 }
 
 /// One point of the object series: `K` spheres.
-fn objects_case<const K: usize>(
+/// Time one step of `state` through `pipeline` as `accelerated_sampled/K` in `group`.
+fn time_objects<
+    const K: usize,
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+>(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    pipeline: &mut Pipeline<'_, &'static [Collider<Sphere>; K], NX, NY, NZ, NU, NV>,
+    state: &State,
 ) {
-    let scene = leak(spheres::<K>(K as u64));
-    let state = scattered(N, scene, 200_000);
-    let mut pipeline = sphere_pipeline(scene, Conversion::Precise, sampled());
     let stats = pipeline
         .step(&mut state.clone().particles(), DT)
         .expect("valid step");
-    eprintln!("scaling_objects/{K}: {stats:?}");
+    eprintln!("{name}/{K}: {stats:?}");
     group.bench_with_input(
         BenchmarkId::new("accelerated_sampled", K),
-        &state,
+        state,
         |b, state| {
             b.iter_batched(
                 || state.clone(),
@@ -85,6 +94,15 @@ fn objects_case<const K: usize>(
             );
         },
     );
+}
+
+fn objects_case<const K: usize>(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+) {
+    let scene = leak(spheres::<K>(K as u64));
+    let state = scattered(N, scene, 200_000);
+    let mut pipeline = sphere_pipeline(scene, Conversion::Precise, sampled());
+    time_objects(group, "scaling_objects", &mut pipeline, &state);
 }
 
 /// [`objects_case`] on a 32 × 32 × 32 × 32 × 16 grid (2 m cells): a finer position grid keeps
@@ -100,24 +118,7 @@ fn objects_fine_case<const K: usize>(
         Grid::<32, 32, 32, 32, 16>::new(WORLD, window, Conversion::Precise).expect("valid grid");
     let mut pipeline =
         Pipeline::new(grid, scene, sampled(), storage.as_storage()).expect("valid pipeline");
-    let stats = pipeline
-        .step(&mut state.clone().particles(), DT)
-        .expect("valid step");
-    eprintln!("scaling_objects_fine/{K}: {stats:?}");
-    group.bench_with_input(
-        BenchmarkId::new("accelerated_sampled", K),
-        &state,
-        |b, state| {
-            b.iter_batched(
-                || state.clone(),
-                |mut s| {
-                    black_box(pipeline.step(&mut s.particles(), DT).expect("valid step"));
-                    s
-                },
-                BatchSize::LargeInput,
-            );
-        },
-    );
+    time_objects(group, "scaling_objects_fine", &mut pipeline, &state);
 }
 
 fn objects_fine(c: &mut Criterion) {

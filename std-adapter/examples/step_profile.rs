@@ -6,7 +6,11 @@
 //! `brute` or `floor`. Every step starts from the same state; the last line gives the
 //! median time of a step.
 
-use pentagrid::{integrate, reference, Conversion, PaperStorage, Particles, Pipeline, Settings};
+use pentagrid::{
+    integrate, reference, Conversion, DirectionWindow, FixedStorage, Grid, PaperStorage, Particles,
+    Pipeline, Settings,
+};
+use pentagrid_std::bench::paper_state;
 use pentagrid_std::game::{self, Rock, Tables};
 use pentagrid_std::scenario::paper;
 use std::time::Instant;
@@ -45,42 +49,23 @@ fn main() {
     match scene_name {
         "paper" | "paper32" => {
             let scene = paper::scene();
-            let window = pentagrid::DirectionWindow::full(glam::Vec3::Y).expect("valid window");
-            let fine = scene_name == "paper32";
-            let mut storage = Box::new(PaperStorage::new());
-            let mut fine_storage =
-                Box::new(pentagrid::FixedStorage::<32768, 16384, 32768, 32768>::new());
-            let grid = paper::grid(Conversion::Fast);
-            if fine {
-                let grid = pentagrid::Grid::<32, 32, 32, 32, 16>::new(
-                    paper::bounds(),
-                    window,
-                    Conversion::Fast,
-                )
-                .unwrap();
-                let mut pipeline =
-                    Pipeline::new(grid, &scene, settings, fine_storage.as_storage()).unwrap();
-                let mut plume = paper::plume();
-                let (mut p, mut v) = (Vec::new(), Vec::new());
-                for _ in 0..paper::FRAMES {
-                    plume.perturb(&mut v);
-                    plume.emit(&mut p, &mut v);
-                    let _ = pipeline.step(&mut Particles::new(&mut p, &mut v).unwrap(), paper::DT);
-                }
-                let state = (p, v);
+            if scene_name == "paper32" {
+                let mut fine_storage = Box::new(FixedStorage::<32768, 16384, 32768, 32768>::new());
+                let window = DirectionWindow::full(glam::Vec3::Y).expect("valid window");
+                let grid =
+                    Grid::<32, 32, 32, 32, 16>::new(paper::bounds(), window, Conversion::Fast)
+                        .expect("valid grid");
+                let mut pipeline = Pipeline::new(grid, &scene, settings, fine_storage.as_storage())
+                    .expect("valid pipeline");
+                let state = paper_state(&mut pipeline, paper::FRAMES);
                 run(|ps| ignore(pipeline.step(ps, paper::DT)), &state, steps);
                 return;
             }
+            let mut storage = Box::new(PaperStorage::new());
+            let grid = paper::grid(Conversion::Fast);
             let mut pipeline = Pipeline::new(grid, &scene, settings, storage.as_storage())
                 .expect("valid pipeline");
-            let mut plume = paper::plume();
-            let (mut p, mut v) = (Vec::new(), Vec::new());
-            for _ in 0..paper::FRAMES {
-                plume.perturb(&mut v);
-                plume.emit(&mut p, &mut v);
-                let _ = pipeline.step(&mut Particles::new(&mut p, &mut v).unwrap(), paper::DT);
-            }
-            let state = (p, v);
+            let state = paper_state(&mut pipeline, paper::FRAMES);
             match variant {
                 "brute" => run(
                     |ps| ignore(reference::step(&scene, ps, paper::DT, 4)),

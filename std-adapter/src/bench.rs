@@ -303,11 +303,19 @@ where
     }
 }
 
-/// The paper experiment's state after `frames` frames, stepped by `pipeline`.
-fn paper_state<S: Scene>(
-    pipeline: &mut Pipeline<'_, S, 16, 16, 16, 32, 16>,
+/// The paper experiment's state after `frames` frames, stepped by `pipeline` (the paper's
+/// grid or any other over the same scene): positions and velocities.
+pub fn paper_state<
+    S: Scene,
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+>(
+    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
     frames: usize,
-) -> State {
+) -> (Vec<Vec3>, Vec<Vec3>) {
     let mut plume = paper::plume();
     let (mut p, mut v) = (Vec::new(), Vec::new());
     for _ in 0..frames {

@@ -88,11 +88,16 @@ impl<S: Shape> Transformed<S> {
             return Aabb::EVERYTHING;
         }
         let c = self.rotation * b.center() + self.translation;
-        let h = b.half_extents();
-        let m = glam::Mat3::from_quat(self.rotation);
-        let e = m.x_axis.abs() * h.x + m.y_axis.abs() * h.y + m.z_axis.abs() * h.z;
-        Aabb::new(c - e, c + e)
+        rotated_box(c, b.half_extents(), self.rotation)
     }
+}
+
+/// The axis-aligned box holding a box of half-extents `h` centred at `c` and turned by
+/// `rotation`.
+fn rotated_box(c: Vec3, h: Vec3, rotation: Quat) -> Aabb {
+    let m = glam::Mat3::from_quat(rotation);
+    let e = m.x_axis.abs() * h.x + m.y_axis.abs() * h.y + m.z_axis.abs() * h.z;
+    Aabb::new(c - e, c + e)
 }
 
 impl Obb {
@@ -179,10 +184,7 @@ impl<S: Shape> Shape for Transformed<S> {
         let world = super::Plane::between_boxes(&self.bounds, region);
         let local = if region.is_finite() {
             let c = self.to_local(region.center());
-            let h = region.half_extents();
-            let m = glam::Mat3::from_quat(self.inverse);
-            let e = m.x_axis.abs() * h.x + m.y_axis.abs() * h.y + m.z_axis.abs() * h.z;
-            let boxed = Aabb::new(c - e, c + e);
+            let boxed = rotated_box(c, region.half_extents(), self.inverse);
             self.shape.separating_plane(&boxed).and_then(|p| {
                 let normal = (self.rotation * p.normal).try_normalize()?;
                 let offset = p.offset + normal.dot(self.translation);
