@@ -112,9 +112,10 @@ fn check_stats(what: &str, s: &StepStats, n: usize, bounces: u32, capacity: usiz
         s.out_of_bounds + s.out_of_window + s.over_capacity,
         "{what}: {s:?}"
     );
+    assert!(s.plane_culled <= s.nearest_only, "{what}: {s:?}");
     assert_eq!(
         s.tested(),
-        s.nearest_only + s.candidates + s.fallbacks(),
+        s.nearest_only - s.plane_culled + s.candidates + s.fallbacks(),
         "{what}: {s:?}"
     );
     assert!(

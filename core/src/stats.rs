@@ -58,11 +58,14 @@ impl StepStats {
         self.out_of_bounds + self.out_of_window + self.over_capacity
     }
 
-    /// Particles given an exact test (the paper's "particles tested").
+    /// Particles given an exact test (the paper's "particles tested"): the `nearest_only` ones
+    /// their cell's plane did not decide, the candidates and the fallbacks.
     #[inline]
     #[must_use]
     pub fn tested(&self) -> u64 {
-        self.nearest_only + self.candidates + self.fallbacks()
+        (self.nearest_only - self.plane_culled.min(self.nearest_only))
+            + self.candidates
+            + self.fallbacks()
     }
 
     /// The sum of the exclusive categories; equals `particles` after every step.

@@ -9,7 +9,7 @@
 //! |---|---|
 //! | `frames` | frames run so far (the frame number, from 1) |
 //! | `total_particles` | particles stepped this frame |
-//! | `particles_tested` | particles given an exact test this frame: candidates plus fallbacks ([`pentagrid::StepStats::tested`]) |
+//! | `particles_tested` | particles given an exact test this frame: the nearest-object ones their cell's plane did not decide, the candidates and the fallbacks ([`pentagrid::StepStats::tested`]) |
 //! | `collisions` | particles the accelerated path found colliding this frame |
 //! | `missed` | particles whose state differs from the brute-force reference's after this frame's step (a culled particle the reference collided) |
 //! | `time_5d_ms` | wall-clock time of the accelerated step, milliseconds |
