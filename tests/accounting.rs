@@ -214,6 +214,7 @@ fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const
             );
             merged.merge(&one);
         }
+        split.end_frame(&frame, &mut merged);
         assert_eq!(merged, s, "{what}: one at a time vs the whole step");
         assert_eq!(
             first_difference(&pos, &vel, &sp, &sv),

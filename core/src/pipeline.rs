@@ -23,7 +23,8 @@
 //!
 //! A cell's entry depends only on the cell's geometry, the scene and the settings, never on
 //! the particles or `dt`, so it is computed once, the first time a particle needs it, and kept
-//! across frames. The scene is static for the pipeline's lifetime; build a new pipeline (or
+//! across frames, until the table, crowded, evicts the entries nobody has used for longest
+//! (its *ageing*, at the start of a step: see [`Pipeline::begin_frame`]). The scene is static for the pipeline's lifetime; build a new pipeline (or
 //! call [`Pipeline::clear_cells`]) when it changes. Objects that move belong in the
 //! pipeline's [kinematic set](crate::kinematic) instead: they never enter the cell entries, so
 //! moving them invalidates nothing; each step bounds every position cell's distance to their
@@ -226,6 +227,8 @@ pub(crate) fn check_dt(dt: f32) -> Result<(), StepError> {
 pub struct Frame {
     dt: f32,
     stamp: u32,
+    /// Cell entries [`Pipeline::begin_frame`] evicted for this step.
+    evicted: u32,
 }
 
 impl Frame {
@@ -347,6 +350,8 @@ pub struct Pipeline<
     cells_used: usize,
     pool_used: usize,
     stamp: u32,
+    /// The stamp of the last frame that aged the cell table (0: never).
+    aged_at: u32,
 }
 
 /// Squared distance bound, lowered by a relative 1e-5 against rounding in `|d|`.
@@ -466,6 +471,7 @@ impl<
             cells_used: 0,
             pool_used: 0,
             stamp: 0,
+            aged_at: 0,
         };
         for pc in 0..positions {
             let b = p.grid.cell_box(pc as u32);
@@ -604,6 +610,7 @@ impl<
             }
             start = end;
         }
+        self.end_frame(&frame, &mut stats);
         Ok(stats)
     }
 
@@ -840,17 +847,32 @@ impl<
         }
     }
 
-    /// Start a step: validates `dt`, opens a new frame for the occupancy statistics, and
-    /// bounds every position cell's distance to the kinematic objects' sweeps over `dt`.
+    /// Start a step: validates `dt`, ages the cell table if it is crowded (evicting the
+    /// entries nobody used for longest, see below), opens a new frame for the occupancy
+    /// statistics, and bounds every position cell's distance to the kinematic objects' sweeps
+    /// over `dt`. Close the step with [`Pipeline::end_frame`] ([`Pipeline::step`] does both).
+    ///
+    /// **Ageing.** When the cell table holds more than 3/4 of the entries it takes (7/8 of its
+    /// slots), or the pool more than 3/4 of its capacity, the entries are grouped by the
+    /// frames since they were last used (the last frame, one before, 2–3, 4–7, and so on, and
+    /// never) and the oldest groups are evicted until both tables are at most half of their
+    /// limits; an entry used in the last frame always stays. The pass then waits
+    /// [`AGEING_INTERVAL`] frames before it may run again. It costs O(slots log slots) when it
+    /// runs (two in-place sorts) and is deterministic; a cell's entry being a pure function of
+    /// the cell, evicting one changes no result except by letting a later cell in where it
+    /// would have overflowed, and in conservative mode not even that (an overflowing particle
+    /// gets the reference's bits).
     pub fn begin_frame(&mut self, dt: f32) -> Result<Frame, StepError> {
         check_dt(dt)?;
+        let evicted = self.age_cells();
         self.stamp = self.stamp.wrapping_add(1);
         if self.stamp == 0 {
-            // Stamp 0 means "never"; after a wrap, reset the marks.
+            // Stamp 0 means "never"; after a wrap, reset the marks (the ages start afresh).
             for c in self.cells.iter() {
                 c.stamp.store(0, core::sync::atomic::Ordering::Relaxed);
             }
             self.stamp = 1;
+            self.aged_at = 0;
         }
         if !self.movers.is_empty() {
             let r = self.settings.max_radius;
@@ -867,7 +889,18 @@ impl<
         Ok(Frame {
             dt,
             stamp: self.stamp,
+            evicted: evicted as u32,
         })
+    }
+
+    /// Close a step started by [`Pipeline::begin_frame`]: records in `stats` the cell entries
+    /// the frame evicted ([`StepStats::cells_evicted`]) and how full the cell table and the
+    /// object pool are now ([`StepStats::cells_held`], [`StepStats::pool_held`]). A parallel
+    /// driver calls it once per step, after inserting the step's new cells. O(1).
+    pub fn end_frame(&self, frame: &Frame, stats: &mut StepStats) {
+        stats.cells_evicted += u64::from(frame.evicted);
+        stats.cells_held = stats.cells_held.max(self.cells_used as u64);
+        stats.pool_held = stats.pool_held.max(self.pool_used as u64);
     }
 
     /// Step particle `i` of `particles` within `frame`, adding to `stats` (`particles`
@@ -1165,6 +1198,124 @@ impl<
         !(inside && d.length_squared() < self.kin_sq(pc))
     }
 
+    /// Evict the cell entries nobody used lately, if the cell table or the object pool is
+    /// more than 3/4 of the way to full (the table takes entries up to 7/8 of its slots);
+    /// returns how many were evicted. Called by [`Pipeline::begin_frame`], before the new
+    /// frame's stamp.
+    ///
+    /// Ages are counted in frames since an entry was last used (its stamp). The entries are
+    /// grouped by age in powers of two (used in the last frame, one frame before, 2–3, 4–7,
+    /// ..., never used); the oldest groups go, as many as it takes to bring both the table and
+    /// the pool down to half of their limits, but an entry used in the last frame is always
+    /// kept. The survivors keep their stamps, their lists are moved to the front of the pool
+    /// in their order there, and the table is laid out again as its linear probing needs.
+    /// After an ageing pass the next one waits [`AGEING_INTERVAL`] frames, so a table too small
+    /// for one frame's cells is not re-sorted every frame (those cells then overflow, counted
+    /// in [`StepStats::over_capacity`], as before).
+    ///
+    /// Deterministic: it depends only on the stamps, which depend only on which cells the
+    /// particles used in which frame. A cell's entry is a pure function of the cell, so
+    /// evicting one changes no particle's bits except by letting a later cell in where it
+    /// would have overflowed; in conservative mode an overflowing particle gets the
+    /// reference's bits anyway, so the bits do not depend on ageing at all.
+    ///
+    /// Cost when it runs: O(slots log slots) for two in-place sorts, plus one pass over the
+    /// pool; otherwise O(1).
+    fn age_cells(&mut self) -> usize {
+        let len = self.cells.len();
+        let limit = len * 7 / 8;
+        let pool_len = self.pool.len();
+        let crowded =
+            self.cells_used * 4 > limit * 3 || (pool_len > 0 && self.pool_used * 4 > pool_len * 3);
+        if len == 0 || !crowded {
+            return 0;
+        }
+        if self.aged_at != 0 && self.stamp.wrapping_sub(self.aged_at) < AGEING_INTERVAL {
+            return 0;
+        }
+        self.aged_at = self.stamp.max(1);
+        let now = self.stamp;
+        let group = |e: &CellEntry| -> usize {
+            let t = e.stamp.load(core::sync::atomic::Ordering::Relaxed);
+            if t == 0 || t > now {
+                return AGE_GROUPS - 1; // never used
+            }
+            let age = now - t;
+            (u32::BITS - age.leading_zeros()) as usize
+        };
+        // Entries and pool entries per age group.
+        let mut cells_in = [0usize; AGE_GROUPS];
+        let mut pool_in = [0usize; AGE_GROUPS];
+        for e in self.cells.iter() {
+            if e.key != EMPTY {
+                let g = group(e);
+                cells_in[g] += 1;
+                pool_in[g] += usize::from(e.len);
+            }
+        }
+        // Keep the youngest groups that fit in half of each limit (at least the last frame's).
+        let (mut keep, mut kept_cells, mut kept_pool) = (0usize, cells_in[0], pool_in[0]);
+        while keep + 1 < AGE_GROUPS - 1 {
+            let (c, q) = (
+                kept_cells + cells_in[keep + 1],
+                kept_pool + pool_in[keep + 1],
+            );
+            if c * 2 > limit || q * 2 > pool_len {
+                break;
+            }
+            (kept_cells, kept_pool) = (c, q);
+            keep += 1;
+        }
+        // An empty slot: no probe sequence runs through it, so with the table rotated to
+        // start just after it, none wraps around the end.
+        let Some(empty) = self.cells.iter().position(|e| e.key == EMPTY) else {
+            return 0;
+        };
+        let shift = empty + 1;
+        self.cells.rotate_left(shift % len);
+        let mut evicted = 0;
+        for e in self.cells.iter_mut() {
+            if e.key != EMPTY && group(e) > keep {
+                *e = CellEntry::EMPTY;
+                evicted += 1;
+            }
+        }
+        if evicted == 0 {
+            self.cells.rotate_right(shift % len);
+            return 0;
+        }
+        // The survivors in pool order; their lists slide to the front of the pool.
+        self.cells
+            .sort_unstable_by_key(|e| (e.key == EMPTY, e.start, e.len, e.key));
+        let kept = self.cells_used - evicted;
+        let mut w = 0usize;
+        for e in self.cells[..kept].iter_mut() {
+            let (s, n) = (e.start as usize, usize::from(e.len));
+            if n > 0 && s + n <= pool_len && w <= s {
+                self.pool.copy_within(s..s + n, w);
+            }
+            e.start = w as u32;
+            w += n;
+        }
+        self.pool_used = w;
+        // Lay the survivors out again: by home slot (in the rotated table), each at its home
+        // or just after the one before, which keeps every probe sequence unbroken. Moving them
+        // to the end first lets each move down into a free slot, never over another.
+        let home = |key: u32| (slot_of(key, len) + len - shift % len) % len;
+        self.cells[..kept].sort_unstable_by_key(|e| (home(e.key), e.key));
+        self.cells.rotate_left(kept);
+        let mut next = 0usize;
+        for i in 0..kept {
+            let src = len - kept + i;
+            let pos = home(self.cells[src].key).max(next).min(src);
+            self.cells.swap(pos, src);
+            next = pos + 1;
+        }
+        self.cells.rotate_right(shift % len);
+        self.cells_used = kept;
+        evicted
+    }
+
     /// Slot of `key` in the cell table.
     #[inline]
     fn find(&self, key: u32) -> Option<usize> {
@@ -1299,6 +1450,12 @@ impl<
 
 /// Particles per chunk of [`Pipeline::step_slice`].
 const CHUNK: usize = 256;
+
+/// Frames an ageing pass of the cell table waits after the one before.
+pub const AGEING_INTERVAL: u32 = 8;
+
+/// Age groups of the cell table's ageing: the last frame, then powers of two, then "never".
+const AGE_GROUPS: usize = 34;
 
 /// Marks a listed particle outside the bounds in [`Pipeline::step_slice`].
 const OUTSIDE: u32 = u32::MAX;

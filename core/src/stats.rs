@@ -48,6 +48,16 @@ pub struct StepStats {
     pub killed: u64,
     /// Particles that stuck to a surface this step (see [`crate::Response::stick`]).
     pub stuck: u64,
+    /// Cell entries evicted at the start of this step because nobody had used them for a
+    /// while (the cell table's ageing, see [`crate::Pipeline::begin_frame`]).
+    pub cells_evicted: u64,
+    /// Cell-table entries held at the end of the step (of [`crate::Pipeline::cells_used`]'s
+    /// capacity; new entries are refused above 7/8 of it). Not a sum over particles: merging
+    /// keeps the larger value.
+    pub cells_held: u64,
+    /// Object-pool entries held at the end of the step (of [`crate::Pipeline::pool_used`]'s
+    /// capacity). Merging keeps the larger value.
+    pub pool_held: u64,
 }
 
 impl StepStats {
@@ -80,7 +90,8 @@ impl StepStats {
             + self.fallbacks()
     }
 
-    /// Add `other`'s counters to `self` (order-independent).
+    /// Add `other`'s counters to `self` (order-independent; the table occupancies take the
+    /// larger of the two).
     pub fn merge(&mut self, other: &StepStats) {
         self.particles += other.particles;
         self.invalid += other.invalid;
@@ -100,5 +111,8 @@ impl StepStats {
         self.hits += other.hits;
         self.killed += other.killed;
         self.stuck += other.stuck;
+        self.cells_evicted += other.cells_evicted;
+        self.cells_held = self.cells_held.max(other.cells_held);
+        self.pool_held = self.pool_held.max(other.pool_held);
     }
 }

@@ -15,7 +15,10 @@
 //! cells that hold particles *near* an object get an entry, and the caller chooses how many
 //! may. When the cell table is 7/8 full, or the pool cannot take a cell's list, the
 //! particles concerned take the exact path (or test every object) and are counted, never
-//! dropped. The paper's configuration with [`PaperStorage`] uses 48 KiB + 320 KiB + 256 KiB + 64 KiB.
+//! dropped. The tables age: when either is 3/4 of the way to full, the next step evicts the
+//! entries nobody used for longest ([`crate::Pipeline::begin_frame`]), so a long-running
+//! effect that moves on to other regions keeps finding room; [`crate::StepStats`] reports
+//! the evictions and how full both tables are. The paper's configuration with [`PaperStorage`] uses 48 KiB + 320 KiB + 256 KiB + 64 KiB.
 
 use core::sync::atomic::{AtomicU32, Ordering};
 

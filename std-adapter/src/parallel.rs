@@ -374,6 +374,7 @@ impl ParallelStepper {
         for c in chunks.iter() {
             stats.merge(&c.stats);
         }
+        pipeline.end_frame(&frame, &mut stats);
         Ok(StepReport {
             stats,
             phases,
