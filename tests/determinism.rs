@@ -45,19 +45,19 @@ use rayon::prelude::*;
 // The goldens. See the module docs before changing one.
 
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Precise`.
-const PAPER_SAMPLED_PRECISE: u64 = 0x88344EF3EA0E1A36;
+const PAPER_SAMPLED_PRECISE: u64 = 0x254106EEE404991A;
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Fast`.
-const PAPER_SAMPLED_FAST: u64 = 0x4DE4A0DD8AD23528;
+const PAPER_SAMPLED_FAST: u64 = 0x8AB1A04AA51BDC18;
 /// The paper scene, conservative culling, `Conversion::Precise`.
-const PAPER_CONSERVATIVE_PRECISE: u64 = 0x8E49BCDDE508ABD8;
+const PAPER_CONSERVATIVE_PRECISE: u64 = 0xBE1C7CFABFF34443;
 /// The paper scene, conservative culling, `Conversion::Fast`.
-const PAPER_CONSERVATIVE_FAST: u64 = 0xC47E6101245AC42C;
+const PAPER_CONSERVATIVE_FAST: u64 = 0x539C83A59886212D;
 /// The mixed scene with small tables, `Conversion::Precise`.
-const MIXED_PRECISE: u64 = 0x4C5B07DBB52626B5;
+const MIXED_PRECISE: u64 = 0x462EFC7F39BC435C;
 /// The mixed scene with small tables, `Conversion::Fast`.
-const MIXED_FAST: u64 = 0x7EB739B1D8E5AC9A;
+const MIXED_FAST: u64 = 0x05A0AFF9E54BB523;
 /// The mixed scene stepped by brute force (`reference::step`; no grid, so no conversion).
-const MIXED_REFERENCE: u64 = 0x761DE0F59326CFA8;
+const MIXED_REFERENCE: u64 = 0xA9D5CBBF2F4A1168;
 
 /// Frames of the paper scene: 5,000 particles emitted per frame, 100,000 at the end.
 const PAPER_FRAMES: usize = 20;
@@ -117,6 +117,9 @@ impl Digest {
             hits,
             killed,
             stuck,
+            cells_evicted,
+            cells_held,
+            pool_held,
         } = *s;
         for x in [
             particles,
@@ -137,6 +140,9 @@ impl Digest {
             hits,
             killed,
             stuck,
+            cells_evicted,
+            cells_held,
+            pool_held,
         ] {
             self.u64(x);
         }
@@ -269,6 +275,7 @@ where
             assert_eq!(outcome, pentagrid::Outcome::Done);
         }
     }
+    pipeline.end_frame(&frame, &mut total);
     total
 }
 
