@@ -54,6 +54,7 @@
 
 use crate::cone::Cone;
 use crate::events::{EventSink, NoEvents};
+use crate::forces::Forces;
 use crate::grid::Grid;
 use crate::kinematic::KinematicSet;
 use crate::particles::{Body, Particles};
@@ -572,6 +573,39 @@ impl<
         dt: f32,
         events: &mut E,
     ) -> Result<StepStats, StepError> {
+        self.step_with(particles, dt, &(), events)
+    }
+
+    /// A whole frame in one pass: each particle's velocity gets `forces`
+    /// ([`crate::forces`]) in the pass that moves and collides it, and every hit goes to
+    /// `events`. The bits are those of applying the forces to every particle first and then
+    /// calling [`Pipeline::step_with_events`]; the particles' memory is read and written
+    /// once instead of twice. Errors as [`Pipeline::step`] (then nothing is changed, forces
+    /// included).
+    ///
+    /// ```
+    /// use pentagrid::shape::HalfSpace;
+    /// use pentagrid::{Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Gravity, Grid,
+    ///     NoEvents, Particles, Pipeline, Response, Settings};
+    /// use glam::Vec3;
+    /// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())];
+    /// let grid = Grid::<8, 8, 8, 16, 8>::new(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
+    ///     DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
+    /// let mut storage = Box::new(FixedStorage::<512, 1024, 4096>::new());
+    /// let mut pipeline = Pipeline::new(grid, &ground, Settings::default(), storage.as_storage()).unwrap();
+    /// let (mut p, mut v) = ([Vec3::new(0.0, 2.0, 0.0)], [Vec3::ZERO]);
+    /// let gravity = Gravity(Vec3::new(0.0, -9.81, 0.0));
+    /// let mut parts = Particles::new(&mut p, &mut v).unwrap();
+    /// pipeline.step_with(&mut parts, 1.0 / 60.0, &gravity, &mut NoEvents).unwrap();
+    /// assert_eq!(v[0].y, -9.81 / 60.0);
+    /// ```
+    pub fn step_with<F: Forces, E: EventSink>(
+        &mut self,
+        particles: &mut Particles<'_>,
+        dt: f32,
+        forces: &F,
+        events: &mut E,
+    ) -> Result<StepStats, StepError> {
         particles.check(self.settings.max_radius)?;
         let frame = self.begin_frame(dt)?;
         let mut stats = StepStats::default();
@@ -586,6 +620,7 @@ impl<
             self.run_chunk(
                 &frame,
                 &mut chunk,
+                forces,
                 &mut near,
                 &mut stats,
                 &mut |i, key| {
@@ -642,6 +677,22 @@ impl<
         frame: &Frame,
         particles: &mut Particles<'_>,
         stats: &mut StepStats,
+        missing: F,
+        events: &mut E,
+    ) {
+        self.step_slice_forces(frame, particles, &(), stats, missing, events);
+    }
+
+    /// [`Pipeline::step_slice_with`] applying `forces` first ([`Pipeline::step_with`]): every
+    /// particle of the run gets its forces, the deferred ones too (they are reported with
+    /// their new velocity and their old position; step them with [`Pipeline::step_one`]
+    /// without forces).
+    pub fn step_slice_forces<G: Forces, F: FnMut(usize, u32), E: EventSink>(
+        &self,
+        frame: &Frame,
+        particles: &mut Particles<'_>,
+        forces: &G,
+        stats: &mut StepStats,
         mut missing: F,
         events: &mut E,
     ) {
@@ -653,6 +704,7 @@ impl<
             self.run_chunk(
                 frame,
                 &mut particles.range_mut(start, end),
+                forces,
                 &mut near,
                 stats,
                 &mut |i, key| missing(start + i, key),
@@ -672,10 +724,12 @@ impl<
     /// One chunk (at most [`CHUNK`] particles) of [`Pipeline::step_slice_with`]; `missing`
     /// gets indices within the chunk.
     #[inline(always)]
-    fn run_chunk<E: EventSink>(
+    #[allow(clippy::too_many_arguments)]
+    fn run_chunk<G: Forces, E: EventSink>(
         &self,
         frame: &Frame,
         chunk: &mut Particles<'_>,
+        forces: &G,
         near: &mut [(u32, Vec3); CHUNK],
         stats: &mut StepStats,
         missing: &mut dyn FnMut(usize, u32),
@@ -688,13 +742,18 @@ impl<
             let grid = self.grid.cell_mapper();
             let table: &[PositionEntry] = self.positions;
             let dt = frame.dt;
+            let base = chunk.base();
             for (j, (pos, vel)) in chunk.position[..end]
                 .iter_mut()
-                .zip(&chunk.velocity[..end])
+                .zip(&mut chunk.velocity[..end])
                 .enumerate()
             {
                 let p = *pos;
-                let d = *vel * dt;
+                let v = forces.velocity(base + j, p, *vel, dt);
+                if !G::NONE {
+                    *vel = v;
+                }
+                let d = v * dt;
                 let l2 = d.length_squared();
                 let (inside, pc) = grid.cell(p);
                 let near_sq = table.get(pc as usize).map_or(-1.0, |c| c.near_sq);
@@ -705,13 +764,18 @@ impl<
                 count += usize::from(!far);
             }
         } else {
+            let base = chunk.base();
             for (j, (pos, vel)) in chunk.position[..end]
                 .iter_mut()
-                .zip(&chunk.velocity[..end])
+                .zip(&mut chunk.velocity[..end])
                 .enumerate()
             {
                 let p = *pos;
-                let d = *vel * frame.dt;
+                let v = forces.velocity(base + j, p, *vel, frame.dt);
+                if !G::NONE {
+                    *vel = v;
+                }
+                let d = v * frame.dt;
                 let l2 = d.length_squared();
                 let (inside, pc) = self.grid.position_cell_unchecked(p);
                 let near_sq = self.positions.get(pc as usize).map_or(-1.0, |c| c.near_sq);

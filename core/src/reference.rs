@@ -6,6 +6,7 @@
 //! culled particle differs only if the reference finds a hit for it (a *miss*).
 
 use crate::events::{EventSink, NoEvents};
+use crate::forces::Forces;
 use crate::kinematic::KinematicSet;
 use crate::particles::Particles;
 use crate::pipeline::check_dt;
@@ -48,6 +49,19 @@ pub fn step_with_events<S: Scene + ?Sized, E: EventSink>(
     step_with_kinematic(scene, &(), particles, dt, max_bounces, events)
 }
 
+/// [`step_with_events`] applying `forces` to each particle's velocity first, in the same
+/// pass ([`crate::forces`]): the bits of applying them to every particle and then stepping.
+pub fn step_with<S: Scene + ?Sized, F: Forces, E: EventSink>(
+    scene: &S,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    max_bounces: u32,
+    forces: &F,
+    events: &mut E,
+) -> Result<StepStats, StepError> {
+    step_all(scene, &(), particles, dt, max_bounces, forces, events)
+}
+
 /// [`step_with_events`] with [kinematic](crate::kinematic) objects too (numbered after the
 /// static ones). [`StepError::InvalidRadius`] if a particle has a radius above 0 and an
 /// object cannot grow by it.
@@ -57,6 +71,20 @@ pub fn step_with_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: Event
     particles: &mut Particles<'_>,
     dt: f32,
     max_bounces: u32,
+    events: &mut E,
+) -> Result<StepStats, StepError> {
+    step_all(scene, movers, particles, dt, max_bounces, &(), events)
+}
+
+/// The brute-force step with everything: kinematic objects, forces and events.
+#[inline]
+fn step_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink>(
+    scene: &S,
+    movers: &K,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    max_bounces: u32,
+    forces: &F,
     events: &mut E,
 ) -> Result<StepStats, StepError> {
     check_dt(dt)?;
@@ -71,7 +99,11 @@ pub fn step_with_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: Event
             radius: particles.radius_of(i),
             mask,
         };
-        let (p, v) = (particles.position[i], particles.velocity[i]);
+        let p = particles.position[i];
+        let v = forces.velocity(particles.base() + i, p, particles.velocity[i], dt);
+        if !F::NONE {
+            particles.velocity[i] = v;
+        }
         // The common case inline: a finite first segment that hits nothing.
         let d = v * dt;
         let end = p + d;

@@ -33,6 +33,7 @@
 //! to choose the thread count.
 
 use pentagrid::events::{EventSink, HitEvent, NoEvents};
+use pentagrid::forces::Forces;
 use pentagrid::scene::Scene;
 use pentagrid::{
     reference, Class, ExactWork, KinematicSet, OnMiss, Particles, Pipeline, StepError, StepStats,
@@ -231,9 +232,54 @@ impl ParallelStepper {
         S: Scene + Sync,
         K: KinematicSet + Sync,
     {
+        self.step_with_forces(pipeline, particles, dt, &())
+    }
+
+    /// A whole frame, as [`Pipeline::step_with`] would (without events): `forces` applied to
+    /// each particle's velocity in the pass that moves it ([`pentagrid::forces`]), with the
+    /// bits of applying them first and then stepping, whatever the thread count.
+    ///
+    /// Errors (nothing is changed, forces included): as [`ParallelStepper::step`].
+    pub fn step_with_forces<
+        S,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+        K,
+        G,
+    >(
+        &mut self,
+        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV, K>,
+        particles: &mut Particles<'_>,
+        dt: f32,
+        forces: &G,
+    ) -> Result<StepReport, StepError>
+    where
+        S: Scene + Sync,
+        K: KinematicSet + Sync,
+        G: Forces + Sync,
+    {
         pipeline.check(particles)?;
         let start = Instant::now();
         let frame = pipeline.begin_frame(dt)?;
+        if self.mode == StepMode::Phased && !G::NONE {
+            // The phased passes classify without forces: apply them first, in parallel.
+            split(particles, self.chunk)
+                .par_iter_mut()
+                .for_each(|part| {
+                    let base = part.base();
+                    for (i, (p, v)) in part
+                        .position
+                        .iter()
+                        .zip(part.velocity.iter_mut())
+                        .enumerate()
+                    {
+                        *v = forces.velocity(base + i, *p, *v, dt);
+                    }
+                });
+        }
         let n = particles.len();
         let chunk = self.chunk;
         let count = n.div_ceil(chunk);
@@ -262,9 +308,10 @@ impl ParallelStepper {
                         stats,
                     } = c;
                     match mode {
-                        StepMode::Fused => pipe.step_slice_with(
+                        StepMode::Fused => pipe.step_slice_forces(
                             &frame,
                             part,
+                            forces,
                             stats,
                             |i, key| missing.push((i as u32, key)),
                             &mut FirstHits(collided),
