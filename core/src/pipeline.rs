@@ -751,7 +751,7 @@ impl<
                         mask: chunk.mask(),
                     };
                     let hit = self.scene.cast(k, p, d, 1.0, probe);
-                    if hit.is_none_or(|h| !(h.normal.dot(d) < 0.0)) {
+                    if hit.is_none_or(|h| !crate::scene::resolves(&h, d)) {
                         nearest_misses += 1;
                         chunk.position[i] = p + d;
                         continue;

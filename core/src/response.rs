@@ -3,7 +3,8 @@
 //! A particle at `p` with velocity `v` sweeps the segment `p + t d`, `d = v dt`, `t ∈ [0, 1]`.
 //! The first hit (smallest time of impact over the objects tested, ties to the lowest object
 //! index) among those where the particle moves *into* the surface (`d · n < 0`, relative to
-//! the surface for a [kinematic](crate::kinematic) object) is resolved:
+//! the surface for a [kinematic](crate::kinematic) object) or that are *end-point hits*
+//! (below) is resolved ([`crate::scene::resolves`]):
 //!
 //! - the particle moves to the hit point, then `skin` along the normal, where
 //!   `skin = 8 ε max(1, |x|∞)` (ε = `f32::EPSILON`): a few ulps of the coordinate, so the
@@ -40,6 +41,20 @@
 //!
 //! A segment with no hit ends at exactly `p + v dt`: the same expression the culled path uses,
 //! so a particle the accelerated path does not cull gets the reference's bits.
+//!
+//! # End-point hits: nothing ends behind a surface
+//! Far from the origin `p + v dt` rounds by up to half an ulp per coordinate (0.0039 units at
+//! 1e5), so a segment that passes just outside a surface can *end* just inside it, or just
+//! behind a two-sided face. Every shape therefore decides on that rounded end point too (the
+//! [ray semantics](crate::shape#ray-semantics-solid-shapes)): when it is inside, or behind a
+//! face as seen from where the segment's exact end lies, the shape reports a hit at
+//! `toi = max_toi` (1 for a sweep) with the normal there, even if the exact segment touches
+//! nothing. Such a hit is resolved whatever its normal says — for a grazing segment past its
+//! closest approach the normal at the end point points along the motion — and the particle
+//! is pushed out by the skin along it as after any hit. The response then sees a particle
+//! that may already move out of the surface (`v · n > 0`): [`Response::reflect`] treats that
+//! outward part as zero, so a bounce or slide leaves the velocity as it was instead of turning
+//! the particle back in (a stick, a kill and the kill speeds apply as at any hit).
 
 use crate::events::{EventSink, HitEvent};
 use crate::kinematic::KinematicSet;
@@ -237,11 +252,15 @@ impl Response {
     }
 
     /// The velocity after a bounce on a surface of unit normal `n` (restitution and
-    /// friction only).
+    /// friction only). The normal part is `v · n` clamped to `<= 0`: a particle that already
+    /// moves out of the surface (an end-point hit, see the [module docs](self)) keeps its
+    /// velocity rather than be turned back in; every `v · n <= 0` gives the same bits as
+    /// without the clamp.
     #[inline]
     #[must_use]
     pub fn reflect(&self, v: Vec3, n: Vec3) -> Vec3 {
-        let vn = n * v.dot(n);
+        let into = v.dot(n);
+        let vn = n * if into > 0.0 { 0.0 } else { into };
         let vt = v - vn;
         let vt_len = vt.length();
         let keep = if vt_len > 0.0 {

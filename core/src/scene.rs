@@ -208,12 +208,30 @@ pub trait Scene {
     }
 }
 
-/// Keep `hit` of `object` in `best` if the segment moves into the surface there
-/// (`dir · normal < 0`) and it is strictly earlier than the current best. Visiting objects in
-/// index order therefore resolves ties to the lowest index — the rule both paths share.
+/// Whether a hit of the segment `origin + t dir`, `t ∈ [0, 1]` (the sweep's `max_toi = 1`)
+/// is one the step resolves: the segment moves into the surface there (`dir · normal < 0`),
+/// or it is an *end-point hit* (`toi >= 1`), which a shape reports when the segment's rounded
+/// end point `origin + dir` is inside the solid or behind a face (see
+/// [`crate::shape`]'s ray semantics) and which is kept whatever its normal says: for a
+/// grazing segment past its closest approach the normal at the end point points along the
+/// motion, and dropping the hit would leave the particle inside. A hit at `t = 0` moving out
+/// of the surface (an origin inside) is not resolved, so a particle that starts inside a
+/// solid leaves it. The one rule of every exact test: [`keep_earliest`], the pipeline's
+/// nearest-object shortcut and the [kinematic](crate::kinematic) sweeps (with the relative
+/// motion as `dir`). Two comparisons.
+#[inline(always)]
+#[must_use]
+pub fn resolves(hit: &RayHit, dir: Vec3) -> bool {
+    (hit.normal.dot(dir) < 0.0) | (hit.toi >= 1.0)
+}
+
+/// Keep `hit` of `object` in `best` if the step resolves it ([`resolves`]: the segment moves
+/// into the surface there, or it is an end-point hit) and it is strictly earlier than the
+/// current best. Visiting objects in index order therefore resolves ties to the lowest index
+/// — the rule both paths share.
 #[inline(always)]
 pub fn keep_earliest(best: &mut Option<(usize, RayHit)>, object: usize, hit: RayHit, dir: Vec3) {
-    if hit.normal.dot(dir) < 0.0 && best.is_none_or(|(_, b)| hit.toi < b.toi) {
+    if resolves(&hit, dir) && best.is_none_or(|(_, b)| hit.toi < b.toi) {
         *best = Some((object, hit));
     }
 }
