@@ -151,6 +151,9 @@ impl Capsule {
 
 impl Shape for Capsule {
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
         let r2 = self.radius * self.radius;
         let off = self.axis_offset(origin);
         if off.length_squared() <= r2 {

@@ -309,7 +309,8 @@ fn combine(a: &SpanList, b: &SpanList, op: Op, t_min: f32, t_max: f32) -> SpanLi
     out
 }
 
-/// First entry of a CSG solid from its spans, resuming past truncated lists.
+/// First entry of a CSG solid from its spans, resuming past truncated lists; then, for a
+/// segment, the end-point rule ([`end_inside`]).
 fn first_entry<S: RaySpans + ?Sized>(
     s: &S,
     origin: Vec3,
@@ -317,28 +318,45 @@ fn first_entry<S: RaySpans + ?Sized>(
     max_toi: f32,
 ) -> Option<RayHit> {
     if !(max_toi >= 0.0) {
-        // Only an inside origin can hit.
-        let l = s.ray_spans(origin, dir, 0.0, 0.0);
-        return l
-            .first()
-            .filter(|f| f.enter == 0.0)
-            .and_then(|f| hit(f, dir, 0.0));
+        return None; // a NaN or negative limit: no hit (the ray semantics)
     }
     let mut t_min = 0.0_f32;
     for _ in 0..MAX_RESUMES {
         let l = s.ray_spans(origin, dir, t_min, max_toi);
         if let Some(f) = l.first() {
             if f.enter < l.complete_until() || l.complete_until() >= max_toi {
-                return hit(f, dir, max_toi);
+                return hit(f, dir, max_toi).or_else(|| end_inside(s, origin, dir, max_toi));
             }
         }
         let c = l.complete_until();
         if !(c < max_toi) || !(c > t_min) {
-            return None;
+            break;
         }
         t_min = c;
     }
-    None
+    end_inside(s, origin, dir, max_toi)
+}
+
+/// The end-point rule: when the segment's rounded end point `origin + dir * max_toi` (as a
+/// particle computes it) lies in the solid although no entry was found (its spans, from the
+/// operands' own roots, say the segment stops short), a hit at `max_toi` with the normal of
+/// the nearest boundary there. One more span query, at that point, for segments that miss.
+fn end_inside<S: RaySpans + ?Sized>(
+    s: &S,
+    origin: Vec3,
+    dir: Vec3,
+    max_toi: f32,
+) -> Option<RayHit> {
+    if !(max_toi > 0.0) || !max_toi.is_finite() {
+        return None;
+    }
+    let end = origin + dir * max_toi;
+    if !end.is_finite() {
+        return None;
+    }
+    let l = s.ray_spans(end, dir, 0.0, 0.0);
+    let f = l.first().filter(|f| f.enter == 0.0)?;
+    super::geom::checked_hit(max_toi, f.enter_normal, -dir, max_toi)
 }
 
 /// The earlier of two shapes' sphere casts (`a` on a tie). Regularisation does not apply: a

@@ -79,6 +79,9 @@ impl Shape for Cuboid {
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
         // Containment is decided on the world corners (`bounds`), the slabs on the centred
         // frame; the end-point rule below makes the two agree where it matters.
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
         let b = &self.bounds;
         if max_toi.is_finite() && segment_misses_box(origin, dir * max_toi, b) {
             return None; // the common case, inline
@@ -129,7 +132,7 @@ impl Shape for Cuboid {
         radius: f32,
     ) -> Option<RayHit> {
         let r = cast_radius(radius);
-        if r == 0.0 {
+        if r == 0.0 || !(max_toi >= 0.0) {
             return self.cast_local_ray(origin, dir, max_toi);
         }
         let b = &self.bounds;
@@ -366,7 +369,7 @@ impl Cuboid {
         if enter_axis == usize::MAX {
             return None; // outside, but no slab boundary crossed ahead (NaN input)
         }
-        if t_enter > max_toi {
+        if !(t_enter <= max_toi) || !t_enter.is_finite() {
             return None;
         }
         let mut normal = Vec3::ZERO;

@@ -171,6 +171,9 @@ impl Cylinder {
 
 impl Shape for Cylinder {
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
         if self.contains(origin) {
             return Some(RayHit {
                 toi: 0.0,

@@ -82,7 +82,7 @@ impl HalfSpace {
         })
     }
 
-    /// An origin inside (or NaN), or an unbounded ray.
+    /// An origin inside (or NaN), or an unbounded ray (whose entry must be finite).
     #[inline(never)]
     fn cast_rest(&self, s0: f32, dir: Vec3) -> Option<RayHit> {
         if s0 <= 0.0 {
@@ -96,7 +96,7 @@ impl HalfSpace {
             return None;
         }
         let toi = s0 / -rate;
-        if !(toi >= 0.0) {
+        if !(toi >= 0.0 && toi.is_finite()) {
             return None;
         }
         Some(RayHit {
@@ -109,6 +109,9 @@ impl HalfSpace {
 impl Shape for HalfSpace {
     #[inline(always)]
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
         let s0 = self.signed_distance(origin);
         if !(s0 <= 0.0) && max_toi.is_finite() {
             // Decide on the end point actually reached, so that a segment whose rounded end

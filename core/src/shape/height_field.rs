@@ -419,6 +419,9 @@ impl<'a> HeightField<'a> {
 
 impl Shape for HeightField<'_> {
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
         let o = origin - self.origin;
         if self.contains_local(o) {
             return Some(RayHit {

@@ -13,11 +13,37 @@
 //!   outward normal of the nearest boundary;
 //! - otherwise the hit is the smallest `t` where the ray enters the solid, with the outward
 //!   unit normal there;
+//! - **the end-point rule**: for a finite `max_toi`, if the segment's *rounded* end point
+//!   `origin + dir * max_toi` — that `f32` expression, the one a particle's final position
+//!   is computed with — is inside the solid, there is a hit with `t <= max_toi` even when the
+//!   exact segment stops short of the surface: the entry if one is found, else `t = max_toi`
+//!   with the outward normal at the end point (an *end-point hit*). For a two-sided
+//!   [`TriMesh`], which has no inside, "inside" reads "behind a face, as seen from the side
+//!   the exact segment ends on": the short segment from the exact end to the rounded one
+//!   crosses a face, and the normal faces the exact end;
 //! - `None` when the ray does not reach the solid within `max_toi`.
 //!
-//! The exact particle test keeps only hits where the particle moves *into* the surface
-//! (`dir · normal < 0`), so a particle that starts inside a solid is turned outward and is
-//! never trapped; the sampled cone test uses `t = 0` hits to see that a cone's apex is inside.
+//! Far from the origin the end-point rule is what keeps particles out: `p + v dt` rounds by up
+//! to half an ulp per coordinate (0.0039 units at 1e5, 0.031 at 1e6), so a segment that passes
+//! just outside a surface can end just inside it. The rule's cost is in the miss path: one
+//! inside test of the end point (a comparison for a half-space, a distance for a sphere, a
+//! point query down the hierarchy for a mesh).
+//!
+//! Limits, the same for every built-in shape (and the contract of [`Shape`]):
+//! - a NaN or negative `max_toi` is `None`, whatever the origin;
+//! - `max_toi = +∞` is an unbounded ray (no end point, so no end-point rule);
+//! - with `max_toi = 0` the only possible hit is `t = 0`: an origin inside or on the surface;
+//! - a returned `toi` is finite and in `[0, max_toi]` (an entry beyond `f32`, such as a tiny
+//!   direction on an unbounded ray, is `None`), and the normal is a finite unit vector.
+//!
+//! [`Shape::cast_local_sphere`] follows the same rules for the grown solid (the end point
+//! within the radius of the solid is inside).
+//!
+//! The exact particle test ([`crate::scene::resolves`]) keeps the hits where the particle
+//! moves *into* the surface (`dir · normal < 0`), so a particle that starts inside a solid is
+//! turned outward and is never trapped, and every end-point hit (`toi >= max_toi`, with the
+//! sweep's `max_toi = 1`) whatever its normal says; the sampled cone test uses `t = 0` hits to
+//! see that a cone's apex is inside.
 
 mod capsule;
 mod csg;
@@ -92,9 +118,24 @@ impl Plane {
 ///
 /// Implementations must be deterministic functions of their inputs (no hidden state) and must
 /// not panic for any finite or non-finite input.
+///
+/// # Contract of the ray queries
+/// What the pipeline relies on, and every built-in shape provides (`tests/far_surfaces.rs`
+/// checks each):
+/// - **nothing ends inside**: for a finite `max_toi`, if `origin + dir * max_toi` (computed
+///   exactly so, in `f32`) is inside the solid, or behind a face of a shell as seen from the
+///   side the exact segment ends on, the query returns a hit with `toi <= max_toi` — at
+///   `max_toi` with the normal at that point if the exact segment does not reach the
+///   surface. Far from the origin that end point is off the exact one by up to half an ulp
+///   per coordinate; a shape that decides only on the exact segment lets particles end a
+///   rounding inside it (and pass through a two-sided one);
+/// - a NaN or negative `max_toi` gives `None`; `max_toi = 0` can only give the `t = 0` hit of
+///   an origin inside or on the surface; `max_toi = +∞` is an unbounded ray;
+/// - a returned `toi` is finite and in `[0, max_toi]`, the normal a finite unit vector.
 pub trait Shape {
     /// First entry of `origin + t * dir`, `t ∈ [0, max_toi]`, into the solid, in the shape's
-    /// local frame. Cost: O(1) for the built-in shapes.
+    /// local frame, with the end-point rule and limits of the [trait docs](Shape). Cost: O(1)
+    /// for the built-in shapes but meshes and height fields.
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit>;
 
     /// A box containing the solid, in the local frame. May be unbounded.

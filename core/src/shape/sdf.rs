@@ -162,6 +162,32 @@ impl<F: Sdf> SphereTraced<F> {
     /// sharing this code.
     #[inline]
     fn trace(&self, origin: Vec3, dir: Vec3, max_toi: f32, radius: f32) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
+        self.march(origin, dir, max_toi, radius)
+            .or_else(|| self.end_inside(origin, dir, max_toi, radius))
+    }
+
+    /// The end-point rule: a segment whose rounded end point `origin + dir * max_toi` (as a
+    /// particle computes it) is inside (distance `<= radius`) hits at `max_toi`, with the
+    /// gradient there as the normal, although the march found no entry (it stopped short,
+    /// or ran out of steps). One distance evaluation for a segment that misses.
+    fn end_inside(&self, origin: Vec3, dir: Vec3, max_toi: f32, radius: f32) -> Option<RayHit> {
+        if !(max_toi > 0.0) || !max_toi.is_finite() {
+            return None;
+        }
+        let end = origin + dir * max_toi;
+        if !end.is_finite() || !(self.sdf.distance(end) - radius <= 0.0) {
+            return None;
+        }
+        let n = self.gradient(end, -dir.normalize_or(Vec3::Y));
+        checked_hit(max_toi, n, -dir, max_toi)
+    }
+
+    /// The sphere-tracing march itself (see [`SphereTraced`]).
+    #[inline]
+    fn march(&self, origin: Vec3, dir: Vec3, max_toi: f32, radius: f32) -> Option<RayHit> {
         let d0 = self.sdf.distance(origin) - radius;
         if d0.is_nan() {
             return None;

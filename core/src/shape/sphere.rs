@@ -92,8 +92,8 @@ impl Sphere {
             _ if ends_inside => max_toi,
             _ => return None,
         };
-        if !(toi >= 0.0) {
-            return None;
+        if !(toi >= 0.0 && toi.is_finite()) {
+            return None; // a root beyond f32 (a tiny direction on an unbounded ray)
         }
         let normal = (w + dir * toi)
             .try_normalize()
@@ -105,6 +105,9 @@ impl Sphere {
 impl Shape for Sphere {
     #[inline(always)]
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
         let w = origin - self.center;
         let r2 = self.radius * self.radius;
         let c = w.length_squared() - r2;

@@ -17,8 +17,12 @@ pub struct Transformed<S> {
     rotation: Quat,
     inverse: Quat,
     translation: Vec3,
-    /// World box of the placed shape, kept for cheap rejections.
+    /// World box of the placed shape.
     bounds: Aabb,
+    /// `bounds` grown by a few ulps, for the cheap rejections: `bounds` is rounded to the
+    /// nearest float and may leave a rounding of the shape outside, which far from the origin
+    /// is as much as a particle's end point moves by rounding.
+    reject: Aabb,
 }
 
 /// An oriented box: a [`Cuboid`] centred at the origin, rotated and moved.
@@ -48,8 +52,14 @@ impl<S: Shape> Transformed<S> {
             inverse: rotation.conjugate(),
             translation,
             bounds: Aabb::EVERYTHING,
+            reject: Aabb::EVERYTHING,
         };
         t.bounds = t.world_aabb();
+        t.reject = if t.bounds.is_finite() {
+            pad_box(t.bounds.min, t.bounds.max)
+        } else {
+            t.bounds
+        };
         Ok(t)
     }
 
@@ -79,6 +89,38 @@ impl<S: Shape> Transformed<S> {
     #[must_use]
     pub fn to_local(&self, p: Vec3) -> Vec3 {
         self.inverse * (p - self.translation)
+    }
+
+    /// The end-point rule in the world (see the [ray semantics](super#ray-semantics-solid-shapes)),
+    /// once the inner shape found no hit for the local segment `o + t d`: the particle ends at
+    /// the *world* end point `origin + dir * max_toi`, whose rounding (half an ulp of the
+    /// world coordinates) the local segment, in small local coordinates, does not share. So
+    /// the world end point is brought into the frame and the inner shape tests the short
+    /// segment from the local end point to it (a crossing, or its own end-point rule); any
+    /// hit there is a hit at `max_toi`. Costs one short inner cast, only for segments that
+    /// reach the padded bounds and miss.
+    fn end_hit(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        o: Vec3,
+        d: Vec3,
+        radius: f32,
+    ) -> Option<RayHit> {
+        if !max_toi.is_finite() {
+            return None;
+        }
+        let from = o + d * max_toi;
+        let gap = self.to_local(origin + dir * max_toi) - from;
+        if gap == Vec3::ZERO || !gap.is_finite() {
+            return None;
+        }
+        let h = self.shape.cast_local_sphere(from, gap, 1.0, radius)?;
+        Some(RayHit {
+            toi: max_toi,
+            normal: h.normal,
+        })
     }
 
     /// The world box that contains the shape's (rotated) local box.
@@ -117,15 +159,21 @@ impl Obb {
 impl<S: Shape> Shape for Transformed<S> {
     #[inline]
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
-        if max_toi.is_finite() && segment_misses_box(origin, dir * max_toi, &self.bounds) {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
+        if max_toi.is_finite() && segment_misses_box(origin, dir * max_toi, &self.reject) {
             return None;
         }
         let o = self.to_local(origin);
         let d = self.inverse * dir;
-        self.shape.cast_local_ray(o, d, max_toi).map(|h| RayHit {
-            toi: h.toi,
-            normal: self.rotation * h.normal,
-        })
+        self.shape
+            .cast_local_ray(o, d, max_toi)
+            .or_else(|| self.end_hit(origin, dir, max_toi, o, d, 0.0))
+            .map(|h| RayHit {
+                toi: h.toi,
+                normal: self.rotation * h.normal,
+            })
     }
 
     /// The centre and direction brought into the shape's frame, where the inner shape's sphere
@@ -141,7 +189,7 @@ impl<S: Shape> Shape for Transformed<S> {
         radius: f32,
     ) -> Option<RayHit> {
         let r = cast_radius(radius);
-        if r == 0.0 {
+        if r == 0.0 || !(max_toi >= 0.0) {
             return self.cast_local_ray(origin, dir, max_toi);
         }
         if max_toi.is_finite() && self.bounds.is_finite() {
@@ -155,6 +203,7 @@ impl<S: Shape> Shape for Transformed<S> {
         let d = self.inverse * dir;
         self.shape
             .cast_local_sphere(o, d, max_toi, r)
+            .or_else(|| self.end_hit(origin, dir, max_toi, o, d, r))
             .map(|h| RayHit {
                 toi: h.toi,
                 normal: self.rotation * h.normal,

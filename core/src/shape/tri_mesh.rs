@@ -7,7 +7,7 @@ use super::{RayHit, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use crate::ShapeError;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
 /// Marks a leaf in [`BvhNode::right`].
 const LEAF: u32 = u32::MAX;
@@ -350,6 +350,57 @@ impl<'a> TriMesh<'a> {
         }
     }
 
+    /// The end-point rule (see the [ray semantics](super#ray-semantics-solid-shapes)), once the
+    /// segment `origin + t dir`, `t ∈ [0, max_toi]`, crossed no face: the particle ends at the
+    /// rounded point `end = origin + dir * max_toi`, which far from the origin can lie just
+    /// behind a face the exact segment stops short of (a two-sided shell has no inside to
+    /// bring it back; a solid's inside test would). So the short segment from the exact end
+    /// (in `f64`, where `origin + dir * max_toi` is exact to 2⁻⁵³) to `end` is tested against
+    /// the faces whose padded leaf box holds `end`; the first it crosses (by a point query
+    /// down the hierarchy, left child first) gives a hit at `max_toi` with the face normal
+    /// turned towards the exact end, the side the particle should stay on (outward for a
+    /// solid). "Behind" is thus decided from the side the segment's exact end is on, not its
+    /// start, which for a segment passing over a ridge may be behind the other face's plane.
+    /// Cost: nothing when the two ends agree bit for bit, else a point query (O(log n), box
+    /// tests only except at the leaves holding `end`).
+    fn end_hit(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        if !max_toi.is_finite() {
+            return None;
+        }
+        let end = origin + dir * max_toi;
+        let exact = origin.as_dvec3() + dir.as_dvec3() * f64::from(max_toi);
+        let to = end.as_dvec3();
+        if exact == to || !end.is_finite() || !exact.is_finite() {
+            return None;
+        }
+        let root = self.node(0);
+        if !root.aabb().contains(end) {
+            return None;
+        }
+        let mut stack = [0u32; STACK];
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let n = self.node(stack[sp]);
+            if n.is_leaf() {
+                if let Some(front) = segment_crosses(exact, to, self.triangle(n.left)) {
+                    let normal = self.face_normal(n.left);
+                    let normal = if front { normal } else { -normal };
+                    return checked_hit(max_toi, normal, -dir, max_toi);
+                }
+                continue;
+            }
+            // The left child on top, so that it is visited first.
+            for child in [n.right, n.left] {
+                if sp < STACK && self.node(child).aabb().contains(end) {
+                    stack[sp] = child;
+                    sp += 1;
+                }
+            }
+        }
+        None
+    }
+
     /// Unit normal of triangle `tri` by its winding (zero if degenerate).
     #[inline]
     fn face_normal(&self, tri: u32) -> Vec3 {
@@ -579,6 +630,28 @@ fn build(
     me as u32
 }
 
+/// Whether the segment `from → to` (`f64`) crosses triangle `tri` — from one side of its
+/// plane to the other side or onto the plane, through the closed triangle — and if so,
+/// whether `from` is on the side its winding normal points to. The plane test and the three
+/// edge functions (`w · (p × q)` for the vertices relative to `from`, `w = to - from`) are in
+/// `f64`: the inputs are `f32`, so their differences and products are exact or nearly so, and
+/// the edge function of an edge shared by two triangles is exactly the negation of the
+/// other's, so a point on the edge is counted for both rather than for neither.
+fn segment_crosses(from: DVec3, to: DVec3, tri: [Vec3; 3]) -> Option<bool> {
+    let [a, b, c] = tri.map(|v| v.as_dvec3());
+    let n = (b - a).cross(c - a);
+    let (s_from, s_to) = (n.dot(from - a), n.dot(to - a));
+    let crosses = (s_from > 0.0 && s_to <= 0.0) || (s_from < 0.0 && s_to >= 0.0);
+    if !crosses {
+        return None;
+    }
+    let w = to - from;
+    let (pa, pb, pc) = (a - from, b - from, c - from);
+    let e = [w.dot(pb.cross(pc)), w.dot(pc.cross(pa)), w.dot(pa.cross(pb))];
+    let inside = e.iter().all(|&x| x >= 0.0) || e.iter().all(|&x| x <= 0.0);
+    inside.then_some(s_from > 0.0)
+}
+
 /// Squared distance from `p` to a node's box.
 #[inline]
 fn box_distance_sq(n: &BvhNode, p: Vec3) -> f32 {
@@ -629,8 +702,8 @@ fn closest_on_triangle(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
 
 impl Shape for TriMesh<'_> {
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
-        if !origin.is_finite() {
-            return None;
+        if !origin.is_finite() || !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
         }
         if self.mode == MeshMode::Solid && self.contains(origin) {
             let n = self.inside_normal(origin, -dir.normalize_or(Vec3::Y));
@@ -640,14 +713,15 @@ impl Shape for TriMesh<'_> {
             });
         }
         let (u, m) = unit_scale(dir)?;
-        if !(max_toi >= 0.0) {
-            return None;
-        }
         let r = Ray::new(origin, u);
-        let (t, tri) = self.nearest(&r, max_toi * m)?;
-        let n = self.face_normal(tri);
-        let n = if n.dot(u) > 0.0 { -n } else { n };
-        checked_hit((t / m).min(max_toi), n, -dir, max_toi)
+        if let Some((t, tri)) = self.nearest(&r, max_toi * m) {
+            let n = self.face_normal(tri);
+            let n = if n.dot(u) > 0.0 { -n } else { n };
+            if let Some(hit) = checked_hit((t / m).min(max_toi), n, -dir, max_toi) {
+                return Some(hit);
+            }
+        }
+        self.end_hit(origin, dir, max_toi)
     }
 
     #[inline]
