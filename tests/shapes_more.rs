@@ -1666,6 +1666,17 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
                 let ok = thin
                     && (s.inside(o + d * mid)
                         || (0..=8).any(|k| s.inside(p + d * (step * k as f32 / 8.0))));
+                // An end-point hit (the rounded end point inside by the shape's own spans)
+                // where membership, a rounding away, says outside.
+                let end = o + d * max;
+                let eps = 1e-5 * size.max(1.0);
+                let end_point = h.toi == max
+                    && (0..3).any(|k| {
+                        let mut e = Vec3::ZERO;
+                        e[k] = eps;
+                        s.inside(end + e) || s.inside(end - e)
+                    });
+                let ok = ok || end_point;
                 if ok {
                     excused += 1;
                 }

@@ -339,8 +339,13 @@ fn first_entry<S: RaySpans + ?Sized>(
 
 /// The end-point rule: when the segment's rounded end point `origin + dir * max_toi` (as a
 /// particle computes it) lies in the solid although no entry was found (its spans, from the
-/// operands' own roots, say the segment stops short), a hit at `max_toi` with the normal of
-/// the nearest boundary there. One more span query, at that point, for segments that miss.
+/// operands' own roots, say the segment stops short), a hit at `max_toi`. Its normal is that
+/// of the surface the segment crossed to get there, found by the span query back along the
+/// segment from the end point (the nearest boundary of the operand holding the end point may
+/// belong to another surface than the one it lies just behind: a box's face inside a
+/// subtracted sphere), else back along the motion: the first of these that the step's
+/// push-out ([`crate::response::skin`]) takes out of the solid. One span query, back from the
+/// end point, for segments that miss; two more when it is inside.
 fn end_inside<S: RaySpans + ?Sized>(
     s: &S,
     origin: Vec3,
@@ -354,9 +359,26 @@ fn end_inside<S: RaySpans + ?Sized>(
     if !end.is_finite() {
         return None;
     }
-    let l = s.ray_spans(end, dir, 0.0, 0.0);
-    let f = l.first().filter(|f| f.enter == 0.0)?;
-    super::geom::checked_hit(max_toi, f.enter_normal, -dir, max_toi)
+    // Inside at the end point: the spans back along the segment start there. (A point query,
+    // `t_min = t_max`, keeps zero-length spans and would call a point of a difference's hole
+    // inside.)
+    let inside_at = |x: Vec3| {
+        let back = s.ray_spans(x, -dir, 0.0, max_toi);
+        back.first()
+            .filter(|b| b.enter == 0.0 && b.exit > 0.0)
+            .map(|b| (b.exit < back.complete_until()).then_some(b.exit_normal))
+    };
+    let crossed = inside_at(end)?;
+    // The first candidate that a push-out by the step's skin takes out of the solid.
+    let push = crate::response::skin(end);
+    let back = dir.try_normalize().map(|u| -u);
+    let normal = [crossed, back]
+        .into_iter()
+        .flatten()
+        .find(|n| n.is_finite() && inside_at(end + *n * push).is_none())
+        .or(crossed)
+        .or(back)?;
+    super::geom::checked_hit(max_toi, normal, -dir, max_toi)
 }
 
 /// The earlier of two shapes' sphere casts (`a` on a tie). Regularisation does not apply: a

@@ -165,14 +165,30 @@ impl<F: Sdf> SphereTraced<F> {
         if !(max_toi >= 0.0) {
             return None; // a NaN or negative limit: no hit (the ray semantics)
         }
-        self.march(origin, dir, max_toi, radius)
-            .or_else(|| self.end_inside(origin, dir, max_toi, radius))
+        match self.march(origin, dir, max_toi, radius) {
+            // An origin outside but within the tolerance band, moving out of it: the segment
+            // may still end inside further on (a saddle, a concave part).
+            Some(h) if h.toi == 0.0 && !(h.normal.dot(dir) < 0.0) => {
+                let d0 = self.sdf.distance(origin) - radius;
+                if d0 > 0.0 {
+                    self.end_inside(origin, dir, max_toi, radius).or(Some(h))
+                } else {
+                    Some(h)
+                }
+            }
+            Some(h) => Some(h),
+            None => self.end_inside(origin, dir, max_toi, radius),
+        }
     }
 
-    /// The end-point rule: a segment whose rounded end point `origin + dir * max_toi` (as a
-    /// particle computes it) is inside (distance `<= radius`) hits at `max_toi`, with the
-    /// gradient there as the normal, although the march found no entry (it stopped short,
-    /// or ran out of steps). One distance evaluation for a segment that misses.
+    /// The end-point rule, and the march's misses: a segment from an outside origin whose
+    /// rounded end point `origin + dir * max_toi` (as a particle computes it) is inside
+    /// (distance `<= radius`) although the march found no entry (it stopped short, ran out
+    /// of steps, or stopped at an origin within the tolerance) enters somewhere: the entry is
+    /// found by bisection on the sign of the distance (at most 64 evaluations), with the
+    /// gradient there as the normal; when that normal does not face the motion (a graze), or
+    /// the bisection does not close in, the hit is at `max_toi` (an end-point hit, with the
+    /// gradient at the end point). One distance evaluation for a segment that misses.
     fn end_inside(&self, origin: Vec3, dir: Vec3, max_toi: f32, radius: f32) -> Option<RayHit> {
         if !(max_toi > 0.0) || !max_toi.is_finite() {
             return None;
@@ -181,7 +197,28 @@ impl<F: Sdf> SphereTraced<F> {
         if !end.is_finite() || !(self.sdf.distance(end) - radius <= 0.0) {
             return None;
         }
-        let n = self.gradient(end, -dir.normalize_or(Vec3::Y));
+        let fallback = -dir.normalize_or(Vec3::Y);
+        if self.sdf.distance(origin) - radius > 0.0 {
+            let (mut lo, mut hi) = (0.0_f32, max_toi);
+            for _ in 0..64 {
+                let mid = lo + (hi - lo) * 0.5;
+                if !(mid > lo && mid < hi) {
+                    break;
+                }
+                if self.sdf.distance(origin + dir * mid) - radius <= 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            if hi < max_toi {
+                let n = self.gradient(origin + dir * hi, fallback);
+                if n.dot(dir) < 0.0 {
+                    return checked_hit(hi, n, -dir, max_toi);
+                }
+            }
+        }
+        let n = self.gradient(end, fallback);
         checked_hit(max_toi, n, -dir, max_toi)
     }
 

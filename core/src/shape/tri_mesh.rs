@@ -17,6 +17,9 @@ const LEAF: u32 = u32::MAX;
 /// one, so this never fills.
 const STACK: usize = 64;
 
+/// Leaves holding a segment's end point that a ray query keeps for the end-point rule.
+const CANDIDATES: usize = 8;
+
 /// One node of a [`TriMesh`]'s bounding-volume hierarchy. Callers only allocate them
 /// ([`BvhNode::EMPTY`], [`TriMesh::nodes_needed`]); [`TriMesh::new`] fills them in.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,7 +65,9 @@ impl Default for BvhNode {
 pub enum MeshMode {
     /// A thin shell: every face can be hit from either side, and the reported normal is the
     /// face normal turned against the ray. There is no inside: `toi = 0` only when the origin
-    /// lies exactly on a face. Works for open meshes (terrain, walls, cloth).
+    /// lies exactly on a face; a segment whose rounded end point lies just behind a face (as
+    /// seen from where its exact end is) hits at `max_toi` (the end-point rule), so nothing
+    /// slips through a shell by rounding. Works for open meshes (terrain, walls, cloth).
     TwoSided,
     /// A solid bounded by the mesh. **Precondition:** the mesh is closed (watertight: every
     /// edge shared by exactly two triangles, shared vertices referenced by the same index,
@@ -361,9 +366,18 @@ impl<'a> TriMesh<'a> {
     /// turned towards the exact end, the side the particle should stay on (outward for a
     /// solid). "Behind" is thus decided from the side the segment's exact end is on, not its
     /// start, which for a segment passing over a ridge may be behind the other face's plane.
-    /// Cost: nothing when the two ends agree bit for bit, else a point query (O(log n), box
-    /// tests only except at the leaves holding `end`).
-    fn end_hit(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+    /// Cost: nothing when the two ends agree bit for bit; else the test of the leaves the ray
+    /// query visited whose box holds `end` (`listed`, usually one or two), or, when the ray
+    /// query may not have visited them all (`None`: too many, or a segment so long that its
+    /// scaled direction strays from `end` by more than a leaf box's padding), a point query
+    /// (O(log n), box tests only except at the leaves holding `end`).
+    fn end_hit(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        listed: Option<&[u32]>,
+    ) -> Option<RayHit> {
         if !max_toi.is_finite() {
             return None;
         }
@@ -372,6 +386,20 @@ impl<'a> TriMesh<'a> {
         let to = end.as_dvec3();
         if exact == to || !end.is_finite() || !exact.is_finite() {
             return None;
+        }
+        let face_hit = |tri: u32| {
+            let front = segment_crosses(exact, to, self.triangle(tri))?;
+            let normal = self.face_normal(tri);
+            let normal = if front { normal } else { -normal };
+            checked_hit(max_toi, normal, -dir, max_toi)
+        };
+        // The ray query's leaves suffice when its line passes within a leaf pad (4e-7 of the
+        // coordinates) of `end`: the scaled direction is off by 2^-24 relative, over the
+        // segment's length.
+        let reach = (dir * max_toi).abs().max_element();
+        let pad = end.abs().max_element() * 4.0e-7;
+        if let Some(listed) = listed.filter(|_| reach * 1.2e-7 < pad * 0.25) {
+            return listed.iter().find_map(|&tri| face_hit(tri));
         }
         let root = self.node(0);
         if !root.aabb().contains(end) {
@@ -383,10 +411,8 @@ impl<'a> TriMesh<'a> {
             sp -= 1;
             let n = self.node(stack[sp]);
             if n.is_leaf() {
-                if let Some(front) = segment_crosses(exact, to, self.triangle(n.left)) {
-                    let normal = self.face_normal(n.left);
-                    let normal = if front { normal } else { -normal };
-                    return checked_hit(max_toi, normal, -dir, max_toi);
+                if let Some(hit) = face_hit(n.left) {
+                    return Some(hit);
                 }
                 continue;
             }
@@ -408,8 +434,17 @@ impl<'a> TriMesh<'a> {
         (b - a).cross(c - a).normalize_or_zero()
     }
 
-    /// The nearest crossing with `t ∈ [0, t_max]` (units of `r.u`), and its triangle.
-    fn nearest(&self, r: &Ray, t_max: f32) -> Option<(f32, u32)> {
+    /// The nearest crossing with `t ∈ [0, t_max]` (units of `r.u`), and its triangle; and,
+    /// for the end-point rule, the first [`CANDIDATES`] visited leaves whose box holds `end`
+    /// (their number, which is above `CANDIDATES` when some were left out).
+    fn nearest(
+        &self,
+        r: &Ray,
+        t_max: f32,
+        end: Vec3,
+        near_end: &mut [u32; CANDIDATES],
+    ) -> (Option<(f32, u32)>, usize) {
+        let mut found = 0usize;
         let mut best: Option<(f32, u32)> = None;
         let mut limit = t_max;
         let mut stack = [(0u32, 0.0f32); STACK];
@@ -432,6 +467,12 @@ impl<'a> TriMesh<'a> {
                         best = Some((t, n.left));
                         limit = t;
                     }
+                }
+                if best.is_none() && n.aabb().contains(end) {
+                    if let Some(slot) = near_end.get_mut(found) {
+                        *slot = n.left;
+                    }
+                    found += 1;
                 }
                 continue;
             }
@@ -457,7 +498,7 @@ impl<'a> TriMesh<'a> {
                 }
             }
         }
-        best
+        (best, found)
     }
 
     /// Crossings of the ray with `t > 0`, and whether one is at `t = 0` (on the surface).
@@ -647,7 +688,11 @@ fn segment_crosses(from: DVec3, to: DVec3, tri: [Vec3; 3]) -> Option<bool> {
     }
     let w = to - from;
     let (pa, pb, pc) = (a - from, b - from, c - from);
-    let e = [w.dot(pb.cross(pc)), w.dot(pc.cross(pa)), w.dot(pa.cross(pb))];
+    let e = [
+        w.dot(pb.cross(pc)),
+        w.dot(pc.cross(pa)),
+        w.dot(pa.cross(pb)),
+    ];
     let inside = e.iter().all(|&x| x >= 0.0) || e.iter().all(|&x| x <= 0.0);
     inside.then_some(s_from > 0.0)
 }
@@ -714,14 +759,18 @@ impl Shape for TriMesh<'_> {
         }
         let (u, m) = unit_scale(dir)?;
         let r = Ray::new(origin, u);
-        if let Some((t, tri)) = self.nearest(&r, max_toi * m) {
+        let end = origin + dir * max_toi;
+        let mut near_end = [0u32; CANDIDATES];
+        let (best, found) = self.nearest(&r, max_toi * m, end, &mut near_end);
+        if let Some((t, tri)) = best {
             let n = self.face_normal(tri);
             let n = if n.dot(u) > 0.0 { -n } else { n };
             if let Some(hit) = checked_hit((t / m).min(max_toi), n, -dir, max_toi) {
                 return Some(hit);
             }
         }
-        self.end_hit(origin, dir, max_toi)
+        let listed = near_end.get(..found);
+        self.end_hit(origin, dir, max_toi, listed)
     }
 
     #[inline]
