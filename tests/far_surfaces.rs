@@ -1,4 +1,6 @@
 //! Far from the origin, nothing ends behind a surface (issue 16, parts 1 and 3).
+#![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-aware comparisons: a NaN takes the safe branch
+#![allow(clippy::too_many_arguments)]
 
 use glam::{DQuat, DVec2, DVec3, EulerRot, Quat, Vec2, Vec3};
 use pentagrid::shape::{
