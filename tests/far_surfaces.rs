@@ -1,4 +1,18 @@
-//! Far from the origin, nothing ends behind a surface (issue 16, parts 1 and 3).
+//! Far from the origin, nothing ends behind a surface, and the ray queries' limits.
+//!
+//! - The two repros of the end-point bugs, with their exact bits: a two-sided quad on
+//!   `y = x - 1e5` that a rounded end point slipped behind, and a sphere whose end-point hit
+//!   a grazing segment's normal used to throw away.
+//! - One test per shape kind at offsets 1e3, 1e4, 1e5 and 1e6 (`far_*`): 3,000 particles,
+//!   aimed or grazing, whose exact segments end within a few ulps of the surface (from 3
+//!   ulps in front to 1 behind), 4 steps through `reference::step` and a conservative
+//!   `Pipeline` (which must agree bit for bit). No particle may end inside, or behind a
+//!   two-sided shell, by more than 4 ulps of its largest coordinate (the tilted half-space:
+//!   the larger of that and the rounding bound of `n · x - offset`; the traced torus: plus
+//!   twice the tracer's tolerance), and no free flight may cross the surface. Run with
+//!   `--nocapture --test-threads 1` for the table (shape × offset × radius: particle-steps,
+//!   hits, the deepest end inside, over tolerance, pass-throughs).
+//! - `ray_query_limits_for_every_shape`: NaN, negative, zero and unbounded `max_toi`.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-aware comparisons: a NaN takes the safe branch
 #![allow(clippy::too_many_arguments)]
 
@@ -909,4 +923,172 @@ fn debug_difference() {
         (e.as_dvec3() - s.center().as_dvec3()).length() - 1.3
     );
     eprintln!("bounds {:?} e {:?}", b.local_aabb(), e);
+}
+
+// ---------------------------------------------------------------------------------------
+// The ray-query limits, for every built-in shape
+
+/// One documented behaviour for the edge cases of `max_toi`, for every built-in shape and for
+/// the sphere cast of those that grow: a NaN or negative `max_toi` is `None` (from inside
+/// too, and for a segment that points away so that `origin + dir * max_toi` would be inside);
+/// `max_toi = 0` hits (at 0) only from inside; an unbounded ray with a tiny direction gives
+/// no infinite toi; every toi is finite and in `[0, max_toi]`, every normal a unit vector.
+#[test]
+fn ray_query_limits_for_every_shape() {
+    let heights = [0.0f32; 4];
+    let (qv, qt) = (
+        [
+            Vec3::new(-2.0, 0.0, -2.0),
+            Vec3::new(-2.0, 0.0, 2.0),
+            Vec3::new(2.0, 0.0, -2.0),
+            Vec3::new(2.0, 0.0, 2.0),
+        ],
+        [[0u32, 1, 2], [2, 1, 3]],
+    );
+    let quad = leak_mesh(qv.to_vec(), qt.to_vec(), MeshMode::TwoSided);
+    let mut ov = Vec::new();
+    for axis in [Vec3::X, Vec3::Y, Vec3::Z] {
+        ov.push(axis * 1.5);
+        ov.push(-axis * 1.5);
+    }
+    let mut ot = Vec::new();
+    for (x, y, z) in [(0u32, 2u32, 4u32), (0, 2, 5), (0, 3, 4), (0, 3, 5)] {
+        ot.push([x, y, z]);
+        ot.push([x + 1, y, z]);
+    }
+    let octahedron = leak_mesh(ov, ot, MeshMode::Solid);
+    let sphere = Sphere::new(Vec3::ZERO, 1.0).unwrap();
+    let cube = Cuboid::new(Vec3::ZERO, Vec3::ONE).unwrap();
+    let rot = Quat::from_euler(EulerRot::XYZ, 0.3, 0.5, 0.1);
+    let shapes: Vec<(&str, Box<dyn Shape>, bool)> = vec![
+        (
+            "half-space",
+            Box::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap()),
+            true,
+        ),
+        ("sphere", Box::new(sphere), true),
+        ("cuboid", Box::new(cube), true),
+        (
+            "oriented box",
+            Box::new(Obb::oriented(Vec3::ZERO, Vec3::ONE, rot).unwrap()),
+            true,
+        ),
+        (
+            "capsule",
+            Box::new(Capsule::new(Vec3::NEG_Y * 0.5, Vec3::Y * 0.5, 0.6).unwrap()),
+            true,
+        ),
+        (
+            "cylinder",
+            Box::new(Cylinder::new(Vec3::NEG_Y * 0.5, Vec3::Y * 0.5, 0.8).unwrap()),
+            true,
+        ),
+        (
+            "transformed cylinder",
+            Box::new(
+                pentagrid::shape::Transformed::new(
+                    Cylinder::new(Vec3::NEG_Y * 0.5, Vec3::Y * 0.5, 0.8).unwrap(),
+                    rot,
+                    Vec3::ZERO,
+                )
+                .unwrap(),
+            ),
+            true,
+        ),
+        (
+            "height field",
+            Box::new(
+                HeightField::new(
+                    &heights,
+                    2,
+                    2,
+                    Vec3::new(-2.0, 0.0, -2.0),
+                    Vec2::splat(4.0),
+                    1.0,
+                )
+                .unwrap(),
+            ),
+            true,
+        ),
+        ("two-sided mesh", Box::new(quad), false),
+        ("solid mesh", Box::new(octahedron), true),
+        ("union", Box::new(Union::new(sphere, cube)), true),
+        (
+            "intersection",
+            Box::new(Intersection::new(sphere, cube)),
+            true,
+        ),
+        (
+            "difference",
+            Box::new(Difference::new(
+                cube,
+                Sphere::new(Vec3::new(0.0, -5.0, 0.0), 1.0).unwrap(),
+            )),
+            true,
+        ),
+        (
+            "sphere-traced",
+            Box::new(
+                SphereTraced::new(
+                    Torus {
+                        centre: Vec3::new(-2.0, 0.0, 0.0),
+                        major: 2.0,
+                        minor: 0.7,
+                    },
+                    1.0e-4,
+                )
+                .unwrap(),
+            ),
+            true,
+        ),
+    ];
+    let inside = Vec3::new(0.0, -0.3, 0.0);
+    let outside = Vec3::new(0.0, 3.0, 0.0);
+    let toward = inside - outside;
+    let mut checked = 0;
+    eprintln!("| shape | radius | NaN | negative | negative, end inside | 0 outside | 0 inside | tiny dir, unbounded | unbounded |");
+    eprintln!("|---|---|---|---|---|---|---|---|---|");
+    for (name, shape, solid) in &shapes {
+        let radii: &[f32] = if shape.supports_radius() {
+            &[0.0, 0.1]
+        } else {
+            &[0.0]
+        };
+        for &r in radii {
+            let mut cast = |o: Vec3, d: Vec3, m: f32| {
+                let h = shape.cast_local_sphere(o, d, m, r);
+                if let Some(h) = h {
+                    assert!(
+                        h.toi.is_finite() && h.toi >= 0.0 && h.toi <= m,
+                        "{name} r {r}: toi {} for max_toi {m}",
+                        h.toi
+                    );
+                    assert!(
+                        h.normal.is_finite() && (h.normal.length() - 1.0).abs() < 1e-4,
+                        "{name} r {r}: normal {:?}",
+                        h.normal
+                    );
+                }
+                checked += 1;
+                h
+            };
+            let row = [
+                cast(outside, toward, f32::NAN).is_none()
+                    && cast(inside, toward, f32::NAN).is_none(),
+                cast(outside, toward, -1.0).is_none() && cast(inside, toward, -1.0).is_none(),
+                // Pointing away: `origin + dir * -1` would be inside.
+                cast(outside, -toward, -1.0).is_none(),
+                cast(outside, toward, 0.0).is_none(),
+                cast(inside, toward, 0.0).map(|h| h.toi) == solid.then_some(0.0),
+                cast(outside, toward * 1.0e-30, f32::INFINITY).is_none_or(|h| h.toi.is_finite()),
+                cast(outside, toward, f32::INFINITY).is_some(),
+            ];
+            eprintln!(
+                "| {name} | {r} | {} |",
+                row.map(|ok| if ok { "ok" } else { "FAILED" }).join(" | ")
+            );
+            assert!(row.iter().all(|&ok| ok), "{name} r {r}: {row:?}");
+        }
+    }
+    assert!(checked > 0);
 }
