@@ -309,7 +309,8 @@ fn combine(a: &SpanList, b: &SpanList, op: Op, t_min: f32, t_max: f32) -> SpanLi
     out
 }
 
-/// First entry of a CSG solid from its spans, resuming past truncated lists.
+/// First entry of a CSG solid from its spans, resuming past truncated lists; then, for a
+/// segment, the end-point rule ([`end_inside`]).
 fn first_entry<S: RaySpans + ?Sized>(
     s: &S,
     origin: Vec3,
@@ -317,28 +318,67 @@ fn first_entry<S: RaySpans + ?Sized>(
     max_toi: f32,
 ) -> Option<RayHit> {
     if !(max_toi >= 0.0) {
-        // Only an inside origin can hit.
-        let l = s.ray_spans(origin, dir, 0.0, 0.0);
-        return l
-            .first()
-            .filter(|f| f.enter == 0.0)
-            .and_then(|f| hit(f, dir, 0.0));
+        return None; // a NaN or negative limit: no hit (the ray semantics)
     }
     let mut t_min = 0.0_f32;
     for _ in 0..MAX_RESUMES {
         let l = s.ray_spans(origin, dir, t_min, max_toi);
         if let Some(f) = l.first() {
             if f.enter < l.complete_until() || l.complete_until() >= max_toi {
-                return hit(f, dir, max_toi);
+                return hit(f, dir, max_toi).or_else(|| end_inside(s, origin, dir, max_toi));
             }
         }
         let c = l.complete_until();
         if !(c < max_toi) || !(c > t_min) {
-            return None;
+            break;
         }
         t_min = c;
     }
-    None
+    end_inside(s, origin, dir, max_toi)
+}
+
+/// The end-point rule: when the segment's rounded end point `origin + dir * max_toi` (as a
+/// particle computes it) lies in the solid although no entry was found (its spans, from the
+/// operands' own roots, say the segment stops short), a hit at `max_toi`. Its normal is that
+/// of the surface the segment crossed to get there, found by the span query back along the
+/// segment from the end point (the nearest boundary of the operand holding the end point may
+/// belong to another surface than the one it lies just behind: a box's face inside a
+/// subtracted sphere), else back along the motion: the first of these that the step's
+/// push-out ([`crate::response::skin`]) takes out of the solid. One span query, back from the
+/// end point, for segments that miss; two more when it is inside.
+fn end_inside<S: RaySpans + ?Sized>(
+    s: &S,
+    origin: Vec3,
+    dir: Vec3,
+    max_toi: f32,
+) -> Option<RayHit> {
+    if !(max_toi > 0.0) || !max_toi.is_finite() {
+        return None;
+    }
+    let end = origin + dir * max_toi;
+    if !end.is_finite() {
+        return None;
+    }
+    // Inside at the end point: the spans back along the segment start there. (A point query,
+    // `t_min = t_max`, keeps zero-length spans and would call a point of a difference's hole
+    // inside.)
+    let inside_at = |x: Vec3| {
+        let back = s.ray_spans(x, -dir, 0.0, max_toi);
+        back.first()
+            .filter(|b| b.enter == 0.0 && b.exit > 0.0)
+            .map(|b| (b.exit < back.complete_until()).then_some(b.exit_normal))
+    };
+    let crossed = inside_at(end)?;
+    // The first candidate that a push-out by the step's skin takes out of the solid.
+    let push = crate::response::skin(end);
+    let back = dir.try_normalize().map(|u| -u);
+    let normal = [crossed, back]
+        .into_iter()
+        .flatten()
+        .find(|n| n.is_finite() && inside_at(end + *n * push).is_none())
+        .or(crossed)
+        .or(back)?;
+    super::geom::checked_hit(max_toi, normal, -dir, max_toi)
 }
 
 /// The earlier of two shapes' sphere casts (`a` on a tie). Regularisation does not apply: a
