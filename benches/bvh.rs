@@ -17,7 +17,7 @@ use parry3d::shape::{Ball, Cuboid, HalfSpace, Shape as _, TriMesh};
 use pentagrid::response::skin;
 use pentagrid::shape::Shape as _;
 use pentagrid::{Particles, Response};
-use pentagrid_std::game::{GameScene, Rock};
+use pentagrid_scenarios::game::{GameScene, Rock};
 use std::cell::Cell;
 
 fn pv(v: Vec3) -> PVec {

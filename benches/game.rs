@@ -3,7 +3,7 @@
 //! `game_scenes.rs`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use pentagrid_std::game;
+use pentagrid_scenarios::game;
 use std::time::Duration;
 
 #[path = "bvh.rs"]

@@ -12,7 +12,7 @@ use crate::timed_step::bench_step;
 use criterion::{Criterion, Throughput};
 use pentagrid::{integrate, reference, Conversion, Pipeline, Settings};
 use pentagrid_benches::{sampled, State, MAX_BOUNCES};
-use pentagrid_std::game::{self, GameScene, GameState, Rock, Tables};
+use pentagrid_scenarios::game::{self, GameScene, GameState, Rock, Tables};
 use std::hint::black_box;
 
 /// Bench group `name` over the game scene and the particles `make` returns, the pipelines

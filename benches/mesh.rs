@@ -14,7 +14,7 @@ use pentagrid::{
     Kinematic, Pipeline, Response, Settings,
 };
 use pentagrid_benches::{leak, State, DT, MAX_BOUNCES};
-use pentagrid_std::scenario::Rng;
+use pentagrid_scenarios::scenario::Rng;
 use std::hint::black_box;
 use std::time::Duration;
 

@@ -11,7 +11,7 @@ use pentagrid::{integrate, reference, Conversion, Settings};
 use pentagrid_benches::{
     conservative, leak, paper_pipeline, paper_state, sampled, PaperPipeline, State, MAX_BOUNCES,
 };
-use pentagrid_std::scenario::paper;
+use pentagrid_scenarios::scenario::paper;
 use std::hint::black_box;
 use std::time::Duration;
 

@@ -9,7 +9,7 @@ use pentagrid::{
     Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Grid, PaperGrid, PaperStorage,
     Particles, Pipeline, Response, Settings,
 };
-use pentagrid_std::scenario::{paper, PaperScene, Rng};
+use pentagrid_scenarios::scenario::{paper, PaperScene, Rng};
 
 /// Most hits resolved per particle per step, in every bench.
 pub const MAX_BOUNCES: u32 = 4;

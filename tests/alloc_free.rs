@@ -15,8 +15,8 @@ use pentagrid::{
     reference, CellEntry, Conversion, EventBuffer, HitEvent, OnMiss, PaperStorage, Particles,
     Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings, StepStats, Storage,
 };
+use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::{reference_step, ParallelStepper};
-use pentagrid_std::scenario::paper;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};

@@ -18,9 +18,9 @@
 //! the tests print why and return. Both tests share one lock, so they never run at once.
 
 use pentagrid::{Conversion, PaperStorage, Particles, Pipeline, Settings};
-use pentagrid_std::game::{self, Rock, Tables};
+use pentagrid_scenarios::game::{self, Rock, Tables};
+use pentagrid_scenarios::scenario::{paper, Rng};
 use pentagrid_std::parallel::ParallelStepper;
-use pentagrid_std::scenario::{paper, Rng};
 use std::sync::Mutex;
 use std::time::Instant;
 

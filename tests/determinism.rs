@@ -38,8 +38,8 @@ use pentagrid::{
     Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepStats,
     Storage,
 };
+use pentagrid_scenarios::scenario::{paper, Plume, Rng};
 use pentagrid_std::parallel::ParallelStepper;
-use pentagrid_std::scenario::{paper, Plume, Rng};
 use rayon::prelude::*;
 
 // The goldens. See the module docs before changing one.

@@ -10,7 +10,7 @@
 //! - every step accounts for every particle (`stats.accounted() == stats.particles == n`).
 //!
 //! Scenes: (a) the paper's smoke plume rising into a sphere above a ground plane, emitted and
-//! perturbed every frame as in `std-adapter/examples/paper_steps.rs`; (b) a mixed scene of
+//! perturbed every frame as in `scenarios/examples/paper_steps.rs`; (b) a mixed scene of
 //! spheres, axis-aligned and oriented boxes and planes with random particles heading
 //! everywhere, slow and fast (up to several cells per step), under gravity, with particles
 //! outside the grid's bounds and, for one grid, outside its direction window; (c) the same
@@ -22,7 +22,7 @@ use pentagrid::{
     reference, Aabb, Conversion, DirectionWindow, Grid, PaperStorage, Particles, Pipeline, Scene,
     Settings, StepStats,
 };
-use pentagrid_std::scenario::paper;
+use pentagrid_scenarios::scenario::paper;
 use pentagrid_tests::{
     first_difference, free_flight, random_velocity, same_bits, Counts, HeapStorage, MixedScene, Rng,
 };

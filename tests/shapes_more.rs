@@ -45,7 +45,7 @@ use pentagrid::shape::{
     RayHit, RaySpans, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
 };
 use pentagrid::Aabb;
-use pentagrid_std::scenario::Rng;
+use pentagrid_scenarios::scenario::Rng;
 use std::time::Instant;
 
 /// Relative toi tolerance (of the hit distance).

@@ -1,24 +1,14 @@
 //! # pentagrid-std
 //!
-//! The std side of [`pentagrid`]: a rayon-parallel step that gives the same bits as the
-//! core's single-threaded step ([`parallel`]), the reference scenarios (the paper's smoke
-//! plume and others, [`scenario`]), the per-frame experiment that steps the accelerated and
-//! the brute-force paths from identical states ([`experiment`]), per-frame reporting
-//! ([`report`]), scene files ([`scene_file`]), figures ([`figures`]), the speed/accuracy sweep
-//! ([`trade`]) and the `pentagrid` command-line program ([`app`]).
+//! The std side of [`pentagrid`]: a rayon-parallel step that gives the same bits and the same
+//! counters as the core's single-threaded step, with events and kinematic objects, and the
+//! per-step reports it returns ([`parallel`]). Its only normal dependencies are the core and
+//! rayon; the `serde` feature adds serde for the report types.
 //!
 //! This crate holds no collision logic: everything it steps goes through the core's
-//! [`pentagrid::Pipeline`] and [`pentagrid::reference`].
+//! [`pentagrid::Pipeline`] and [`pentagrid::reference`]. The scenes the tests, benchmarks and
+//! program share live in `pentagrid-scenarios`; the `pentagrid` program in `pentagrid-cli`.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-pub mod app;
-pub mod bench;
-pub mod experiment;
-pub mod figures;
-pub mod game;
 pub mod parallel;
-pub mod report;
-pub mod scenario;
-pub mod scene_file;
-pub mod trade;

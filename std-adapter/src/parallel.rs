@@ -38,15 +38,15 @@ use pentagrid::{
     reference, Class, ExactWork, KinematicSet, OnMiss, Particles, Pipeline, StepError, StepStats,
 };
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 /// Particles per work unit unless [`ParallelStepper::with_chunk_size`] says otherwise.
 pub const DEFAULT_CHUNK: usize = 4096;
 
 /// How a step is split into passes (the results are the same bits either way).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum StepMode {
     /// The exact tests run inside the classify pass, as in the core's own step: fastest;
     /// their time is part of [`PhaseTimes::classify_ms`].
@@ -60,7 +60,8 @@ pub enum StepMode {
 
 /// Wall-clock time of each phase of one step, in milliseconds (see the
 /// [module docs](self) for the phases).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PhaseTimes {
     /// Binning and culling: the classify pass and the deferred particles' pass (position
     /// cell, near test, direction cell, cell lookup, cone threshold). In
@@ -142,7 +143,7 @@ impl EventSink for FirstHits<'_> {
 /// use glam::Vec3;
 /// use pentagrid::{Conversion, PaperStorage, Particles, Pipeline, Settings};
 /// use pentagrid_std::parallel::ParallelStepper;
-/// use pentagrid_std::scenario::paper;
+/// use pentagrid_scenarios::scenario::paper;
 ///
 /// let scene = paper::scene();
 /// let mut storage = Box::new(PaperStorage::new());

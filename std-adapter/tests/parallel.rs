@@ -8,9 +8,30 @@ use pentagrid::{
     reference, Collider, Conversion, FixedStorage, PaperStorage, Particles, Pipeline, Response,
     Settings, StepStats,
 };
-use pentagrid_std::experiment::Population;
+use pentagrid_scenarios::scenario::{paper, Plume};
 use pentagrid_std::parallel::{reference_step, ParallelStepper, StepMode};
-use pentagrid_std::scenario::paper;
+
+/// The paper's plume, frame after frame: every frame perturbs the velocities, then emits.
+struct Population {
+    position: Vec<Vec3>,
+    velocity: Vec<Vec3>,
+    plume: Plume,
+}
+
+impl Population {
+    fn new() -> Population {
+        Population {
+            position: Vec::new(),
+            velocity: Vec::new(),
+            plume: paper::plume(),
+        }
+    }
+
+    fn advance(&mut self) {
+        self.plume.perturb(&mut self.velocity);
+        self.plume.emit(&mut self.position, &mut self.velocity);
+    }
+}
 
 fn bits(v: &[Vec3]) -> Vec<[u32; 3]> {
     v.iter().map(|x| x.to_array().map(f32::to_bits)).collect()
@@ -65,7 +86,7 @@ fn same_as_core<S: Scene + Sync, const C: usize, const L: usize>(
     let grid = paper::grid(Conversion::Precise);
     let mut core = Pipeline::new(grid, scene, settings, storage_a.as_storage()).unwrap();
     let mut par = Pipeline::new(grid, scene, settings, storage_b.as_storage()).unwrap();
-    let mut pop = Population::new(vec![paper::plume()]);
+    let mut pop = Population::new();
     let mut fused = ParallelStepper::with_chunk_size(chunk);
     let mut phased = ParallelStepper::with_chunk_size(chunk).with_mode(StepMode::Phased);
     let mut par2 = Pipeline::new(grid, scene, settings, storage_c.as_storage()).unwrap();
@@ -182,7 +203,7 @@ fn full_cell_table_matches_the_core() {
 #[test]
 fn parallel_reference_matches_the_single_threaded_one() {
     let scene = paper::scene();
-    let mut pop = Population::new(vec![paper::plume()]);
+    let mut pop = Population::new();
     for _ in 0..12 {
         pop.advance();
     }

@@ -11,7 +11,7 @@ use pentagrid::{
     PoolEntry, PositionEntry, Response, Scene, StepError, StepStats, Storage,
 };
 
-pub use pentagrid_std::scenario::Rng;
+pub use pentagrid_scenarios::scenario::Rng;
 
 /// The bit patterns of a vector's components.
 #[must_use]

@@ -16,14 +16,14 @@
 //! A ray-cast baseline over a bounding-volume hierarchy (parry3d) is timed by the criterion
 //! benches (`benches/game.rs`), not here: it would make parry3d a dependency of this crate.
 
-use crate::game::{self, GameState, Rock, Tables};
-use crate::parallel::{reference_step, ParallelStepper};
-use crate::scenario::paper;
 use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::{
     integrate, reference, Conversion, PaperStorage, Particles, Pipeline, Settings, StepStats,
 };
+use pentagrid_scenarios::game::{self, GameState, Rock, Tables};
+use pentagrid_scenarios::scenario::paper;
+use pentagrid_std::parallel::{reference_step, ParallelStepper};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -303,32 +303,6 @@ where
     }
 }
 
-/// The paper experiment's state after `frames` frames, stepped by `pipeline` (the paper's
-/// grid or any other over the same scene): positions and velocities.
-pub fn paper_state<
-    S: Scene,
-    const NX: usize,
-    const NY: usize,
-    const NZ: usize,
-    const NU: usize,
-    const NV: usize,
->(
-    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
-    frames: usize,
-) -> (Vec<Vec3>, Vec<Vec3>) {
-    let mut plume = paper::plume();
-    let (mut p, mut v) = (Vec::new(), Vec::new());
-    for _ in 0..frames {
-        plume.perturb(&mut v);
-        plume.emit(&mut p, &mut v);
-        let _ = pipeline.step(
-            &mut Particles::new(&mut p, &mut v).expect("equal lengths"),
-            paper::DT,
-        );
-    }
-    (p, v)
-}
-
 /// Lines describing one scene's times.
 fn scene_lines(name: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     say(&format!(
@@ -393,7 +367,7 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
                 .map_err(|e| e.to_string())?;
         let mut sampled_pipeline = Pipeline::new(grid, &scene, sampled(), storage_b.as_storage())
             .map_err(|e| e.to_string())?;
-        let state = paper_state(&mut conservative, options.paper_frames);
+        let state = paper::state(&mut conservative, options.paper_frames);
         let paper_times = time_scene(
             &scene,
             &mut conservative,

@@ -1,7 +1,7 @@
 //! One variant of one scene stepped over and over, single-threaded, for a profiler
 //! (callgrind counts instructions repeatably; `perf record -e cpu-clock` samples time).
 //!
-//! `cargo run --release -p pentagrid-std --example step_profile -- SCENE VARIANT [STEPS]`
+//! `cargo run --release -p pentagrid-scenarios --example step_profile -- SCENE VARIANT [STEPS]`
 //! with SCENE `paper` (200,000 particles) or `game` (1,000,000), VARIANT `accelerated`,
 //! `brute` or `floor`. Every step starts from the same state; the last line gives the
 //! median time of a step.
@@ -10,9 +10,9 @@ use pentagrid::{
     integrate, reference, Conversion, DirectionWindow, FixedStorage, Grid, PaperStorage, Particles,
     Pipeline, Settings,
 };
-use pentagrid_std::bench::paper_state;
-use pentagrid_std::game::{self, Rock, Tables};
-use pentagrid_std::scenario::paper;
+
+use pentagrid_scenarios::game::{self, Rock, Tables};
+use pentagrid_scenarios::scenario::paper;
 use std::time::Instant;
 
 /// Discard a step's result (a profile needs only its cost).
@@ -57,7 +57,7 @@ fn main() {
                         .expect("valid grid");
                 let mut pipeline = Pipeline::new(grid, &scene, settings, fine_storage.as_storage())
                     .expect("valid pipeline");
-                let state = paper_state(&mut pipeline, paper::FRAMES);
+                let state = paper::state(&mut pipeline, paper::FRAMES);
                 run(|ps| ignore(pipeline.step(ps, paper::DT)), &state, steps);
                 return;
             }
@@ -65,7 +65,7 @@ fn main() {
             let grid = paper::grid(Conversion::Fast);
             let mut pipeline = Pipeline::new(grid, &scene, settings, storage.as_storage())
                 .expect("valid pipeline");
-            let state = paper_state(&mut pipeline, paper::FRAMES);
+            let state = paper::state(&mut pipeline, paper::FRAMES);
             match variant {
                 "brute" => run(
                     |ps| ignore(reference::step(&scene, ps, paper::DT, 4)),

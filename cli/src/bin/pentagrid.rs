@@ -3,5 +3,5 @@
 #![forbid(unsafe_code)]
 
 fn main() {
-    std::process::exit(pentagrid_std::app::main_with(std::env::args_os()));
+    std::process::exit(pentagrid_cli::app::main_with(std::env::args_os()));
 }

@@ -5,8 +5,9 @@
 
 use glam::Vec3;
 use pentagrid::direction::{Conversion, Frame, Spherical};
+use pentagrid::scene::Scene;
 use pentagrid::shape::{HalfSpace, Sphere};
-use pentagrid::{Aabb, Collider, DirectionWindow, PaperGrid, Response};
+use pentagrid::{Aabb, Collider, DirectionWindow, PaperGrid, Particles, Pipeline, Response};
 
 /// A small, fast, seeded generator (SplitMix64). Deterministic across platforms.
 #[derive(Debug, Clone)]
@@ -88,6 +89,33 @@ pub mod paper {
     pub fn grid(conversion: Conversion) -> PaperGrid {
         let window = DirectionWindow::full(Vec3::Y).expect("valid window");
         PaperGrid::new(bounds(), window, conversion).expect("valid grid")
+    }
+
+    /// The experiment's particles after `frames` frames, stepped by `pipeline` (the paper's
+    /// grid or any other over the same scene): positions and velocities. Each frame perturbs
+    /// the velocities, emits [`PER_FRAME`] particles and steps by [`DT`]; a step's error
+    /// (none for a valid pipeline) leaves that frame's particles unstepped.
+    pub fn state<
+        S: Scene,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+    >(
+        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+        frames: usize,
+    ) -> (Vec<Vec3>, Vec<Vec3>) {
+        let mut plume = plume();
+        let (mut p, mut v) = (Vec::new(), Vec::new());
+        for _ in 0..frames {
+            plume.perturb(&mut v);
+            plume.emit(&mut p, &mut v);
+            if let Ok(mut particles) = Particles::new(&mut p, &mut v) {
+                let _ = pipeline.step(&mut particles, DT);
+            }
+        }
+        (p, v)
     }
 
     /// The smoke plume emitter of the experiment.

@@ -2,11 +2,11 @@
 //! 40 frames) with the accelerated path and with brute force from identical states, and
 //! prints per-frame statistics for both.
 //!
-//! `cargo run --release -p pentagrid-std --example paper_steps [-- conservative|fast]`
+//! `cargo run --release -p pentagrid-scenarios --example paper_steps [-- conservative|fast]`
 
 use glam::Vec3;
 use pentagrid::{reference, Conversion, PaperStorage, Particles, Pipeline, Settings};
-use pentagrid_std::scenario::paper;
+use pentagrid_scenarios::scenario::paper;
 use std::time::Instant;
 
 fn main() {

@@ -4,9 +4,7 @@
 use crate::bench::{self, BenchOptions};
 use crate::experiment::{self, FrameView, Population};
 use crate::figures::{self, Camera, RenderInput};
-use crate::parallel::StepMode;
 use crate::report::{thousands, FrameReport, Report};
-use crate::scenario::paper;
 use crate::scene_file::{self, culling_label, SceneConfig, SceneError};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use glam::Vec3;
@@ -16,6 +14,8 @@ use pentagrid::{
     CellEntry, Conversion, Culling, Grid, Kinematic, KinematicSet, PaperStorage, Pipeline,
     PlaneEntry, PoolEntry, Settings, Storage,
 };
+use pentagrid_scenarios::scenario::paper;
+use pentagrid_std::parallel::StepMode;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 

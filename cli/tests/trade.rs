@@ -1,7 +1,7 @@
 //! `pentagrid trade`: the sweep's CSV, its summary line, and what its counts must satisfy.
 
 use pentagrid::Conversion;
-use pentagrid_std::trade::{
+use pentagrid_cli::trade::{
     self, pareto_front, Resolution, Row, Setting, Sweep, SweepConfig, SCENES,
 };
 use std::collections::BTreeSet;

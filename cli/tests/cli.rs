@@ -1,7 +1,7 @@
 //! The `pentagrid` program end to end: the paper run and its files, scene files, errors.
 
+use pentagrid_cli::report::{Report, CSV_HEADER, PHASES_HEADER};
 use pentagrid_std::parallel::StepMode;
-use pentagrid_std::report::{Report, CSV_HEADER, PHASES_HEADER};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -12,7 +12,7 @@
 //!
 //! ```
 //! use pentagrid::{Conversion, Particles, Pipeline, Settings};
-//! use pentagrid_std::game::{self, Rock, Tables};
+//! use pentagrid_scenarios::game::{self, Rock, Tables};
 //!
 //! let mut rock = Rock::new();
 //! let scene = game::scene(&mut rock);

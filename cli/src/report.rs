@@ -19,8 +19,8 @@
 //! The JSON report ([`Report::to_json`]) holds every counter of the core and the time of
 //! each phase as well.
 
-use crate::parallel::{PhaseTimes, StepMode};
 use pentagrid::StepStats;
+use pentagrid_std::parallel::{PhaseTimes, StepMode};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 

@@ -57,9 +57,7 @@
 use crate::app::AppError;
 use crate::experiment::Population;
 use crate::figures::{self, Canvas, FigureError, FONT};
-use crate::parallel::{reference_step, ParallelStepper, StepReport};
 use crate::report::thousands;
-use crate::scenario::{paper, Plume, Rng};
 use clap::Args;
 use glam::{Quat, Vec3};
 use pentagrid::direction::Frame;
@@ -70,6 +68,8 @@ use pentagrid::{
     Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepError, StepStats,
     Storage,
 };
+use pentagrid_scenarios::scenario::{paper, Plume, Rng};
+use pentagrid_std::parallel::{reference_step, ParallelStepper, StepReport};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -699,7 +699,7 @@ fn plume_towards(seed: u64, origin: Vec3, target: Vec3, per_frame: usize) -> Plu
 }
 
 /// The paper's experiment: smoke rising under a sphere, over the ground.
-fn paper_scene() -> SceneSpec<crate::scenario::PaperScene> {
+fn paper_scene() -> SceneSpec<pentagrid_scenarios::scenario::PaperScene> {
     SceneSpec {
         name: "paper",
         description: "the paper's smoke plume under a sphere over the ground (2 objects), 5,000 particles a frame, dt 0.1",

@@ -4,7 +4,7 @@
 //! speed, and are recycled by the loop when dead or expired. Hit events are counted per
 //! object and printed once per simulated second.
 //!
-//! `cargo run --release --example game_loop [-- SECONDS]`
+//! `cargo run --release -p pentagrid-scenarios --example game_loop [-- SECONDS]`
 //!
 //! The last line is `summary: steps=N particles=N events=N escaped=N` — steps run, particle
 //! slots, hit events reported, and sparks that left the grid bounds (recycled).
@@ -16,7 +16,7 @@ use pentagrid::{
     Aabb, Collider, Conversion, DirectionWindow, Fate, FixedStorage, Grid, Kinematic, Particles,
     Pipeline, Response, Settings,
 };
-use pentagrid_std::scenario::Rng;
+use pentagrid_scenarios::scenario::Rng;
 
 /// Simulation rate.
 const HZ: u32 = 60;

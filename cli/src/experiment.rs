@@ -4,7 +4,7 @@
 //! (timed), against the same kinematic objects; the particles whose bits differ are the
 //! collisions the accelerated path *missed*; the run continues from the accelerated state.
 //!
-//! Both paths run on the current rayon pool ([`crate::parallel`]), so a speed-up compares
+//! Both paths run on the current rayon pool ([`pentagrid_std::parallel`]), so a speed-up compares
 //! like with like at any thread count.
 //!
 //! # Particle groups
@@ -26,12 +26,14 @@
 //! frame and all the dead ones ([`crate::report::Lifetimes`]); the lifetimes are compared
 //! between the two paths along with positions and velocities.
 
-use crate::parallel::{reference_step_with_kinematic, ParallelStepper, PhaseTimes, StepMode};
 use crate::report::{FrameReport, Lifetimes};
-use crate::scenario::Plume;
 use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::{KinematicSet, Particles, Pipeline, StepError, StepStats};
+use pentagrid_scenarios::scenario::Plume;
+use pentagrid_std::parallel::{
+    reference_step_with_kinematic, ParallelStepper, PhaseTimes, StepMode,
+};
 use std::time::Instant;
 
 /// The particles an emitter makes: their radius, collision mask and lifetime.

@@ -175,7 +175,6 @@
 //! operand), with its line and column.
 
 use crate::experiment::Group;
-use crate::scenario::{Plume, Rng};
 use glam::{Quat, Vec2, Vec3};
 use pentagrid::cone::Cone;
 use pentagrid::direction::Frame;
@@ -187,6 +186,7 @@ use pentagrid::{
     Aabb, Collider, ConfigError, Conversion, Culling, DirectionWindow, Kinematic, Response,
     Settings, ShapeError,
 };
+use pentagrid_scenarios::scenario::{Plume, Rng};
 use serde::Deserialize;
 use std::fmt;
 use std::ops::Range;

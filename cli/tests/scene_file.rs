@@ -6,9 +6,9 @@ use pentagrid::{
     CellEntry, Conversion, PaperGrid, PaperStorage, Particles, Pipeline, PlaneEntry, PoolEntry,
     Settings, Storage,
 };
-use pentagrid_std::experiment::{Group, Population};
-use pentagrid_std::scenario::paper;
-use pentagrid_std::scene_file::{self, SceneError};
+use pentagrid_cli::experiment::{Group, Population};
+use pentagrid_cli::scene_file::{self, SceneError};
+use pentagrid_scenarios::scenario::paper;
 
 fn bits(v: &[Vec3]) -> Vec<[u32; 3]> {
     v.iter().map(|x| x.to_array().map(f32::to_bits)).collect()
@@ -254,10 +254,10 @@ fn box_and_obb_errors_name_their_fields() {
 use pentagrid::events::{EventSink, HitEvent, NoEvents};
 use pentagrid::shape::{AnyShape, MeshMode};
 use pentagrid::{reference, Contact, Grid, Kinematic, Response};
-use pentagrid_std::experiment::{self, FrameView};
+use pentagrid_cli::experiment::{self, FrameView};
+use pentagrid_cli::report::FrameReport;
+use pentagrid_cli::scene_file::SceneConfig;
 use pentagrid_std::parallel::StepMode;
-use pentagrid_std::report::FrameReport;
-use pentagrid_std::scene_file::SceneConfig;
 
 /// A small scene with every new table, each key on its own line.
 const ALL: &str = r#"frames = 3

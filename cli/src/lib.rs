@@ -1,0 +1,20 @@
+//! # pentagrid-cli
+//!
+//! The `pentagrid` command-line program ([`app`]) and what it is made of: the per-frame
+//! experiment that steps the accelerated and the brute-force paths from identical states
+//! ([`experiment`]), per-frame reporting ([`report`]), scene files ([`scene_file`]), figures
+//! ([`figures`]), the speed/accuracy sweep ([`trade`]) and the benchmarks ([`bench`]).
+//!
+//! The rayon stepping comes from `pentagrid-std` and the scenes from `pentagrid-scenarios`;
+//! this crate holds no collision logic: everything it steps goes through the core's
+//! [`pentagrid::Pipeline`] and [`pentagrid::reference`].
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod app;
+pub mod bench;
+pub mod experiment;
+pub mod figures;
+pub mod report;
+pub mod scene_file;
+pub mod trade;

@@ -1,0 +1,11 @@
+//! # pentagrid-scenarios
+//!
+//! The scenes shared by pentagrid's tests, benchmarks and the `pentagrid` program, seeded so
+//! that they are the same bits on every run: the paper's smoke plume over a sphere and a
+//! ground plane ([`scenario`]), and the game and dense scenes of 64 objects with their
+//! heap-owned pipeline tables ([`game`]). Not published: nothing here is API of the library.
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod game;
+pub mod scenario;
