@@ -6,8 +6,6 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use pentagrid_scenarios::game;
 use std::time::Duration;
 
-#[path = "bvh.rs"]
-mod bvh;
 #[path = "game_scenes.rs"]
 mod game_scenes;
 #[path = "timed_step.rs"]

@@ -1,18 +1,23 @@
 //! The benches of the game scenes, shared by `game.rs` and `dense.rs` (included with
 //! `#[path]`): one step of a seeded particle state through the accelerated path (the default
-//! settings, which cull conservatively, and the paper's sampled culling), brute force, the
-//! parry3d BVH baseline and the bare Euler step (the floor).
+//! settings, which cull conservatively, and the paper's sampled culling), the accelerated
+//! frame (the game's forces, then the step: `pentagrid bench`'s `game_frame`), brute force,
+//! the parry3d BVH baseline, the bare Euler step (the floor) and the fused floor (the forces
+//! and the Euler step in one pass).
 //!
 //! Every timed step starts from a clone of the same state (not timed); the pipelines' cell
 //! tables are filled by an untimed step first, as in a running effect; the BVH is built once,
 //! outside the timed loop.
 
-use crate::bvh::BvhScene;
 use crate::timed_step::bench_step;
 use criterion::{Criterion, Throughput};
 use pentagrid::{integrate, reference, Conversion, Pipeline, Settings};
 use pentagrid_benches::{sampled, State, MAX_BOUNCES};
+use pentagrid_cli::baseline::bvh::BvhScene;
+use pentagrid_cli::baseline::floor::fused_floor;
+use pentagrid_cli::bench::game_frame;
 use pentagrid_scenarios::game::{self, GameScene, GameState, Rock, Tables};
+use pentagrid_std::parallel::ParallelStepper;
 use std::hint::black_box;
 
 /// Bench group `name` over the game scene and the particles `make` returns, the pipelines
@@ -27,7 +32,10 @@ pub fn bench_scene(
     let twin_rock = rock.clone();
     let scene = game::scene(&mut rock);
     let GameState {
-        position, velocity, ..
+        position,
+        velocity,
+        fountain,
+        ..
     } = make(&scene);
     let state = State { position, velocity };
     let n = state.len();
@@ -35,7 +43,7 @@ pub fn bench_scene(
 
     // How far the baseline is from the reference (different ray-cast code, same response).
     let (mut a, mut b) = (state.clone(), state.clone());
-    let collisions = bvh.step(&mut a.particles(), game::DT, MAX_BOUNCES);
+    let collisions = bvh.step(&mut a.position, &mut a.velocity, game::DT, MAX_BOUNCES);
     let stats =
         reference::step(&scene, &mut b.particles(), game::DT, MAX_BOUNCES).expect("valid step");
     let close = a
@@ -77,16 +85,46 @@ pub fn bench_scene(
             );
         });
     }
+    let mut frame_tables = tables();
+    let mut frame_pipeline = Pipeline::new(
+        game::grid(Conversion::Fast),
+        &scene,
+        Settings::default(),
+        frame_tables.as_storage(),
+    )
+    .expect("valid pipeline");
+    let mut stepper = ParallelStepper::new();
+    let _ = game_frame(
+        &mut frame_pipeline,
+        &mut stepper,
+        &mut state.clone().particles(),
+        &fountain,
+        game::DT,
+        false,
+    );
+    bench_step(&mut group, "accelerated_frame", &state, |s| {
+        black_box(game_frame(
+            &mut frame_pipeline,
+            &mut stepper,
+            &mut s.particles(),
+            &fountain,
+            game::DT,
+            false,
+        ));
+    });
     bench_step(&mut group, "brute_force", &state, |s| {
         black_box(
             reference::step(&scene, &mut s.particles(), game::DT, MAX_BOUNCES).expect("valid step"),
         );
     });
     bench_step(&mut group, "bvh_parry", &state, |s| {
-        black_box(bvh.step(&mut s.particles(), game::DT, MAX_BOUNCES));
+        black_box(bvh.step(&mut s.position, &mut s.velocity, game::DT, MAX_BOUNCES));
     });
     bench_step(&mut group, "floor", &state, |s| {
         integrate(&mut s.particles(), game::DT).expect("valid step");
+    });
+    bench_step(&mut group, "fused_floor", &state, |s| {
+        fused_floor(&mut s.position, &mut s.velocity, 0, &fountain, game::DT);
     });
     group.finish();
 }

@@ -1,6 +1,8 @@
 //! Scene features at a price: 200,000 rain drops over a 10,082-triangle terrain mesh (with
-//! its own BVH) and a ground plane — the accelerated path, brute force (one BVH query per
-//! drop) and the floor — then the same scene with one kinematic paddle added, to show what
+//! its own BVH) and a ground plane (`pentagrid_scenarios::terrain`) — the accelerated path,
+//! brute force (one BVH query per drop), the tight loop a user would write for the scene
+//! (the mesh's own BVH and the plane inline, `pentagrid_cli::baseline::tight`) and the
+//! floor — then the same scene with one kinematic paddle added, to show what
 //! a moving collider costs when it is used.
 //!
 //! Every timed step starts from a clone of the same seeded state (not timed); the pipelines'
@@ -8,13 +10,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::{Quat, Vec3};
-use pentagrid::shape::{BvhNode, Cuboid, HalfSpace, MeshMode, TriMesh};
-use pentagrid::{
-    integrate, reference, Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Grid,
-    Kinematic, Pipeline, Response, Settings,
-};
-use pentagrid_benches::{leak, State, DT, MAX_BOUNCES};
-use pentagrid_scenarios::scenario::Rng;
+use pentagrid::shape::Cuboid;
+use pentagrid::{integrate, reference, Conversion, FixedStorage, Kinematic, Pipeline, Settings};
+use pentagrid_benches::{leak, State, MAX_BOUNCES};
+use pentagrid_cli::baseline::tight::MeshGround;
+use pentagrid_scenarios::terrain::{self, Terrain, DT};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -22,79 +22,15 @@ use std::time::Duration;
 mod timed_step;
 use timed_step::bench_step;
 
-/// Drops in the scene.
-const N: usize = 200_000;
-/// Terrain resolution: `2 * SIDE^2` triangles.
-const SIDE: usize = 71;
-
-type MeshGrid = Grid<32, 16, 32, 32, 16>;
-const CELLS: usize = 32 * 16 * 32;
-
-fn terrain() -> TriMesh<'static> {
-    let mut vertices = Vec::with_capacity((SIDE + 1) * (SIDE + 1));
-    for j in 0..=SIDE {
-        for i in 0..=SIDE {
-            let (x, z) = (
-                -20.0 + 40.0 * i as f32 / SIDE as f32,
-                -20.0 + 40.0 * j as f32 / SIDE as f32,
-            );
-            let y = 1.5 + 1.2 * (x * 0.3).sin() * (z * 0.25).cos();
-            vertices.push(Vec3::new(x, y, z));
-        }
-    }
-    let mut indices = Vec::with_capacity(2 * SIDE * SIDE);
-    for j in 0..SIDE {
-        for i in 0..SIDE {
-            let a = (j * (SIDE + 1) + i) as u32;
-            let (b, c, d) = (a + 1, a + SIDE as u32 + 1, a + SIDE as u32 + 2);
-            indices.push([a, b, d]);
-            indices.push([a, d, c]);
-        }
-    }
-    let vertices = Vec::leak(vertices);
-    let indices = Vec::leak(indices);
-    let nodes = Vec::leak(vec![BvhNode::EMPTY; TriMesh::nodes_needed(indices.len())]);
-    TriMesh::new(vertices, indices, nodes, MeshMode::TwoSided).expect("valid mesh")
-}
-
-fn grid() -> MeshGrid {
-    MeshGrid::new(
-        Aabb::new(Vec3::new(-20.0, -1.0, -20.0), Vec3::new(20.0, 19.0, 20.0)),
-        DirectionWindow::full(Vec3::NEG_Y).expect("valid window"),
-        Conversion::Fast,
-    )
-    .expect("valid grid")
-}
-
-/// Rain: everywhere over the terrain, falling at 8-12 units/s with some wind.
-fn rain(seed: u64) -> State {
-    let mut rng = Rng::new(seed);
-    let mut s = State::default();
-    for _ in 0..N {
-        s.position.push(Vec3::new(
-            rng.range(-19.5, 19.5),
-            rng.range(1.0, 18.0),
-            rng.range(-19.5, 19.5),
-        ));
-        s.velocity.push(Vec3::new(
-            rng.range(-1.0, 1.0),
-            -rng.range(8.0, 12.0),
-            rng.range(-1.0, 1.0),
-        ));
-    }
-    s
-}
+const N: usize = terrain::PARTICLES;
+const CELLS: usize = terrain::CELLS;
 
 fn bench(c: &mut Criterion) {
-    let response = Response::new(0.2, 0.4).expect("valid response");
-    let scene = leak((
-        [Collider::new(terrain(), response)],
-        [Collider::new(
-            HalfSpace::new(Vec3::ZERO, Vec3::Y).expect("valid plane"),
-            response,
-        )],
-    ));
-    let state = rain(10_000);
+    let arrays: &'static mut Terrain = Box::leak(Box::new(Terrain::new()));
+    let scene = leak(terrain::scene(arrays));
+    let response = scene.1[0].response;
+    let (position, velocity) = terrain::rain(N, terrain::SEED);
+    let state = State { position, velocity };
     let mut group = c.benchmark_group("mesh10k");
     group.throughput(Throughput::Elements(N as u64));
 
@@ -104,7 +40,7 @@ fn bench(c: &mut Criterion) {
         ))
     };
     let mut pipeline = Pipeline::new(
-        grid(),
+        terrain::grid(Conversion::Fast),
         scene,
         Settings::conservative(MAX_BOUNCES).expect("valid settings"),
         storage().as_storage(),
@@ -129,7 +65,7 @@ fn bench(c: &mut Criterion) {
         .expect("finite");
     let table = Vec::leak(vec![0.0f32; CELLS]);
     let mut moving = Pipeline::with_kinematic(
-        grid(),
+        terrain::grid(Conversion::Fast),
         scene,
         paddle,
         Settings::conservative(MAX_BOUNCES).expect("valid settings"),
@@ -147,6 +83,10 @@ fn bench(c: &mut Criterion) {
 
     bench_step(&mut group, "brute_force", &state, |s| {
         black_box(reference::step(scene, &mut s.particles(), DT, MAX_BOUNCES).expect("valid step"));
+    });
+    let tight = MeshGround::new(scene);
+    bench_step(&mut group, "tight_loop", &state, |s| {
+        black_box(tight.step(&mut s.position, &mut s.velocity, DT, MAX_BOUNCES));
     });
     bench_step(&mut group, "floor", &state, |s| {
         integrate(&mut s.particles(), DT).expect("valid step");

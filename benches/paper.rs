@@ -1,6 +1,8 @@
 //! One step of the paper's scene (smoke plume, sphere, ground plane) at 200,000 particles:
 //! the accelerated path (sampled and conservative culling, precise and fast direction
-//! conversion), brute force, and the bare Euler step (the floor).
+//! conversion), brute force, the tight loop a user would write for the scene (the sphere and
+//! the plane inline, `pentagrid_cli::baseline::tight`), and the bare Euler step (the floor;
+//! the paper's scene has no forces, so it is also the fused floor).
 //!
 //! The state is the plume after the experiment's 40 frames, stepped by the accelerated
 //! path. Every timed step starts from a clone of that state (not timed), with a pipeline
@@ -11,6 +13,7 @@ use pentagrid::{integrate, reference, Conversion, Settings};
 use pentagrid_benches::{
     conservative, leak, paper_pipeline, paper_state, sampled, PaperPipeline, State, MAX_BOUNCES,
 };
+use pentagrid_cli::baseline::tight::SpherePlane;
 use pentagrid_scenarios::scenario::paper;
 use std::hint::black_box;
 use std::time::Duration;
@@ -76,6 +79,10 @@ fn bench(c: &mut Criterion) {
     bench_step(&mut group, "brute_force", &state, |s| {
         let stats = reference::step(scene, &mut s.particles(), paper::DT, MAX_BOUNCES);
         black_box(stats.expect("valid step"));
+    });
+    let tight = SpherePlane::new(scene);
+    bench_step(&mut group, "tight_loop", &state, |s| {
+        black_box(tight.step(&mut s.position, &mut s.velocity, paper::DT, MAX_BOUNCES));
     });
     bench_step(&mut group, "floor", &state, |s| {
         integrate(&mut s.particles(), paper::DT).expect("valid step");

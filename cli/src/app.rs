@@ -81,14 +81,18 @@ pub enum Command {
     /// list asks for (fig5-frameN.png).
     #[command(after_long_help = AFTER_HELP)]
     Run(RunArgs),
-    /// Time the paper scene and the game scene: accelerated, brute force and the floor.
+    /// Time the library against the baselines, scene by scene, in one run.
     ///
-    /// Prints, per scene, the median time per particle of one step for the accelerated path
-    /// (conservative culling, the default; and the paper's sampled culling), brute force
-    /// and the bare Euler step (the floor), and the ratios. The last line is
-    ///   summary: paper_vs_brute=X.XX game_vs_brute=X.XX game_vs_floor=X.XX
-    /// (brute-force time over accelerated time, per scene; accelerated time over the
-    /// floor's, game scene). Writes no file.
+    /// Scenes: paper (frame 40), containment, game (1,000,000 particles), dense, mesh. Prints,
+    /// per scene, the median time per particle of one step for the accelerated path (default
+    /// settings), the reference brute force, the scene's tight loop (paper, containment,
+    /// mesh), the parry3d Bvh cast (game, dense), the bare Euler step and, for the game, the
+    /// accelerated frame (forces, then the step) and the fused floor (forces and move in one
+    /// pass); then the scene's ratios (KEY_vs_brute, KEY_vs_tight, KEY_vs_bvh: the baseline's
+    /// time over the accelerated step's; KEY_vs_floor: accelerated over the floor). The last
+    /// line is
+    ///   summary: paper_vs_tight=X.XX paper_vs_brute=X.XX game_vs_floor=X.XX game_vs_bvh=X.XX dense_vs_bvh=X.XX mesh_vs_brute=X.XX
+    /// (game_vs_floor: the game's accelerated frame over the fused floor). Writes no file.
     Bench(BenchArgs),
     /// Measure the speed/accuracy trade of the culling settings.
     ///
@@ -105,7 +109,7 @@ pub enum Command {
 /// Options of `bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// A shorter run: 250,000 game particles instead of 1,000,000, 5 samples instead of 11.
+    /// A shorter run: the same scenes and particle counts, 3 samples instead of 11.
     #[arg(long)]
     pub quick: bool,
     /// Worker threads (1: the core's single-threaded step; 0: one per core).
@@ -114,6 +118,9 @@ pub struct BenchArgs {
     /// Game particles, instead of the run's default.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=10_000_000))]
     pub game_particles: Option<u32>,
+    /// Particles of the dense, mesh and containment scenes, instead of 200,000.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=10_000_000))]
+    pub particles: Option<u32>,
     /// Frames of the paper experiment before timing (5,000 particles each), instead of 40.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=400))]
     pub paper_frames: Option<u32>,
@@ -297,6 +304,9 @@ pub fn run_bench(a: &BenchArgs) -> Result<String, AppError> {
     };
     if let Some(n) = a.game_particles {
         options.game_particles = n as usize;
+    }
+    if let Some(n) = a.particles {
+        options.particles = n as usize;
     }
     if let Some(n) = a.paper_frames {
         options.paper_frames = n as usize;

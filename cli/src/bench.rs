@@ -1,21 +1,34 @@
-//! The `pentagrid bench` command: the paper scene and the game scene timed in one process.
+//! The `pentagrid bench` command: the library against the code a user would write instead,
+//! scene by scene, timed in one process.
+//!
+//! Five scenes: the **paper**'s (frame 40 of the plume: a sphere and a ground plane),
+//! **containment** (particles in a box of six inward walls), the **game** (1,000,000
+//! particles among 64 objects), **dense** (the game's objects, every particle close to one)
+//! and **mesh** (rain on a 10,082-triangle terrain and the ground). Each is timed with the
+//! accelerated step (the core's default settings) and the baselines of
+//! [`crate::baseline`]: the reference brute force ([`pentagrid::reference`]), the scene's
+//! tight loop (paper, containment, mesh), the parry3d `Bvh` cast (game, dense), the bare
+//! Euler step and, for the game, the fused floor (forces and move in one pass) against the
+//! accelerated *frame* ([`game_frame`]: the forces pass, then the step).
 //!
 //! For each scene the particle state is built once; every sample steps a fresh clone of it
-//! (the clone is not timed) with each variant in turn — the accelerated step with
-//! conservative culling (the core's default settings), with the paper's sampled culling,
-//! brute force ([`pentagrid::reference`]) and the bare Euler step ([`pentagrid::integrate`],
-//! the floor) — so that load on the machine falls on every variant alike. Each variant's
-//! time is the median over the samples, per particle. The pipelines' cell tables are filled
-//! by an untimed step first, as in a running effect.
+//! (the clone is not timed) with each variant in turn, so that load on the machine falls on
+//! every variant alike; each variant's time is the median over the samples, per particle.
+//! Every variant runs once untimed first (which fills the pipelines' cell tables, as in a
+//! running effect) and the particles it found colliding there are printed beside its time:
+//! the baselines find the same collisions as the reference (the BVH's ray casts are parry's,
+//! so its count may differ by a few grazing hits). `--quick` steps the same states with
+//! fewer samples.
 //!
-//! With more than one thread the accelerated variants run through
-//! [`ParallelStepper`], brute force through
-//! [`reference_step`] and the floor in parallel chunks; with
-//! one thread, the core's own single-threaded functions.
-//!
-//! A ray-cast baseline over a bounding-volume hierarchy (parry3d) is timed by the criterion
-//! benches (`benches/game.rs`), not here: it would make parry3d a dependency of this crate.
+//! With more than one thread the accelerated steps run through [`ParallelStepper`], brute
+//! force through [`reference_step`] and every baseline in parallel chunks
+//! ([`baseline::chunked`]); with one thread, the core's own single-threaded functions and
+//! each baseline in one call.
 
+use crate::baseline::bvh::BvhScene;
+use crate::baseline::tight::{AxisBox, MeshGround, SpherePlane};
+use crate::baseline::{self, floor};
+use crate::report::thousands;
 use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::{
@@ -23,15 +36,17 @@ use pentagrid::{
 };
 use pentagrid_scenarios::game::{self, GameState, Rock, Tables};
 use pentagrid_scenarios::scenario::paper;
+use pentagrid_scenarios::{containment, terrain};
 use pentagrid_std::parallel::{reference_step, ParallelStepper};
-use rayon::prelude::*;
+use std::cell::Cell;
+use std::ops::Range;
 use std::time::Instant;
 
-/// Most hits resolved per particle per step.
+/// Most hits resolved per particle per step (the default settings' count), in every variant.
 pub const MAX_BOUNCES: u32 = 4;
 
-/// Particles per parallel work unit of the floor.
-const FLOOR_CHUNK: usize = 16_384;
+/// Particles of the dense, mesh and containment scenes in a full or quick run.
+pub const PARTICLES: usize = 200_000;
 
 /// What `pentagrid bench` runs.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -42,75 +57,140 @@ pub struct BenchOptions {
     pub paper_frames: usize,
     /// Particles of the game scene.
     pub game_particles: usize,
+    /// Particles of the dense, mesh and containment scenes.
+    pub particles: usize,
     /// Timed samples per variant.
     pub samples: usize,
 }
 
 impl BenchOptions {
     /// The full run: the paper's 40 frames (200,000 particles), the game's 1,000,000
-    /// particles, 11 samples.
+    /// particles, [`PARTICLES`] in the other scenes, 11 samples.
     #[must_use]
     pub fn full(threads: usize) -> BenchOptions {
         BenchOptions {
             threads,
             paper_frames: paper::FRAMES,
             game_particles: game::PARTICLES,
+            particles: PARTICLES,
             samples: 11,
         }
     }
 
-    /// The quick run: the same paper state, 250,000 game particles, 5 samples.
+    /// The quick run: the same states as the full run (so the same ratios), 3 samples.
     #[must_use]
     pub fn quick(threads: usize) -> BenchOptions {
         BenchOptions {
-            threads,
-            paper_frames: paper::FRAMES,
-            game_particles: 250_000,
-            samples: 5,
+            samples: 3,
+            ..BenchOptions::full(threads)
         }
     }
 }
 
-/// Median times of one scene, nanoseconds per particle per step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What a timed variant is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// The accelerated step (the core's default settings).
+    Accelerated,
+    /// The accelerated frame: the forces pass, then the accelerated step (the game).
+    Frame,
+    /// The reference brute force.
+    Brute,
+    /// The scene's tight loop.
+    Tight,
+    /// The parry3d `Bvh` cast.
+    Bvh,
+    /// The bare Euler step.
+    Floor,
+    /// Forces and the Euler step in one pass (the game).
+    FusedFloor,
+}
+
+/// One variant's figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timing {
+    /// What it is.
+    pub kind: Kind,
+    /// How it is printed.
+    pub label: &'static str,
+    /// Median time, nanoseconds per particle per step (CPU time per thread, see [`run`]).
+    pub ns: f64,
+    /// Particles that hit something in its untimed first step.
+    pub collisions: u64,
+}
+
+/// One scene's figures.
+#[derive(Debug, Clone, PartialEq)]
 pub struct SceneTimes {
+    /// The scene's key in the ratios' names (`paper`, `game`, ...).
+    pub key: &'static str,
     /// Particles stepped.
     pub particles: usize,
-    /// Accelerated step, conservative culling (the default settings).
-    pub conservative: f64,
-    /// Accelerated step, the paper's sampled culling (16 rays, error factor 0.1).
-    pub sampled: f64,
-    /// Brute force.
-    pub brute: f64,
-    /// Bare Euler step.
-    pub floor: f64,
-    /// Wall-clock time of the accelerated (default) step, median, ns per particle.
+    /// Every variant, in the order timed.
+    pub timings: Vec<Timing>,
+    /// Wall-clock time of the accelerated step, median, ns per particle.
     pub wall: f64,
-    /// What the default accelerated step did in its first (untimed) step.
+    /// What the accelerated step did in its first (untimed) step.
     pub stats: StepStats,
 }
 
 impl SceneTimes {
-    /// How many times faster than brute force the accelerated (default) step is.
+    /// The median time of the variant of `kind`, if it was timed.
     #[must_use]
-    pub fn vs_brute(&self) -> f64 {
-        self.brute / self.conservative
+    pub fn ns(&self, kind: Kind) -> Option<f64> {
+        self.timings.iter().find(|t| t.kind == kind).map(|t| t.ns)
     }
 
-    /// The accelerated (default) step's time over the floor's.
+    /// A baseline's time over the accelerated step's (how many times faster the library
+    /// is); NaN if either was not timed.
+    #[must_use]
+    pub fn vs(&self, baseline: Kind) -> f64 {
+        match (self.ns(baseline), self.ns(Kind::Accelerated)) {
+            (Some(b), Some(a)) => b / a,
+            _ => f64::NAN,
+        }
+    }
+
+    /// The accelerated time over the floor's: the frame over the fused floor where both were
+    /// timed (the game), the step over the Euler step otherwise.
     #[must_use]
     pub fn vs_floor(&self) -> f64 {
-        self.conservative / self.floor
+        let pair = match (self.ns(Kind::Frame), self.ns(Kind::FusedFloor)) {
+            (Some(a), Some(f)) => Some((a, f)),
+            _ => self.ns(Kind::Accelerated).zip(self.ns(Kind::Floor)),
+        };
+        pair.map_or(f64::NAN, |(a, f)| a / f)
+    }
+
+    /// The scene's ratios line: `KEY_vs_brute=X.XX` and, where timed, `KEY_vs_tight`,
+    /// `KEY_vs_bvh`, then `KEY_vs_floor`.
+    #[must_use]
+    pub fn ratios(&self) -> String {
+        let key = self.key;
+        let mut line = format!("{key}_vs_brute={:.2}", self.vs(Kind::Brute));
+        for (kind, name) in [(Kind::Tight, "tight"), (Kind::Bvh, "bvh")] {
+            if self.ns(kind).is_some() {
+                line.push_str(&format!(" {key}_vs_{name}={:.2}", self.vs(kind)));
+            }
+        }
+        line.push_str(&format!(" {key}_vs_floor={:.2}", self.vs_floor()));
+        line
     }
 }
 
-/// Both scenes' times.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Every scene's figures.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
-    /// The paper scene.
+    /// The paper's scene.
     pub paper: SceneTimes,
+    /// Containment.
+    pub containment: SceneTimes,
     /// The game scene.
     pub game: SceneTimes,
+    /// The dense scene.
+    pub dense: SceneTimes,
+    /// Rain on the terrain mesh.
+    pub mesh: SceneTimes,
 }
 
 impl Summary {
@@ -118,10 +198,14 @@ impl Summary {
     #[must_use]
     pub fn line(&self) -> String {
         format!(
-            "summary: paper_vs_brute={:.2} game_vs_brute={:.2} game_vs_floor={:.2}",
-            self.paper.vs_brute(),
-            self.game.vs_brute(),
-            self.game.vs_floor()
+            "summary: paper_vs_tight={:.2} paper_vs_brute={:.2} game_vs_floor={:.2} \
+             game_vs_bvh={:.2} dense_vs_bvh={:.2} mesh_vs_brute={:.2}",
+            self.paper.vs(Kind::Tight),
+            self.paper.vs(Kind::Brute),
+            self.game.vs_floor(),
+            self.game.vs(Kind::Bvh),
+            self.dense.vs(Kind::Bvh),
+            self.mesh.vs(Kind::Brute),
         )
     }
 }
@@ -129,17 +213,27 @@ impl Summary {
 /// A particle state: positions and velocities.
 type State = (Vec<Vec3>, Vec<Vec3>);
 
-/// One timed variant: a name and a step of the whole state.
+/// One timed variant: a step of the whole state that returns the particles that collided.
 struct Variant<'a> {
-    step: Box<dyn FnMut(&mut Particles<'_>) + 'a>,
+    kind: Kind,
+    label: &'static str,
+    step: Box<dyn FnMut(&mut Particles<'_>) -> u64 + 'a>,
+    collisions: u64,
     times: Vec<f64>,
     wall: Vec<f64>,
 }
 
 impl<'a> Variant<'a> {
-    fn new(step: impl FnMut(&mut Particles<'_>) + 'a) -> Variant<'a> {
+    fn new(
+        kind: Kind,
+        label: &'static str,
+        step: impl FnMut(&mut Particles<'_>) -> u64 + 'a,
+    ) -> Variant<'a> {
         Variant {
+            kind,
+            label,
             step: Box::new(step),
+            collisions: 0,
             times: Vec::new(),
             wall: Vec::new(),
         }
@@ -171,24 +265,24 @@ fn cpu_ns() -> Option<u64> {
     None
 }
 
-/// Time every variant `samples` times, round-robin, each on a fresh clone of `state`.
-/// Returns the median nanoseconds per particle of each: the process's CPU time over the step
-/// divided by `threads` where it can be read (on a shared machine wall-clock time also
-/// measures the other jobs), the wall-clock time otherwise.
-fn measure(
-    state: &State,
-    variants: &mut [Variant<'_>],
-    samples: usize,
-    threads: usize,
-) -> Vec<f64> {
+/// Run every variant once untimed (its collisions are kept), then `samples` times,
+/// round-robin, each on a fresh clone of `state`. Each time is the process's CPU time over
+/// the step divided by `threads` where it can be read (on a shared machine wall-clock time
+/// also measures the other jobs), the wall-clock time otherwise, per particle.
+fn measure(state: &State, variants: &mut [Variant<'_>], samples: usize, threads: usize) {
     let n = state.0.len().max(1) as f64;
+    for v in variants.iter_mut() {
+        let (mut p, mut u) = state.clone();
+        let mut particles = Particles::new(&mut p, &mut u).expect("equal lengths");
+        v.collisions = (v.step)(&mut particles);
+    }
     for _ in 0..samples.max(1) {
         for v in variants.iter_mut() {
             let (mut p, mut u) = state.clone();
             let mut particles = Particles::new(&mut p, &mut u).expect("equal lengths");
             let cpu = cpu_ns();
             let start = Instant::now();
-            (v.step)(&mut particles);
+            std::hint::black_box((v.step)(&mut particles));
             let wall = start.elapsed().as_secs_f64() * 1.0e9;
             let t = match (cpu, cpu_ns()) {
                 (Some(a), Some(b)) => b.saturating_sub(a) as f64 / threads.max(1) as f64,
@@ -198,45 +292,90 @@ fn measure(
             v.wall.push(wall / n);
         }
     }
-    variants.iter_mut().map(|v| median(&mut v.times)).collect()
 }
 
-/// The floor: `p += v dt`, in parallel chunks when `parallel`.
-fn floor(particles: &mut Particles<'_>, dt: f32, parallel: bool) {
-    if parallel {
-        particles
-            .position
-            .par_chunks_mut(FLOOR_CHUNK)
-            .zip(particles.velocity.par_chunks_mut(FLOOR_CHUNK))
-            .for_each(|(p, v)| {
-                let _ = integrate(&mut Particles::new(p, v).expect("equal lengths"), dt);
-            });
+/// The accelerated step: through `stepper` on the current rayon pool when `parallel`, the
+/// core's own step otherwise.
+fn accelerated<
+    S,
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+>(
+    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+    stepper: &mut ParallelStepper,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    parallel: bool,
+) -> StepStats
+where
+    S: Scene + Sync,
+{
+    let stats = if parallel {
+        stepper.step(pipeline, particles, dt).map(|r| r.stats)
     } else {
-        let _ = integrate(particles, dt);
-    }
+        pipeline.step(particles, dt)
+    };
+    stats.unwrap_or_default()
 }
 
-/// Brute force, in parallel chunks when `parallel`.
+/// The accelerated game frame: the game's forces (gravity on the `fountain`'s drops, a pass
+/// of its own, [`floor::forces`]), then the accelerated step. The one place the frame is
+/// written, so that a step applying the forces in its own pass can replace both here.
+pub fn game_frame<
+    S,
+    const NX: usize,
+    const NY: usize,
+    const NZ: usize,
+    const NU: usize,
+    const NV: usize,
+>(
+    pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+    stepper: &mut ParallelStepper,
+    particles: &mut Particles<'_>,
+    fountain: &Range<usize>,
+    dt: f32,
+    parallel: bool,
+) -> StepStats
+where
+    S: Scene + Sync,
+{
+    baseline::chunked(particles, parallel, |_, v, base| {
+        floor::forces(v, base, fountain, dt);
+        0
+    });
+    accelerated(pipeline, stepper, particles, dt, parallel)
+}
+
+/// Brute force, in parallel chunks when `parallel`; returns the particles that collided.
 fn brute<S: Scene + Sync + ?Sized>(
     scene: &S,
     particles: &mut Particles<'_>,
     dt: f32,
     parallel: bool,
-) {
-    let _ = if parallel {
+) -> u64 {
+    let stats = if parallel {
         reference_step(scene, particles, dt, MAX_BOUNCES)
     } else {
         reference::step(scene, particles, dt, MAX_BOUNCES)
     };
+    stats.map_or(0, |s| s.collisions)
 }
 
-/// The paper's sampled settings.
-fn sampled() -> Settings {
-    Settings::sampled(16, 0.1, MAX_BOUNCES).expect("valid settings")
+/// The bare Euler step `p += v dt`, in parallel chunks when `parallel`.
+fn euler(particles: &mut Particles<'_>, dt: f32, parallel: bool) -> u64 {
+    baseline::chunked(particles, parallel, |p, v, _| {
+        if let Ok(mut chunk) = Particles::new(p, v) {
+            let _ = integrate(&mut chunk, dt);
+        }
+        0
+    })
 }
 
-/// Time one scene: the two accelerated pipelines (built by the caller over `scene`), brute
-/// force and the floor.
+/// Time one scene: the accelerated step of `pipeline` (over `scene`), the variants of
+/// `extra`, brute force and the Euler floor.
 #[allow(clippy::too_many_arguments)]
 fn time_scene<
     S,
@@ -246,9 +385,10 @@ fn time_scene<
     const NU: usize,
     const NV: usize,
 >(
+    key: &'static str,
     scene: &S,
-    conservative: &mut Pipeline<'_, &S, NX, NY, NZ, NU, NV>,
-    sampled: &mut Pipeline<'_, &S, NX, NY, NZ, NU, NV>,
+    pipeline: &mut Pipeline<'_, &S, NX, NY, NZ, NU, NV>,
+    extra: Vec<Variant<'_>>,
     state: &State,
     dt: f32,
     options: &BenchOptions,
@@ -257,72 +397,81 @@ where
     S: Scene + Sync + ?Sized,
 {
     let parallel = options.threads > 1;
-    // Fill the cell tables (untimed), as in a running effect.
-    let (mut p, mut v) = state.clone();
-    let stats = conservative
-        .step(
-            &mut Particles::new(&mut p, &mut v).expect("equal lengths"),
-            dt,
-        )
-        .unwrap_or_default();
-    let (mut p, mut v) = state.clone();
-    let _ = sampled.step(
-        &mut Particles::new(&mut p, &mut v).expect("equal lengths"),
-        dt,
-    );
-    let mut stepper_a = ParallelStepper::new();
-    let mut stepper_b = ParallelStepper::new();
-    let mut variants = [
-        Variant::new(|p: &mut Particles<'_>| {
-            let _ = if parallel {
-                stepper_a.step(conservative, p, dt).map(|r| r.stats)
-            } else {
-                conservative.step(p, dt)
-            };
-        }),
-        Variant::new(|p: &mut Particles<'_>| {
-            let _ = if parallel {
-                stepper_b.step(sampled, p, dt).map(|r| r.stats)
-            } else {
-                sampled.step(p, dt)
-            };
-        }),
-        Variant::new(|p: &mut Particles<'_>| brute(scene, p, dt, parallel)),
-        Variant::new(|p: &mut Particles<'_>| floor(p, dt, parallel)),
-    ];
-    let t = measure(state, &mut variants, options.samples, options.threads);
+    let first = Cell::new(None);
+    let mut stepper = ParallelStepper::new();
+    let mut variants = vec![Variant::new(
+        Kind::Accelerated,
+        "accelerated (default settings)",
+        |p| {
+            let stats = accelerated(pipeline, &mut stepper, p, dt, parallel);
+            if first.get().is_none() {
+                first.set(Some(stats));
+            }
+            stats.collisions
+        },
+    )];
+    variants.extend(extra);
+    variants.push(Variant::new(Kind::Brute, "brute force (reference)", |p| {
+        brute(scene, p, dt, parallel)
+    }));
+    variants.push(Variant::new(Kind::Floor, "floor (Euler only)", |p| {
+        euler(p, dt, parallel)
+    }));
+    measure(state, &mut variants, options.samples, options.threads);
     let wall = median(&mut variants[0].wall);
+    let timings = variants
+        .iter_mut()
+        .map(|v| Timing {
+            kind: v.kind,
+            label: v.label,
+            ns: median(&mut v.times),
+            collisions: v.collisions,
+        })
+        .collect();
+    drop(variants);
     SceneTimes {
+        key,
         particles: state.0.len(),
-        conservative: t[0],
-        sampled: t[1],
-        brute: t[2],
-        floor: t[3],
+        timings,
         wall,
-        stats,
+        stats: first.get().unwrap_or_default(),
     }
 }
 
+/// A tight loop or another slice baseline as a variant, in parallel chunks when `parallel`.
+fn chunked_variant<'a>(
+    kind: Kind,
+    label: &'static str,
+    parallel: bool,
+    step: impl Fn(&mut [Vec3], &mut [Vec3], usize) -> u64 + Sync + 'a,
+) -> Variant<'a> {
+    Variant::new(kind, label, move |p| baseline::chunked(p, parallel, &step))
+}
+
 /// Lines describing one scene's times.
-fn scene_lines(name: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
+fn scene_lines(title: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     say(&format!(
-        "{name}: {} particles, median CPU time per thread, ns per particle per step",
-        crate::report::thousands(t.particles as u64)
+        "{title}: {} particles, median CPU time per thread, ns per particle per step",
+        thousands(t.particles as u64)
     ));
     let ms = |ns: f64| ns * t.particles as f64 * 1.0e-6;
-    for (label, ns) in [
-        ("accelerated (conservative, default)", t.conservative),
-        ("accelerated (sampled, 16 rays)", t.sampled),
-        ("brute force", t.brute),
-        ("floor (Euler only)", t.floor),
-    ] {
-        say(&format!("  {label:<36} {ns:>9.2} ns  {:>9.3} ms", ms(ns)));
+    for v in &t.timings {
+        let collided = match v.kind {
+            Kind::Floor | Kind::FusedFloor => String::new(),
+            _ => format!("  {} collided", thousands(v.collisions)),
+        };
+        say(&format!(
+            "  {:<40} {:>9.2} ns  {:>9.3} ms{collided}",
+            v.label,
+            v.ns,
+            ms(v.ns)
+        ));
     }
     let s = &t.stats;
     let pc = |k: u64| 100.0 * k as f64 / s.particles.max(1) as f64;
     say(&format!(
-        "  one step: far {:.1}%, nearest object only {:.1}%, 5-D cells {:.1}% ({:.1}% culled \
-         there), all objects {:.1}%; {:.2} exact tests per particle",
+        "  one accelerated step: far {:.1}%, nearest object only {:.1}%, 5-D cells {:.1}% \
+         ({:.1}% culled there), all objects {:.1}%; {:.2} exact tests per particle",
         pc(s.far),
         pc(s.nearest_only),
         pc(s.culled + s.candidates),
@@ -331,85 +480,229 @@ fn scene_lines(name: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
         s.object_tests as f64 / s.particles.max(1) as f64
     ));
     say(&format!(
-        "  wall clock of the accelerated (default) step: {:.2} ns per particle",
+        "  wall clock of the accelerated step: {:.2} ns per particle",
         t.wall
     ));
-    say(&format!(
-        "  accelerated vs brute force: {:.2}x faster (sampled: {:.2}x); accelerated / floor: {:.2}x",
-        t.vs_brute(),
-        t.brute / t.sampled,
-        t.vs_floor()
-    ));
+    say(&format!("  {}", t.ratios()));
 }
 
-/// Run both scenes, printing each scene's figures through `say`; returns the summary (whose
+/// Run every scene, printing each scene's figures through `say`; returns the summary (whose
 /// [`Summary::line`] the caller prints last).
 ///
 /// # Errors
-/// If the worker threads cannot be started.
+/// If the worker threads cannot be started or a pipeline cannot be built.
 pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result<Summary, String> {
     let threads = options.threads.max(1);
+    let parallel = threads > 1;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .map_err(|e| format!("cannot start {threads} worker threads: {e}"))?;
     say(&format!(
-        "pentagrid bench: {threads} thread(s), {} samples per variant, fast direction conversion",
+        "pentagrid bench: {threads} thread(s), {} samples per variant, fast direction \
+         conversion, at most {MAX_BOUNCES} bounces",
         options.samples.max(1)
     ));
     pool.install(|| {
+        // The paper's scene at frame 40.
         let scene = paper::scene();
-        let mut storage_a = Box::new(PaperStorage::new());
-        let mut storage_b = Box::new(PaperStorage::new());
-        let grid = paper::grid(Conversion::Fast);
-        let mut conservative =
-            Pipeline::new(grid, &scene, Settings::default(), storage_a.as_storage())
-                .map_err(|e| e.to_string())?;
-        let mut sampled_pipeline = Pipeline::new(grid, &scene, sampled(), storage_b.as_storage())
-            .map_err(|e| e.to_string())?;
-        let state = paper::state(&mut conservative, options.paper_frames);
-        let paper_times = time_scene(
+        let mut storage = Box::new(PaperStorage::new());
+        let mut pipeline = Pipeline::new(
+            paper::grid(Conversion::Fast),
             &scene,
-            &mut conservative,
-            &mut sampled_pipeline,
+            Settings::default(),
+            storage.as_storage(),
+        )
+        .map_err(|e| e.to_string())?;
+        let state = paper::state(&mut pipeline, options.paper_frames);
+        let tight = SpherePlane::new(&scene);
+        let extra = vec![chunked_variant(
+            Kind::Tight,
+            "tight loop (sphere + plane inline)",
+            parallel,
+            move |p, v, _| tight.step(p, v, paper::DT, MAX_BOUNCES),
+        )];
+        let paper_times = time_scene(
+            "paper",
+            &scene,
+            &mut pipeline,
+            extra,
             &state,
             paper::DT,
             options,
         );
-        scene_lines("paper (sphere + plane)", &paper_times, say);
+        scene_lines("paper (sphere + plane, frame 40)", &paper_times, say);
 
+        // Containment: six inward walls.
+        let scene = containment::walls();
+        let mut tables = Tables::new(
+            containment::ContainmentGrid::POSITION_CELLS,
+            1 << 18,
+            1 << 20,
+        );
+        let mut pipeline = Pipeline::new(
+            containment::grid(Conversion::Fast),
+            &scene,
+            Settings::default(),
+            tables.as_storage(),
+        )
+        .map_err(|e| e.to_string())?;
+        let state = containment::particles(options.particles, containment::SEED);
+        let tight = AxisBox::new(
+            Vec3::ZERO,
+            Vec3::splat(containment::SIZE),
+            scene[0].response,
+        );
+        let extra = vec![chunked_variant(
+            Kind::Tight,
+            "tight loop (six axis planes)",
+            parallel,
+            move |p, v, _| tight.step(p, v, containment::DT, MAX_BOUNCES),
+        )];
+        let containment_times = time_scene(
+            "containment",
+            &scene,
+            &mut pipeline,
+            extra,
+            &state,
+            containment::DT,
+            options,
+        );
+        scene_lines("containment (six inward planes)", &containment_times, say);
+
+        // The game: a frame (forces, then the step) and the step alone.
         let mut rock = Rock::new();
+        let twin = rock.clone();
         let scene = game::scene(&mut rock);
-        let mut tables_a = Tables::for_game();
-        let mut tables_b = Tables::for_game();
+        let bvh = BvhScene::new(&scene, &twin);
+        let mut tables_frame = Tables::for_game();
+        let mut tables_step = Tables::for_game();
         let grid = game::grid(Conversion::Fast);
-        let mut conservative =
-            Pipeline::new(grid, &scene, Settings::default(), tables_a.as_storage())
+        let mut frame_pipeline =
+            Pipeline::new(grid, &scene, Settings::default(), tables_frame.as_storage())
                 .map_err(|e| e.to_string())?;
-        let mut sampled_pipeline = Pipeline::new(grid, &scene, sampled(), tables_b.as_storage())
-            .map_err(|e| e.to_string())?;
+        let mut pipeline =
+            Pipeline::new(grid, &scene, Settings::default(), tables_step.as_storage())
+                .map_err(|e| e.to_string())?;
         let GameState {
-            position, velocity, ..
+            position,
+            velocity,
+            fountain,
+            ..
         } = game::particles(&scene, options.game_particles, game::PARTICLE_SEED);
         let state = (position, velocity);
+        let mut frame_stepper = ParallelStepper::new();
+        let frame_fountain = fountain.clone();
+        let bvh_ref = &bvh;
+        let extra = vec![
+            Variant::new(Kind::Frame, "accelerated frame (forces, then step)", |p| {
+                game_frame(
+                    &mut frame_pipeline,
+                    &mut frame_stepper,
+                    p,
+                    &frame_fountain,
+                    game::DT,
+                    parallel,
+                )
+                .collisions
+            }),
+            chunked_variant(Kind::Bvh, "parry3d Bvh cast", parallel, move |p, v, _| {
+                bvh_ref.step(p, v, game::DT, MAX_BOUNCES)
+            }),
+            chunked_variant(
+                Kind::FusedFloor,
+                "fused floor (forces + Euler, one pass)",
+                parallel,
+                move |p, v, base| floor::fused_floor(p, v, base, &fountain, game::DT),
+            ),
+        ];
         let game_times = time_scene(
+            "game",
             &scene,
-            &mut conservative,
-            &mut sampled_pipeline,
+            &mut pipeline,
+            extra,
             &state,
             game::DT,
             options,
         );
         scene_lines("game (64 objects)", &game_times, say);
-        let (used, slots) = conservative.cells_used();
+        let (used, slots) = pipeline.cells_used();
         say(&format!(
             "  tables: {} bytes ({:.1} per particle), {used} of {slots} cell slots used",
-            crate::report::thousands(tables_a.bytes() as u64),
-            tables_a.bytes() as f64 / game_times.particles.max(1) as f64
+            thousands(tables_step.bytes() as u64),
+            tables_step.bytes() as f64 / game_times.particles.max(1) as f64
         ));
+
+        // Dense: the game's objects, every particle close to one. Its particles occupy more
+        // cells than the game's tables hold.
+        let mut tables = Tables::new(game::POSITION_CELLS, 1 << 16, 1 << 18);
+        let mut pipeline = Pipeline::new(grid, &scene, Settings::default(), tables.as_storage())
+            .map_err(|e| e.to_string())?;
+        let GameState {
+            position, velocity, ..
+        } = game::dense(&scene, options.particles, game::PARTICLE_SEED);
+        let state = (position, velocity);
+        let extra = vec![chunked_variant(
+            Kind::Bvh,
+            "parry3d Bvh cast",
+            parallel,
+            move |p, v, _| bvh_ref.step(p, v, game::DT, MAX_BOUNCES),
+        )];
+        let dense_times = time_scene(
+            "dense",
+            &scene,
+            &mut pipeline,
+            extra,
+            &state,
+            game::DT,
+            options,
+        );
+        scene_lines(
+            "dense (64 objects, every particle near one)",
+            &dense_times,
+            say,
+        );
+
+        // Rain on the terrain mesh.
+        let mut terrain_arrays = terrain::Terrain::new();
+        let scene = terrain::scene(&mut terrain_arrays);
+        let mut tables = Tables::new(terrain::CELLS, 1 << 16, 1 << 18);
+        let mut pipeline = Pipeline::new(
+            terrain::grid(Conversion::Fast),
+            &scene,
+            Settings::default(),
+            tables.as_storage(),
+        )
+        .map_err(|e| e.to_string())?;
+        let state = terrain::rain(options.particles, terrain::SEED);
+        let tight = MeshGround::new(&scene);
+        let extra = vec![chunked_variant(
+            Kind::Tight,
+            "tight loop (mesh hierarchy + plane)",
+            parallel,
+            move |p, v, _| tight.step(p, v, terrain::DT, MAX_BOUNCES),
+        )];
+        let mesh_times = time_scene(
+            "mesh",
+            &scene,
+            &mut pipeline,
+            extra,
+            &state,
+            terrain::DT,
+            options,
+        );
+        scene_lines(
+            "mesh (rain on a 10,082-triangle terrain + ground)",
+            &mesh_times,
+            say,
+        );
+
         Ok(Summary {
             paper: paper_times,
+            containment: containment_times,
             game: game_times,
+            dense: dense_times,
+            mesh: mesh_times,
         })
     })
 }
@@ -425,21 +718,67 @@ mod tests {
         assert!(median(&mut []).is_nan());
     }
 
-    #[test]
-    fn summary_line_format() {
-        let t = SceneTimes {
+    fn scene(key: &'static str, timings: &[(Kind, f64)]) -> SceneTimes {
+        SceneTimes {
+            key,
             particles: 10,
-            conservative: 2.0,
-            sampled: 2.0,
-            brute: 5.0,
-            floor: 1.0,
+            timings: timings
+                .iter()
+                .map(|&(kind, ns)| Timing {
+                    kind,
+                    label: "",
+                    ns,
+                    collisions: 0,
+                })
+                .collect(),
             wall: 2.0,
             stats: StepStats::default(),
+        }
+    }
+
+    #[test]
+    fn summary_line_format() {
+        let plain = [
+            (Kind::Accelerated, 2.0),
+            (Kind::Brute, 5.0),
+            (Kind::Tight, 3.0),
+            (Kind::Floor, 1.0),
+        ];
+        let game = [
+            (Kind::Accelerated, 2.0),
+            (Kind::Frame, 3.0),
+            (Kind::Bvh, 60.0),
+            (Kind::Brute, 50.0),
+            (Kind::Floor, 1.0),
+            (Kind::FusedFloor, 1.5),
+        ];
+        let s = Summary {
+            paper: scene("paper", &plain),
+            containment: scene("containment", &plain),
+            game: scene("game", &game),
+            dense: scene(
+                "dense",
+                &[
+                    (Kind::Accelerated, 4.0),
+                    (Kind::Bvh, 6.0),
+                    (Kind::Brute, 8.0),
+                    (Kind::Floor, 1.0),
+                ],
+            ),
+            mesh: scene("mesh", &plain),
         };
-        let s = Summary { paper: t, game: t };
         assert_eq!(
             s.line(),
-            "summary: paper_vs_brute=2.50 game_vs_brute=2.50 game_vs_floor=2.00"
+            "summary: paper_vs_tight=1.50 paper_vs_brute=2.50 game_vs_floor=2.00 \
+             game_vs_bvh=30.00 dense_vs_bvh=1.50 mesh_vs_brute=2.50"
+        );
+        assert_eq!(
+            s.containment.ratios(),
+            "containment_vs_brute=2.50 containment_vs_tight=1.50 containment_vs_floor=2.00"
+        );
+        assert_eq!(
+            s.game.ratios(),
+            "game_vs_brute=25.00 game_vs_bvh=30.00 game_vs_floor=2.00"
         );
     }
 }

@@ -1,10 +1,11 @@
-//! `pentagrid bench` end to end, on a tiny configuration: per-scene lines, and the last line
-//! in its documented format with finite, positive ratios.
+//! `pentagrid bench` end to end, on a tiny configuration: every scene's lines with its
+//! variants and ratios, and the last line in its documented format with finite, positive
+//! ratios.
 
 use std::process::Command;
 
 #[test]
-fn tiny_bench_prints_both_scenes_and_the_summary() {
+fn tiny_bench_prints_every_scene_and_the_summary() {
     let out = Command::new(env!("CARGO_BIN_EXE_pentagrid"))
         .args([
             "bench",
@@ -12,6 +13,8 @@ fn tiny_bench_prints_both_scenes_and_the_summary() {
             "2",
             "--game-particles",
             "3000",
+            "--particles",
+            "2000",
             "--samples",
             "1",
             "--threads",
@@ -25,23 +28,40 @@ fn tiny_bench_prints_both_scenes_and_the_summary() {
         "{text}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(
-        text.contains("paper (sphere + plane): 10,000 particles"),
-        "{text}"
-    );
-    assert!(
-        text.contains("game (64 objects): 3,000 particles"),
-        "{text}"
-    );
-    for label in [
-        "accelerated (conservative, default)",
-        "brute force",
-        "floor (Euler only)",
+    for header in [
+        "paper (sphere + plane, frame 40): 10,000 particles",
+        "containment (six inward planes): 2,000 particles",
+        "game (64 objects): 3,000 particles",
+        "dense (64 objects, every particle near one): 2,000 particles",
+        "mesh (rain on a 10,082-triangle terrain + ground): 2,000 particles",
+    ] {
+        assert!(text.contains(header), "{header}: {text}");
+    }
+    for (label, count) in [
+        ("accelerated (default settings)", 5),
+        ("brute force (reference)", 5),
+        ("floor (Euler only)", 5),
+        ("tight loop", 3),
+        ("parry3d Bvh cast", 2),
+        ("accelerated frame (forces, then step)", 1),
+        ("fused floor (forces + Euler, one pass)", 1),
     ] {
         let rows = text
             .lines()
-            .filter(|l| l.starts_with(&format!("  {label} ")));
-        assert_eq!(rows.count(), 2, "{label}: {text}");
+            .filter(|l| l.starts_with(&format!("  {label}")));
+        assert_eq!(rows.count(), count, "{label}: {text}");
+    }
+    // Every scene's ratios line, the tight loops' among them.
+    for key in [
+        "  paper_vs_brute=",
+        "  containment_vs_brute=",
+        "  game_vs_brute=",
+        "  dense_vs_brute=",
+        "  mesh_vs_brute=",
+        " containment_vs_tight=",
+        " mesh_vs_tight=",
+    ] {
+        assert!(text.contains(key), "{key}: {text}");
     }
     let last = text.lines().last().expect("some output");
     let rest = last
@@ -52,7 +72,17 @@ fn tiny_bench_prints_both_scenes_and_the_summary() {
         .map(|kv| kv.split_once('=').expect("key=value"))
         .collect();
     let keys: Vec<&str> = fields.iter().map(|(k, _)| *k).collect();
-    assert_eq!(keys, ["paper_vs_brute", "game_vs_brute", "game_vs_floor"]);
+    assert_eq!(
+        keys,
+        [
+            "paper_vs_tight",
+            "paper_vs_brute",
+            "game_vs_floor",
+            "game_vs_bvh",
+            "dense_vs_bvh",
+            "mesh_vs_brute"
+        ]
+    );
     for (k, v) in fields {
         let (int, frac) = v.split_once('.').unwrap_or_else(|| panic!("{k}={v}"));
         assert!(

@@ -3,9 +3,12 @@
 //! The scenes shared by pentagrid's tests, benchmarks and the `pentagrid` program, seeded so
 //! that they are the same bits on every run: the paper's smoke plume over a sphere and a
 //! ground plane ([`scenario`]), and the game and dense scenes of 64 objects with their
-//! heap-owned pipeline tables ([`game`]). Not published: nothing here is API of the library.
+//! heap-owned pipeline tables ([`game`]), particles in a box of six inward walls
+//! ([`containment`]) and rain on a terrain mesh ([`terrain`]). Not published: nothing here is API of the library.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod containment;
 pub mod game;
 pub mod scenario;
+pub mod terrain;

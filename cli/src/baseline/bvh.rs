@@ -1,5 +1,5 @@
-//! The bounding-volume-hierarchy baseline the game benches compare against (included with
-//! `#[path]`: parry3d is a dev-dependency of the benches only).
+//! The bounding-volume-hierarchy baseline the game and dense scenes are compared against, in
+//! `pentagrid bench` and the criterion benches (parry3d is a dependency of the program only).
 //!
 //! The game scene's 64 objects become parry3d shapes (balls, cuboids with poses, a
 //! half-space, a triangle mesh) in one parry `Bvh` over their boxes, built once. Each
@@ -16,7 +16,7 @@ use parry3d::query::{Ray, RayCast};
 use parry3d::shape::{Ball, Cuboid, HalfSpace, Shape as _, TriMesh};
 use pentagrid::response::skin;
 use pentagrid::shape::Shape as _;
-use pentagrid::{Particles, Response};
+use pentagrid::Response;
 use pentagrid_scenarios::game::{GameScene, Rock};
 use std::cell::Cell;
 
@@ -29,6 +29,7 @@ fn gv(v: PVec) -> Vec3 {
 }
 
 /// One object in parry's terms.
+#[derive(Debug)]
 enum Solid {
     Ball(Ball),
     Cuboid(Cuboid),
@@ -51,6 +52,7 @@ impl Solid {
 }
 
 /// The game scene as a parry `Bvh` of parry shapes, with the objects' responses.
+#[derive(Debug)]
 pub struct BvhScene {
     bvh: Bvh,
     objects: Vec<(Pose, Solid)>,
@@ -62,6 +64,10 @@ const FAR: f32 = 1.0e4;
 
 impl BvhScene {
     /// The parry twin of `scene` (the rock's triangles from `rock`).
+    ///
+    /// # Panics
+    /// If the rock's triangles do not make a parry mesh (never for [`Rock::new`]).
+    #[must_use]
     pub fn new(scene: &GameScene<'_>, rock: &Rock) -> BvhScene {
         let mut objects = Vec::new();
         let mut responses = Vec::new();
@@ -148,14 +154,17 @@ impl BvhScene {
         Some((k as usize, toi, gv(normal.get())))
     }
 
-    /// One step of every particle: a ray cast per segment, the core's response.
-    pub fn step(&self, particles: &mut Particles<'_>, dt: f32, max_bounces: u32) -> u64 {
+    /// One step of every particle of the slices: a ray cast per segment, the core's
+    /// response. Returns how many particles hit something.
+    pub fn step(
+        &self,
+        position: &mut [Vec3],
+        velocity: &mut [Vec3],
+        dt: f32,
+        max_bounces: u32,
+    ) -> u64 {
         let mut collisions = 0;
-        for (pos, vel) in particles
-            .position
-            .iter_mut()
-            .zip(particles.velocity.iter_mut())
-        {
+        for (pos, vel) in position.iter_mut().zip(velocity.iter_mut()) {
             let (mut p, mut v) = (*pos, *vel);
             let mut remaining = dt;
             let mut hits = 0;
