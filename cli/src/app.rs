@@ -85,8 +85,7 @@ pub enum Command {
     ///
     /// Scenes: paper (frame 40), containment, game (1,000,000 particles), dense, mesh. Prints,
     /// per scene, the median time per particle of one step for the accelerated path (default
-    /// settings), the reference brute force, the scene's tight loop (paper, containment,
-    /// mesh), the parry3d Bvh cast (game, dense), the bare Euler step and, for the game, the
+    /// settings), the reference brute force, the scene's tight loop, the parry3d Bvh cast (game, dense), the bare Euler step and, for the game, the
     /// accelerated frame (forces, then the step) and the fused floor (forces and move in one
     /// pass); then the scene's ratios (KEY_vs_brute, KEY_vs_tight, KEY_vs_bvh: the baseline's
     /// time over the accelerated step's; KEY_vs_floor: accelerated over the floor). The last

@@ -7,7 +7,7 @@
 //! and **mesh** (rain on a 10,082-triangle terrain and the ground). Each is timed with the
 //! accelerated step (the core's default settings) and the baselines of
 //! [`crate::baseline`]: the reference brute force ([`pentagrid::reference`]), the scene's
-//! tight loop (paper, containment, mesh), the parry3d `Bvh` cast (game, dense), the bare
+//! tight loop (every scene), the parry3d `Bvh` cast (game, dense), the bare
 //! Euler step and, for the game, the fused floor (forces and move in one pass) against the
 //! accelerated *frame* ([`game_frame`]: the forces pass, then the step).
 //!
@@ -26,7 +26,7 @@
 //! each baseline in one call.
 
 use crate::baseline::bvh::BvhScene;
-use crate::baseline::tight::{AxisBox, MeshGround, SpherePlane};
+use crate::baseline::tight::{AxisBox, GameObjects, MeshGround, SpherePlane};
 use crate::baseline::{self, floor};
 use crate::report::thousands;
 use glam::Vec3;
@@ -594,6 +594,8 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
         let mut frame_stepper = ParallelStepper::new();
         let frame_fountain = fountain.clone();
         let bvh_ref = &bvh;
+        let objects = GameObjects::new(&scene);
+        let objects_ref = &objects;
         let extra = vec![
             Variant::new(Kind::Frame, "accelerated frame (forces, then step)", |p| {
                 game_frame(
@@ -606,6 +608,12 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
                 )
                 .collisions
             }),
+            chunked_variant(
+                Kind::Tight,
+                "tight loop (64 objects inline)",
+                parallel,
+                move |p, v, _| objects_ref.step(p, v, game::DT, MAX_BOUNCES),
+            ),
             chunked_variant(Kind::Bvh, "parry3d Bvh cast", parallel, move |p, v, _| {
                 bvh_ref.step(p, v, game::DT, MAX_BOUNCES)
             }),
@@ -642,12 +650,17 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
             position, velocity, ..
         } = game::dense(&scene, options.particles, game::PARTICLE_SEED);
         let state = (position, velocity);
-        let extra = vec![chunked_variant(
-            Kind::Bvh,
-            "parry3d Bvh cast",
-            parallel,
-            move |p, v, _| bvh_ref.step(p, v, game::DT, MAX_BOUNCES),
-        )];
+        let extra = vec![
+            chunked_variant(
+                Kind::Tight,
+                "tight loop (64 objects inline)",
+                parallel,
+                move |p, v, _| objects_ref.step(p, v, game::DT, MAX_BOUNCES),
+            ),
+            chunked_variant(Kind::Bvh, "parry3d Bvh cast", parallel, move |p, v, _| {
+                bvh_ref.step(p, v, game::DT, MAX_BOUNCES)
+            }),
+        ];
         let dense_times = time_scene(
             "dense",
             &scene,

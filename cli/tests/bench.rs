@@ -41,7 +41,7 @@ fn tiny_bench_prints_every_scene_and_the_summary() {
         ("accelerated (default settings)", 5),
         ("brute force (reference)", 5),
         ("floor (Euler only)", 5),
-        ("tight loop", 3),
+        ("tight loop", 5),
         ("parry3d Bvh cast", 2),
         ("accelerated frame (forces, then step)", 1),
         ("fused floor (forces + Euler, one pass)", 1),
@@ -58,7 +58,10 @@ fn tiny_bench_prints_every_scene_and_the_summary() {
         "  game_vs_brute=",
         "  dense_vs_brute=",
         "  mesh_vs_brute=",
+        " paper_vs_tight=",
         " containment_vs_tight=",
+        " game_vs_tight=",
+        " dense_vs_tight=",
         " mesh_vs_tight=",
     ] {
         assert!(text.contains(key), "{key}: {text}");

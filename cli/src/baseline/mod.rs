@@ -6,7 +6,8 @@
 //!   point pushed out by [`pentagrid::response::skin`], [`pentagrid::Response::reflect`],
 //!   the rest of the step swept again, up to the same number of bounces), no grid, the
 //!   scene's concrete shapes inline (a sphere and a plane for the paper's scene, six axis
-//!   planes for containment, the mesh's own hierarchy and the ground for the terrain). They
+//!   planes for containment, the game's 64 objects of five kinds, the mesh's own hierarchy
+//!   and the ground for the terrain). They
 //!   decide a hit as the core's shapes do (on the segment's end point), so they find the
 //!   same collisions as the reference on the same state (tested below).
 //! - **The fused floor** ([`floor`]): the game's forces (gravity on the fountain's drops)

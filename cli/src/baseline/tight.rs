@@ -12,6 +12,10 @@
 //!   well-predicted branch skips the rest for the particles that reach neither.
 //! - [`AxisBox`] (containment): six axis-aligned inward walls, two subtractions per wall per
 //!   axis, the earliest wall picked by selects.
+//! - [`GameObjects`] (the game and dense scenes): the ground plane, 24 spheres, 16
+//!   axis-aligned boxes (a segment-box reject, then slabs), 22 oriented boxes (the segment
+//!   rotated into the box's frame by a precomputed matrix, then slabs) and the rock through
+//!   its own hierarchy behind its bounding box, in object order.
 //! - [`MeshGround`] (rain on the terrain): the mesh's own hierarchy
 //!   ([`TriMesh::cast_local_ray`](pentagrid::shape::Shape::cast_local_ray)) and the ground
 //!   plane inline.
@@ -23,10 +27,12 @@
 //! (non-finite particles, overflowing travels, kill speeds, dampening, lifetimes): the
 //! bench scenes have none of it.
 
-use glam::Vec3;
+use glam::{Mat3, Vec3};
 use pentagrid::response::skin;
 use pentagrid::shape::{Shape, TriMesh};
+use pentagrid::Aabb;
 use pentagrid::Response;
+use pentagrid_scenarios::game::GameScene;
 use pentagrid_scenarios::scenario::PaperScene;
 use pentagrid_scenarios::terrain::TerrainScene;
 
@@ -281,6 +287,245 @@ impl AxisBox {
     }
 }
 
+/// The sphere of centre `center` and squared radius `radius2`: the first entry of `p + t d`
+/// (end point `e`), or a hit now from inside when moving in.
+#[inline(always)]
+fn sphere_hit(center: Vec3, radius2: f32, p: Vec3, d: Vec3, e: Vec3) -> Option<(f32, Vec3)> {
+    let w = p - center;
+    let c = w.length_squared() - radius2;
+    let b = w.dot(d);
+    let a = d.length_squared();
+    let end = (e - center).length_squared() - radius2;
+    let disc = b * b - a * c;
+    if !((c <= 0.0) | (end <= 0.0) | ((b < 0.0) & (disc >= 0.0) & (-b <= a))) {
+        return None;
+    }
+    if c <= 0.0 {
+        return (b < 0.0).then(|| (0.0, w.normalize_or(Vec3::Y)));
+    }
+    let root = if b < 0.0 && disc >= 0.0 {
+        c / (libm::sqrtf(disc) - b)
+    } else {
+        f32::INFINITY
+    };
+    let t = if root <= 1.0 {
+        root
+    } else if end <= 0.0 {
+        1.0
+    } else {
+        return None;
+    };
+    let n = (w + d * t).normalize_or(-d.normalize_or(Vec3::Y));
+    (t >= 0.0 && n.dot(d) < 0.0).then_some((t, n))
+}
+
+/// Outward normal of the face of the box of half extents `half` nearest to `o` (box frame).
+#[inline(always)]
+fn nearest_face(o: Vec3, half: Vec3) -> Vec3 {
+    let gap = half - o.abs();
+    let axis = if gap.x <= gap.y && gap.x <= gap.z {
+        0
+    } else if gap.y <= gap.z {
+        1
+    } else {
+        2
+    };
+    let mut n = Vec3::ZERO;
+    n[axis] = if o[axis] < 0.0 { -1.0 } else { 1.0 };
+    n
+}
+
+/// The box `bounds` (centre `center`, half extents `half`, in the frame of `p` and `d`): the
+/// first entry of `p + t d`, `t ∈ [0, 1]`, by slabs about the centre; a hit now from inside;
+/// the end point inside decides a hit the slabs missed by rounding. Inside is decided on the
+/// box's corners, as the core's box does.
+#[inline(always)]
+fn box_hit(p: Vec3, d: Vec3, bounds: &Aabb, center: Vec3, half: Vec3) -> Option<(f32, Vec3)> {
+    let o = p - center;
+    if bounds.contains(p) {
+        let n = nearest_face(o, half);
+        return (n.dot(d) < 0.0).then_some((0.0, n));
+    }
+    let inv = d.recip();
+    let near = (-half.copysign(d) - o) * inv;
+    let far = (half.copysign(d) - o) * inv;
+    // Axes the segment does not move along: inside their slab or no hit.
+    let still = d.cmpeq(Vec3::ZERO);
+    let slabs = if (still & o.abs().cmpgt(half)).any() {
+        None
+    } else {
+        let near = Vec3::select(still, Vec3::splat(f32::NEG_INFINITY), near);
+        let far = Vec3::select(still, Vec3::splat(f32::INFINITY), far);
+        let enter = near.max_element();
+        let exit = far.min_element().min(1.0);
+        (enter >= 0.0 && enter <= exit).then(|| {
+            let axis = if near.x == enter {
+                0
+            } else if near.y == enter {
+                1
+            } else {
+                2
+            };
+            let mut n = Vec3::ZERO;
+            n[axis] = if d[axis] > 0.0 { -1.0 } else { 1.0 };
+            (enter, n)
+        })
+    };
+    if let Some((t, n)) = slabs {
+        return (n.dot(d) < 0.0).then_some((t, n));
+    }
+    let e = p + d;
+    if bounds.contains(e) {
+        let n = nearest_face(e - center, half);
+        return (n.dot(d) < 0.0).then_some((1.0, n));
+    }
+    None
+}
+
+/// Whether the segment from `p` to `e` misses the box `b` (its bounding box does).
+#[inline(always)]
+fn misses(p: Vec3, e: Vec3, b: &Aabb) -> bool {
+    (p.min(e).cmpgt(b.max) | p.max(e).cmplt(b.min)).any()
+}
+
+/// An oriented box as the tight loop keeps it: world bounds, centre, the world-to-box
+/// rotation and back, half extents.
+#[derive(Debug, Clone, Copy)]
+struct Oriented {
+    bounds: Aabb,
+    center: Vec3,
+    to_box: Mat3,
+    to_world: Mat3,
+    half: Vec3,
+}
+
+/// The game scene (and the dense scene: the same objects) as a tight loop: 64 objects of
+/// five kinds, every one tested in object order.
+#[derive(Debug, Clone)]
+pub struct GameObjects<'a> {
+    ground: (Vec3, f32),
+    spheres: Vec<(Vec3, f32)>,
+    boxes: Vec<(Aabb, Vec3, Vec3)>,
+    oriented: Vec<Oriented>,
+    rock: (&'a TriMesh<'a>, Aabb),
+    responses: Vec<Response>,
+}
+
+impl<'a> GameObjects<'a> {
+    /// The loop for the game scene.
+    #[must_use]
+    pub fn new(scene: &'a GameScene<'a>) -> GameObjects<'a> {
+        let mut responses = vec![scene.0[0].response];
+        let g = &scene.0[0].shape;
+        let spheres = scene
+            .1
+            .iter()
+            .map(|c| {
+                responses.push(c.response);
+                (c.shape.center(), c.shape.radius() * c.shape.radius())
+            })
+            .collect();
+        let boxes = scene
+            .2
+            .iter()
+            .map(|c| {
+                responses.push(c.response);
+                let (o, h) = (c.shape.center(), c.shape.half_extents());
+                (Aabb::new(o - h, o + h), o, h)
+            })
+            .collect();
+        let oriented = scene
+            .3
+            .iter()
+            .map(|c| {
+                responses.push(c.response);
+                let q = c.shape.rotation();
+                Oriented {
+                    bounds: c.shape.local_aabb(),
+                    center: c.shape.translation(),
+                    to_box: Mat3::from_quat(q.conjugate()),
+                    to_world: Mat3::from_quat(q),
+                    half: c.shape.shape().half_extents(),
+                }
+            })
+            .collect();
+        let rock = &scene.4[0];
+        responses.push(rock.response);
+        GameObjects {
+            ground: (g.normal(), g.offset()),
+            spheres,
+            boxes,
+            oriented,
+            rock: (&rock.shape, rock.shape.local_aabb()),
+            responses,
+        }
+    }
+
+    /// First hit of `p + t d` over every object, in object order (ties to the lower index).
+    #[inline(always)]
+    fn first_hit(&self, p: Vec3, d: Vec3) -> Option<(usize, f32, Vec3)> {
+        let e = p + d;
+        let mut best: Option<(usize, f32, Vec3)> = None;
+        let mut keep = |k: usize, hit: Option<(f32, Vec3)>| {
+            if let Some((t, n)) = hit {
+                if best.is_none_or(|(_, b, _)| t < b) {
+                    best = Some((k, t, n));
+                }
+            }
+        };
+        keep(0, plane_hit(self.ground.0, self.ground.1, p, d, e));
+        let mut k = 1;
+        for &(c, r2) in &self.spheres {
+            keep(k, sphere_hit(c, r2, p, d, e));
+            k += 1;
+        }
+        for (b, c, h) in &self.boxes {
+            if !misses(p, e, b) {
+                keep(k, box_hit(p, d, b, *c, *h));
+            }
+            k += 1;
+        }
+        for o in &self.oriented {
+            if !misses(p, e, &o.bounds) {
+                let local = Aabb::new(-o.half, o.half);
+                let hit = box_hit(
+                    o.to_box * (p - o.center),
+                    o.to_box * d,
+                    &local,
+                    Vec3::ZERO,
+                    o.half,
+                );
+                keep(k, hit.map(|(t, n)| (t, o.to_world * n)));
+            }
+            k += 1;
+        }
+        let (mesh, bounds) = self.rock;
+        if !misses(p, e, &bounds) {
+            let hit = mesh
+                .cast_local_ray(p, d, 1.0)
+                .filter(|h| h.normal.dot(d) < 0.0)
+                .map(|h| (h.toi, h.normal));
+            keep(k, hit);
+        }
+        best
+    }
+
+    /// One step of every particle of the slices; returns how many hit something.
+    pub fn step(
+        &self,
+        position: &mut [Vec3],
+        velocity: &mut [Vec3],
+        dt: f32,
+        max_bounces: u32,
+    ) -> u64 {
+        each(position, velocity, |p, v| {
+            sweep(p, v, dt, max_bounces, &self.responses, |p, d| {
+                self.first_hit(p, d)
+            })
+        })
+    }
+}
+
 /// Rain on the terrain as a tight loop: the mesh (object 0) through its own hierarchy, and
 /// the ground plane (object 1) inline.
 #[derive(Debug, Clone, Copy)]
@@ -407,6 +652,30 @@ mod tests {
         );
         assert!(b > 100, "{b}");
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn game_loop_finds_the_reference_collisions() {
+        use pentagrid_scenarios::game::{self, Rock};
+        let mut rock = Rock::new();
+        let scene = game::scene(&mut rock);
+        let tight = GameObjects::new(&scene);
+        for state in [
+            game::particles(&scene, 20_000, 6),
+            game::dense(&scene, 10_000, 6),
+        ] {
+            let (a, b) = both(
+                &(state.position, state.velocity),
+                |p, v| tight.step(p, v, game::DT, BOUNCES),
+                |x| {
+                    reference::step(&scene, x, game::DT, BOUNCES)
+                        .unwrap()
+                        .collisions
+                },
+            );
+            assert!(b > 20, "{b}");
+            assert_eq!(a, b);
+        }
     }
 
     #[test]
