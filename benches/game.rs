@@ -3,11 +3,9 @@
 //! `game_scenes.rs`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use pentagrid_std::game;
+use pentagrid_scenarios::game;
 use std::time::Duration;
 
-#[path = "bvh.rs"]
-mod bvh;
 #[path = "game_scenes.rs"]
 mod game_scenes;
 #[path = "timed_step.rs"]
