@@ -16,6 +16,13 @@
 //! sub-views), so that groups of particles can feel different forces. It is applied to every particle, non-finite ones
 //! included (a NaN stays a NaN; such particles are then counted `invalid` and not moved).
 //!
+//! # Cost
+//! Measured on the game scene (1,000,000 particles, gravity on the fountain's 10%,
+//! `cargo run --release -p pentagrid-scenarios --example frame_ab`), the fused step is not
+//! yet faster than a separate forces loop followed by the step: 23.79 against 19.82 ns per
+//! particle in one run. The one pass saves a read of the velocities, but the first pass with
+//! a force in it compiles to slower code than without; the bits are the same either way.
+//!
 //! The provided forces use only additions and multiplications, in a fixed order, and no fused
 //! multiply-add, like the rest of the core.
 
