@@ -83,6 +83,13 @@ impl<S: Shape> Collider<S> {
         self
     }
 
+    /// Whether the probe's segment `origin + t d`, `t ∈ [0, 1]`, provably gets no hit from
+    /// this collider: the layers do not match, or [`Shape::misses_segment`]. Branch-free.
+    #[inline(always)]
+    fn misses(&self, origin: Vec3, d: Vec3, probe: Probe) -> bool {
+        (self.layers & probe.mask == 0) | self.shape.misses_segment(origin, d, probe.radius)
+    }
+
     /// The exact test of this collider against a probe moving along `origin + t dir`.
     #[inline(always)]
     fn cast(&self, origin: Vec3, dir: Vec3, max_toi: f32, probe: Probe) -> Option<RayHit> {
@@ -157,6 +164,29 @@ pub trait Scene {
             return None;
         }
         self.cast_ray(object, origin, dir, max_toi)
+    }
+
+    /// Whether the probe's segment `origin + t dir`, `t ∈ [0, 1]`, provably gets no hit from
+    /// any object: `true` only if [`Scene::sweep`] would find none. The screen of the direct
+    /// strategy ([`crate::direct`]): collections combine their colliders'
+    /// [`Shape::misses_segment`] without branches. Default: every object's
+    /// [`Scene::distance_lower_bound`] to the segment's box (grown by the radius and a
+    /// rounding margin) is positive, or its layers do not match.
+    #[inline]
+    fn misses(&self, origin: Vec3, dir: Vec3, probe: Probe) -> bool {
+        let region = crate::response::segment_region(origin, dir, probe.radius);
+        (0..self.len()).all(|k| {
+            (self.layers(k) & probe.mask == 0) | (self.distance_lower_bound(k, &region) > 0.0)
+        })
+    }
+
+    /// The cost of [`Scene::misses`] in instructions per particle, roughly: the sum of the
+    /// objects' [`Shape::screen_cost`], or `None` if one of them has no cheap screen (the
+    /// default). [`Strategy::Auto`](crate::Strategy) uses it to choose between the direct
+    /// strategy and the grid.
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        None
     }
 
     /// Test the probe's segment `origin + t dir`, `t ∈ [0, 1]`, against every object in index
@@ -319,6 +349,17 @@ impl<S: Shape> Scene for [Collider<S>] {
         }
         tests
     }
+    #[inline(always)]
+    fn misses(&self, origin: Vec3, dir: Vec3, probe: Probe) -> bool {
+        self.iter()
+            .fold(true, |all, c| all & c.misses(origin, dir, probe))
+    }
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        self.iter().try_fold(2u32, |sum, c| {
+            Some(sum.saturating_add(c.shape.screen_cost()? + 2))
+        })
+    }
 }
 
 impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
@@ -389,6 +430,15 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
         self.as_slice()
             .sweep_within(base, origin, dir, probe, region, best)
     }
+    #[inline(always)]
+    fn misses(&self, origin: Vec3, dir: Vec3, probe: Probe) -> bool {
+        self.iter()
+            .fold(true, |all, c| all & c.misses(origin, dir, probe))
+    }
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        self.as_slice().screen_cost()
+    }
 }
 
 impl<T: Scene + ?Sized> Scene for &T {
@@ -457,6 +507,14 @@ impl<T: Scene + ?Sized> Scene for &T {
         best: &mut Option<(usize, RayHit)>,
     ) -> u32 {
         (**self).sweep_within(base, origin, dir, probe, region, best)
+    }
+    #[inline(always)]
+    fn misses(&self, origin: Vec3, dir: Vec3, probe: Probe) -> bool {
+        (**self).misses(origin, dir, probe)
+    }
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        (**self).screen_cost()
     }
 }
 
@@ -576,6 +634,14 @@ macro_rules! tuple_scene {
                 )+
                 let _ = b;
                 tests
+            }
+            #[inline(always)]
+            fn misses(&self, origin: Vec3, dir: Vec3, probe: Probe) -> bool {
+                true $(& self.$idx.misses(origin, dir, probe))+
+            }
+            #[inline]
+            fn screen_cost(&self) -> Option<u32> {
+                Some(0u32 $(.saturating_add(self.$idx.screen_cost()?))+)
             }
         }
     };

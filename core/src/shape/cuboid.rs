@@ -172,6 +172,28 @@ impl Shape for Cuboid {
         true
     }
 
+    /// The exact tests' own first rejection: the segment's box is disjoint from the box
+    /// (grown by the radius and padded, as the sphere cast's).
+    #[inline(always)]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        let r = cast_radius(radius);
+        let b = &self.bounds;
+        if r == 0.0 {
+            segment_misses_box(origin, d, b)
+        } else {
+            segment_misses_box(
+                origin,
+                d,
+                &pad_box(b.min - Vec3::splat(r), b.max + Vec3::splat(r)),
+            )
+        }
+    }
+
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        Some(16)
+    }
+
     #[inline]
     fn local_aabb(&self) -> Aabb {
         self.bounds

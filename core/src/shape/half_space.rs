@@ -151,6 +151,25 @@ impl Shape for HalfSpace {
         true
     }
 
+    /// The ray query's own first rejection: in front of the (grown) plane at both ends.
+    #[inline(always)]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        let r = cast_radius(radius);
+        let offset = if r == 0.0 {
+            self.offset
+        } else {
+            self.offset + r
+        };
+        let s0 = self.normal.dot(origin) - offset;
+        let s1 = self.normal.dot(origin + d) - offset;
+        (s0 > 0.0) & (s1 > 0.0)
+    }
+
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        Some(10)
+    }
+
     #[inline]
     fn local_aabb(&self) -> Aabb {
         Aabb::EVERYTHING

@@ -201,6 +201,27 @@ pub trait Shape {
     fn separating_plane(&self, region: &Aabb) -> Option<Plane> {
         Plane::between_boxes(&self.local_aabb(), region)
     }
+
+    /// Whether a sphere of `radius` whose centre moves along `origin + t d`, `t ∈ [0, 1]`,
+    /// provably gets no hit: `true` only if [`Shape::cast_local_sphere`]`(origin, d, 1.0,
+    /// radius)` is `None`. `false` is always a correct answer (the exact test decides). The
+    /// direct strategy ([`crate::direct`]) screens every particle with it, so it should be
+    /// branch-free and a few dozen instructions at most; the built-in convex shapes repeat
+    /// their exact test's own first rejection, so the screen and the test never disagree.
+    /// Default: the segment's box, grown by `radius` and a rounding margin, is beyond
+    /// [`Shape::distance_lower_bound`] (the test the pipeline uses to skip far objects).
+    #[inline]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        self.distance_lower_bound(&crate::response::segment_region(origin, d, radius)) > 0.0
+    }
+
+    /// The cost of [`Shape::misses_segment`] in instructions, roughly (a sphere's is about
+    /// 20), or `None` if the screen is not cheap or rarely decides (the default). The
+    /// [`Strategy::Auto`](crate::Strategy) choice adds them up over the scene.
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        None
+    }
 }
 
 impl<S: Shape + ?Sized> Shape for &S {
@@ -237,6 +258,14 @@ impl<S: Shape + ?Sized> Shape for &S {
     #[inline]
     fn separating_plane(&self, region: &Aabb) -> Option<Plane> {
         (**self).separating_plane(region)
+    }
+    #[inline]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        (**self).misses_segment(origin, d, radius)
+    }
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        (**self).screen_cost()
     }
 }
 
@@ -330,5 +359,14 @@ impl Shape for AnyShape {
     #[inline]
     fn separating_plane(&self, region: &Aabb) -> Option<Plane> {
         any_dispatch!(self, s => s.separating_plane(region))
+    }
+    #[inline]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        any_dispatch!(self, s => s.misses_segment(origin, d, radius))
+    }
+    /// The shape's own screen cost plus the `match` (about 4).
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        any_dispatch!(self, s => s.screen_cost()).map(|c| c + 4)
     }
 }

@@ -158,6 +158,31 @@ impl Shape for Sphere {
         true
     }
 
+    /// The ray query's own first rejection (outside at both ends, and not approaching, or
+    /// passing beside, or approaching beyond the end), on the same expressions, without
+    /// branches.
+    #[inline(always)]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        let r = cast_radius(radius);
+        let rad = if r == 0.0 {
+            self.radius
+        } else {
+            self.radius + r
+        };
+        let r2 = rad * rad;
+        let w = origin - self.center;
+        let c = w.length_squared() - r2;
+        let b = w.dot(d);
+        let end = ((origin + d) - self.center).length_squared() - r2;
+        let a = d.length_squared();
+        (c > 0.0) & (end > 0.0) & ((b >= 0.0) | (a.is_finite() & ((b * b < a * c) | (-b > a))))
+    }
+
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        Some(24)
+    }
+
     #[inline]
     fn local_aabb(&self) -> Aabb {
         Aabb::new(

@@ -216,6 +216,30 @@ impl<S: Shape> Shape for Transformed<S> {
         self.shape.supports_radius()
     }
 
+    /// The exact tests' own first rejection: the segment's box is disjoint from the world box
+    /// that rejects segments (grown by the radius, as the sphere cast's).
+    #[inline(always)]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        let r = cast_radius(radius);
+        if r == 0.0 {
+            segment_misses_box(origin, d, &self.reject)
+        } else if self.bounds.is_finite() {
+            let b = &self.bounds;
+            segment_misses_box(
+                origin,
+                d,
+                &pad_box(b.min - Vec3::splat(r), b.max + Vec3::splat(r)),
+            )
+        } else {
+            false
+        }
+    }
+
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        Some(16)
+    }
+
     #[inline]
     fn local_aabb(&self) -> Aabb {
         self.bounds
