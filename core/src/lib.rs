@@ -22,7 +22,8 @@
 //! - [`scene`]: static-dispatch collections of colliders.
 //! - [`response`]: the exact test and the response, shared by both paths; [`events`]: hit
 //!   events into caller storage.
-//! - [`pipeline`]: the accelerated step; [`reference`](mod@reference): brute force.
+//! - [`pipeline`]: the accelerated step; [`direct`]: the strategy for a few cheap objects,
+//!   no grid; [`reference`](mod@reference): brute force.
 //! - [`storage`]: caller-owned tables; [`stats`]: what a step did.
 //!
 //! ## Example
@@ -71,6 +72,7 @@ extern crate std;
 
 pub mod aabb;
 pub mod cone;
+pub mod direct;
 pub mod direction;
 mod error;
 pub mod events;
@@ -96,7 +98,8 @@ pub use kinematic::{Kinematic, KinematicSet};
 pub use particles::Radius;
 pub use particles::{integrate, Particles};
 pub use pipeline::{
-    Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, Settings, MAX_OBJECTS, MAX_RAYS,
+    Class, Culling, ExactWork, Frame, OnMiss, Outcome, Pipeline, Settings, Strategy,
+    DIRECT_MAX_COST, MAX_OBJECTS, MAX_RAYS,
 };
 pub use response::{Contact, Fate, Response};
 pub use scene::{Collider, Probe, Scene};

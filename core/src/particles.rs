@@ -146,6 +146,15 @@ impl<'a> Particles<'a> {
         }
     }
 
+    /// The radius every particle of the view has, if it is one for all.
+    #[inline]
+    pub(crate) fn uniform_radius(&self) -> Option<f32> {
+        match self.radius {
+            Radius::Uniform(r) => Some(r),
+            Radius::PerParticle(_) => None,
+        }
+    }
+
     /// The largest radius of the view (O(n) for per-particle radii).
     #[must_use]
     pub fn max_radius(&self) -> f32 {

@@ -92,6 +92,28 @@ pub enum Culling {
     Conservative,
 }
 
+/// How a pipeline steps its particles ([`Settings::with_strategy`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Strategy {
+    /// Chosen by [`Pipeline::new`] from the scene: [`Strategy::Direct`] when there are no
+    /// kinematic objects and the scene's [`Scene::screen_cost`] is at most
+    /// [`DIRECT_MAX_COST`] (a few spheres, planes and boxes), else [`Strategy::Grid`].
+    Auto,
+    /// The tables and the 5-D cells (the module docs), with the culling mode of the
+    /// settings.
+    Grid,
+    /// No tables: every particle screened against every object, then the exact test for the
+    /// ones the screen does not clear ([`crate::direct`]). Exact whatever the culling mode
+    /// (the bits are the reference's).
+    Direct,
+}
+
+/// The largest [`Scene::screen_cost`] (instructions per particle, roughly) for which
+/// [`Strategy::Auto`] steps without the grid: about what the grid's first pass costs a
+/// particle that is far from every object (the cell index, a table read, the move and the
+/// bookkeeping), so that below it screening every object is cheaper than the table.
+pub const DIRECT_MAX_COST: u32 = 128;
+
 /// Pipeline settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {
@@ -99,6 +121,7 @@ pub struct Settings {
     max_bounces: u32,
     nearest_shortcut: bool,
     max_radius: f32,
+    strategy: Strategy,
 }
 
 impl Default for Settings {
@@ -109,6 +132,7 @@ impl Default for Settings {
             max_bounces: 4,
             nearest_shortcut: true,
             max_radius: 0.0,
+            strategy: Strategy::Auto,
         }
     }
 }
@@ -153,6 +177,7 @@ impl Settings {
             max_bounces,
             nearest_shortcut: true,
             max_radius: 0.0,
+            strategy: Strategy::Auto,
         })
     }
 
@@ -210,6 +235,27 @@ impl Settings {
     #[must_use]
     pub fn max_bounces(&self) -> u32 {
         self.max_bounces
+    }
+
+    /// Step with `strategy` (default [`Strategy::Auto`]); [`Pipeline::strategy`] tells the one
+    /// a pipeline chose.
+    ///
+    /// ```
+    /// use pentagrid::{Settings, Strategy};
+    /// let s = Settings::default().with_strategy(Strategy::Grid);
+    /// assert_eq!(s.strategy(), Strategy::Grid);
+    /// ```
+    #[must_use]
+    pub fn with_strategy(mut self, strategy: Strategy) -> Settings {
+        self.strategy = strategy;
+        self
+    }
+
+    /// The strategy asked for.
+    #[inline]
+    #[must_use]
+    pub fn strategy(&self) -> Strategy {
+        self.strategy
     }
 }
 
@@ -353,6 +399,8 @@ pub struct Pipeline<
     stamp: u32,
     /// The stamp of the last frame that aged the cell table (0: never).
     aged_at: u32,
+    /// Whether the step uses the direct strategy ([`crate::direct`]) instead of the tables.
+    direct: bool,
 }
 
 /// Squared distance bound, lowered by a relative 1e-5 against rounding in `|d|`.
@@ -473,6 +521,14 @@ impl<
             pool_used: 0,
             stamp: 0,
             aged_at: 0,
+            direct: false,
+        };
+        p.direct = match settings.strategy {
+            Strategy::Grid => false,
+            Strategy::Direct => true,
+            Strategy::Auto => {
+                p.movers.is_empty() && p.scene.screen_cost().is_some_and(|c| c <= DIRECT_MAX_COST)
+            }
         };
         for pc in 0..positions {
             let b = p.grid.cell_box(pc as u32);
@@ -541,6 +597,30 @@ impl<
     #[inline]
     pub fn settings(&self) -> &Settings {
         &self.settings
+    }
+
+    /// The strategy the pipeline steps with: [`Strategy::Grid`] or [`Strategy::Direct`]
+    /// (what [`Strategy::Auto`] chose).
+    ///
+    /// ```
+    /// use pentagrid::shape::HalfSpace;
+    /// use pentagrid::{Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Grid, Pipeline,
+    ///     Response, Settings, Strategy};
+    /// use glam::Vec3;
+    /// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())];
+    /// let grid = Grid::<8, 8, 8, 16, 8>::new(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
+    ///     DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
+    /// let mut storage = Box::new(FixedStorage::<512, 1024, 4096>::new());
+    /// let pipeline = Pipeline::new(grid, &ground, Settings::default(), storage.as_storage()).unwrap();
+    /// assert_eq!(pipeline.strategy(), Strategy::Direct); // one plane: no grid needed
+    /// ```
+    #[inline]
+    pub fn strategy(&self) -> Strategy {
+        if self.direct {
+            Strategy::Direct
+        } else {
+            Strategy::Grid
+        }
     }
 
     /// Cell-table slots in use and capacity.
@@ -735,6 +815,18 @@ impl<
         missing: &mut dyn FnMut(usize, u32),
         events: &mut E,
     ) {
+        if self.direct {
+            crate::direct::run(
+                &self.scene,
+                chunk,
+                frame.dt,
+                forces,
+                |p, d| self.movers_reach(p, d),
+                stats,
+                |parts, i, stats| self.exhaustive(frame, parts, i, stats, events),
+            );
+            return;
+        }
         let end = chunk.len().min(CHUNK);
         let mut count = 0usize;
         if self.movers.is_empty() {
@@ -1026,6 +1118,29 @@ impl<
         };
         let p = *position;
         let d = *velocity * frame.dt;
+        if self.direct {
+            let probe = crate::scene::Probe {
+                radius: particles.radius_of(i),
+                mask: particles.mask(),
+            };
+            let e = p + d;
+            if crate::reference::finite(e)
+                & self.scene.misses(p, d, probe)
+                & !self.movers_reach(p, d)
+            {
+                stats.particles += 1;
+                stats.screened += 1;
+                particles.position[i] = e;
+                return Class::Done;
+            }
+            stats.particles += 1;
+            if !(p.is_finite() && particles.velocity[i].is_finite()) {
+                stats.invalid += 1;
+                return Class::Done;
+            }
+            stats.exhaustive += 1;
+            return Class::Exact(ExactWork::FALLBACK);
+        }
         let l2 = d.length_squared();
         if let Some(pc) = self.grid.position_cell(p) {
             let cell = self
@@ -1141,6 +1256,29 @@ impl<
             slot: if e.all { u32::MAX } else { slot as u32 },
             travel,
         })
+    }
+
+    /// The direct strategy's exact path for particle `i`, which its screen did not clear:
+    /// counted, then tested against every object (left unchanged if not finite).
+    #[inline(never)]
+    fn exhaustive<E: EventSink>(
+        &self,
+        frame: &Frame,
+        particles: &mut Particles<'_>,
+        i: usize,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) {
+        let (Some(p), Some(v)) = (particles.position.get(i), particles.velocity.get(i)) else {
+            return;
+        };
+        stats.particles += 1;
+        if !(p.is_finite() && v.is_finite()) {
+            stats.invalid += 1;
+            return;
+        }
+        stats.exhaustive += 1;
+        self.finish_with(frame, ExactWork::FALLBACK, particles, i, stats, events);
     }
 
     /// The exact test and response of particle `i`, which [`Pipeline::classify`] returned as

@@ -214,6 +214,36 @@ pub fn step_one_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventS
     stats: &mut StepStats,
     events: &mut E,
 ) {
+    exact_all(
+        scene,
+        movers,
+        particles,
+        i,
+        dt,
+        max_bounces,
+        stats,
+        events,
+        |s| s.out_of_bounds += 1,
+    );
+}
+
+/// The exact step of particle `i` against every object, counted in `particles` and, when its
+/// state is finite, in the category `count` adds to (else in `invalid`, left unchanged): the
+/// brute force's, shared with the direct strategy ([`crate::direct`]). An index beyond the
+/// view does nothing.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn exact_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
+    scene: &S,
+    movers: &K,
+    particles: &mut Particles<'_>,
+    i: usize,
+    dt: f32,
+    max_bounces: u32,
+    stats: &mut StepStats,
+    events: &mut E,
+    count: impl FnOnce(&mut StepStats),
+) {
     let Some(body) = particles.body(i) else {
         return;
     };
@@ -222,7 +252,7 @@ pub fn step_one_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventS
         stats.invalid += 1;
         return;
     }
-    stats.out_of_bounds += 1;
+    count(stats);
     let r = resolve(
         scene,
         movers,

@@ -375,7 +375,7 @@ fn first_hit<S: Scene + ?Sized>(
 /// of `1e-5 · (|p| + |d|)` (plus the smallest normal float) that covers any rounding of the
 /// exact tests, so that an object whose distance bound to it is positive cannot be hit.
 #[inline]
-fn segment_region(p: Vec3, d: Vec3, radius: f32) -> crate::Aabb {
+pub(crate) fn segment_region(p: Vec3, d: Vec3, radius: f32) -> crate::Aabb {
     let e = p + d;
     let pad = radius.max(0.0)
         + 1.0e-5 * (p.abs().max_element() + d.abs().max_element())

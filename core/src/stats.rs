@@ -1,7 +1,8 @@
 //! Per-step statistics.
 
 /// What one step did. Every particle handed to a step is counted in exactly one of `invalid`,
-/// `far`, `nearest_only`, `culled`, `candidates`, `out_of_bounds`, `out_of_window` and `over_capacity`
+/// `far`, `nearest_only`, `culled`, `candidates`, `out_of_bounds`, `out_of_window`,
+/// `over_capacity`, `screened` and `exhaustive`
 /// (see [`StepStats::accounted`]).
 ///
 /// Counters are `u64` and are sums over particles, so they are identical whatever the order
@@ -32,6 +33,11 @@ pub struct StepStats {
     pub out_of_window: u64,
     /// Particles whose cell did not fit the cell table: exact test against every object.
     pub over_capacity: u64,
+    /// Particles the direct strategy's screen cleared ([`crate::direct`]): moved without any
+    /// exact test.
+    pub screened: u64,
+    /// Particles the direct strategy's screen did not clear: exact test against every object.
+    pub exhaustive: u64,
     /// Distinct 5-D cells holding particles near an object this step.
     pub occupied_cells: u64,
     /// Cells whose cone was computed this step (not found in the table).
@@ -75,6 +81,7 @@ impl StepStats {
     pub fn tested(&self) -> u64 {
         (self.nearest_only - self.plane_culled.min(self.nearest_only))
             + self.candidates
+            + self.exhaustive
             + self.fallbacks()
     }
 
@@ -87,6 +94,8 @@ impl StepStats {
             + self.nearest_only
             + self.culled
             + self.candidates
+            + self.screened
+            + self.exhaustive
             + self.fallbacks()
     }
 
@@ -103,6 +112,8 @@ impl StepStats {
         self.out_of_bounds += other.out_of_bounds;
         self.out_of_window += other.out_of_window;
         self.over_capacity += other.over_capacity;
+        self.screened += other.screened;
+        self.exhaustive += other.exhaustive;
         self.occupied_cells += other.occupied_cells;
         self.new_cells += other.new_cells;
         self.pool_overflows += other.pool_overflows;

@@ -1,0 +1,214 @@
+//! The direct strategy: no grid and no tables, a branch-free screen in front of the exact
+//! test.
+//!
+//! Most effects collide with a handful of objects: a ground plane, a wall, a few boxes and
+//! spheres. For them the loop a user would write by hand — every particle against every
+//! object, with the cheap rejection first — beats any acceleration structure: a position
+//! table costs a cell index, a table read and a second pass for the particles near an
+//! object, more than the two or three rejections it saves. The direct strategy is that loop,
+//! with the library's guarantees kept:
+//!
+//! 1. `d = v dt` (after the caller's [forces](crate::forces), in the same pass) and the end
+//!    point `p + d`, the expression the move uses;
+//! 2. the scene's *screen* ([`Scene::misses`]): for each object, its exact test's own first
+//!    rejection ([`Shape::misses_segment`](crate::shape::Shape::misses_segment): outside a
+//!    sphere at both ends and not approaching it within the segment, in front of a plane at
+//!    both ends, a segment box disjoint from a box), computed without branches and combined
+//!    with `&`, so the compiler keeps the loop free of unpredictable branches;
+//! 3. a particle the screen clears moves to `p + d`, counted in [`StepStats::screened`]; any
+//!    other one (and a non-finite one) takes the brute force's exact test and response
+//!    against every object ([`crate::reference`]), counted in [`StepStats::exhaustive`] (or
+//!    `invalid`).
+//!
+//! Each built-in shape's screen repeats its exact test's rejection on the same expressions,
+//! so a cleared particle is one the exact test would have left alone: **the bits are the
+//! reference's, for every particle, whatever the culling mode** — the direct strategy never
+//! misses a collision — and the determinism of the reference carries over (the same IEEE
+//! operations in the same order on every target).
+//!
+//! Cost: O(particles × objects) screen operations and O(exhaustive particles × objects) exact
+//! tests; no memory besides the particles. [`Strategy::Auto`](crate::Strategy) picks it from
+//! the scene's [`Scene::screen_cost`]; [`step_with`] runs it with no grid at all.
+
+use crate::events::EventSink;
+use crate::forces::Forces;
+use crate::particles::Particles;
+use crate::pipeline::check_dt;
+use crate::reference::{check, exact_all, finite};
+use crate::scene::{Probe, Scene};
+use crate::stats::StepStats;
+use crate::StepError;
+use glam::Vec3;
+
+/// Advance every particle by `dt` with the direct strategy and no grid: `forces` applied to
+/// each velocity first, in the same pass ([`crate::forces`]; `&()` for none), every hit
+/// reported to `events`, at most `max_bounces` hits per particle (0 is taken as 1, as the
+/// reference does). The bits are [`crate::reference::step_with`]'s. Errors (nothing is
+/// changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`],
+/// [`StepError::InvalidRadius`] if a particle has a radius above 0 and an object cannot grow
+/// by it.
+///
+/// ```
+/// use pentagrid::{direct, shape::HalfSpace, Collider, Gravity, NoEvents, Particles, Response};
+/// use glam::Vec3;
+/// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())];
+/// let (mut p, mut v) = ([Vec3::new(0.0, 0.5, 0.0), Vec3::new(3.0, 9.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0); 2]);
+/// let gravity = Gravity(Vec3::new(0.0, -9.81, 0.0));
+/// let s = direct::step_with(&ground, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, 4,
+///     &gravity, &mut NoEvents).unwrap();
+/// assert_eq!((s.collisions, s.screened, s.exhaustive), (1, 1, 1));
+/// assert!(p[0].y > 0.0 && v[0].y > 0.0);
+/// ```
+pub fn step_with<S: Scene + ?Sized, F: Forces, E: EventSink>(
+    scene: &S,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    max_bounces: u32,
+    forces: &F,
+    events: &mut E,
+) -> Result<StepStats, StepError> {
+    check_dt(dt)?;
+    check(scene, &(), particles)?;
+    let max_bounces = max_bounces.max(1);
+    let mut stats = StepStats::default();
+    run(
+        scene,
+        particles,
+        dt,
+        forces,
+        |_, _| false,
+        &mut stats,
+        |parts, i, stats| {
+            exact_all(scene, &(), parts, i, dt, max_bounces, stats, events, |s| {
+                s.exhaustive += 1
+            });
+        },
+    );
+    Ok(stats)
+}
+
+/// Particles screened together: the block's screens run first, without branches, then the
+/// block is written back in one copy when every lane cleared (the common case), lane by lane
+/// otherwise.
+const LANES: usize = 8;
+
+/// The direct strategy's pass over `particles` (see the [module docs](self)): screens each
+/// particle against `scene` and, unless `movers_reach(p, d)` says a kinematic object may be
+/// in the way, moves it; hands every other particle, with its new velocity, to `exact`,
+/// which must count it. Counts the cleared ones in `particles` and `screened`.
+#[inline(always)]
+pub(crate) fn run<S, G, R, X>(
+    scene: &S,
+    particles: &mut Particles<'_>,
+    dt: f32,
+    forces: &G,
+    movers_reach: R,
+    stats: &mut StepStats,
+    mut exact: X,
+) where
+    S: Scene + ?Sized,
+    G: Forces,
+    R: Fn(Vec3, Vec3) -> bool,
+    X: FnMut(&mut Particles<'_>, usize, &mut StepStats),
+{
+    let n = particles.len().min(particles.velocity.len());
+    let mask = particles.mask();
+    let uniform = particles.uniform_radius();
+    let base = particles.base();
+    let mut screened = 0u64;
+    let mut start = 0;
+    while start < n {
+        let m = (n - start).min(LANES);
+        let mut block = Block {
+            end: [Vec3::ZERO; LANES],
+            vel: [Vec3::ZERO; LANES],
+            clear: [false; LANES],
+            radius: [uniform.unwrap_or(0.0); LANES],
+        };
+        if uniform.is_none() {
+            for (j, r) in block.radius[..m].iter_mut().enumerate() {
+                *r = particles.radius_of(start + j);
+            }
+        }
+        let (pos, v0) = (
+            &particles.position[start..start + m],
+            &particles.velocity[start..start + m],
+        );
+        let at = Lanes {
+            scene,
+            forces,
+            movers_reach: &movers_reach,
+            first: base + start,
+            dt,
+            mask,
+        };
+        if m == LANES {
+            // A whole block: a loop of constant length, which the compiler unrolls.
+            at.screen(&mut block, pos, v0, LANES);
+        } else {
+            at.screen(&mut block, pos, v0, m);
+        }
+        if !G::NONE {
+            particles.velocity[start..start + m].copy_from_slice(&block.vel[..m]);
+        }
+        let cleared = block.clear[..m].iter().fold(0, |c, &x| c + usize::from(x));
+        if cleared == m {
+            // The common case: the whole block moves.
+            particles.position[start..start + m].copy_from_slice(&block.end[..m]);
+        } else {
+            for j in 0..m {
+                let i = start + j;
+                if block.clear[j] {
+                    particles.position[i] = block.end[j];
+                } else {
+                    exact(particles, i, stats);
+                }
+            }
+        }
+        screened += cleared as u64;
+        start += m;
+    }
+    stats.particles += screened;
+    stats.screened += screened;
+}
+
+/// One block's screen results: per lane the end point, the velocity after the forces,
+/// whether the screen cleared it, and the radius it was screened with.
+struct Block {
+    end: [Vec3; LANES],
+    vel: [Vec3; LANES],
+    clear: [bool; LANES],
+    radius: [f32; LANES],
+}
+
+/// What a block's screen needs besides the particles.
+struct Lanes<'s, S: ?Sized, G, R> {
+    scene: &'s S,
+    forces: &'s G,
+    movers_reach: &'s R,
+    /// The index (for the forces) of the block's first particle.
+    first: usize,
+    dt: f32,
+    mask: u32,
+}
+
+impl<S: Scene + ?Sized, G: Forces, R: Fn(Vec3, Vec3) -> bool> Lanes<'_, S, G, R> {
+    /// Screen lanes `0..m` (`m <= LANES`, the slices' length) into `block`.
+    #[inline(always)]
+    fn screen(&self, block: &mut Block, pos: &[Vec3], vel: &[Vec3], m: usize) {
+        for j in 0..m.min(pos.len()).min(vel.len()) {
+            let p = pos[j];
+            let v = self.forces.velocity(self.first + j, p, vel[j], self.dt);
+            let d = v * self.dt;
+            let e = p + d;
+            let probe = Probe {
+                radius: block.radius[j],
+                mask: self.mask,
+            };
+            block.end[j] = e;
+            block.vel[j] = v;
+            block.clear[j] =
+                finite(e) & self.scene.misses(p, d, probe) & !(self.movers_reach)(p, d);
+        }
+    }
+}
