@@ -36,7 +36,7 @@ use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
 use pentagrid::{
     reference, Aabb, CellEntry, Collider, Conversion, Culling, DirectionWindow, Grid, OnMiss,
     Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepStats,
-    Storage,
+    Storage, Strategy,
 };
 use pentagrid_scenarios::scenario::{paper, Plume, Rng};
 use pentagrid_std::parallel::ParallelStepper;
@@ -52,6 +52,8 @@ const PAPER_SAMPLED_FAST: u64 = 0x8AB1A04AA51BDC18;
 const PAPER_CONSERVATIVE_PRECISE: u64 = 0xBE1C7CFABFF34443;
 /// The paper scene, conservative culling, `Conversion::Fast`.
 const PAPER_CONSERVATIVE_FAST: u64 = 0x539C83A59886212D;
+/// The paper scene, the direct strategy (no grid; the culling mode is not used).
+const PAPER_DIRECT: u64 = 0x0CD96FD9096DF687;
 /// The mixed scene with small tables, `Conversion::Precise`.
 const MIXED_PRECISE: u64 = 0x462EFC7F39BC435C;
 /// The mixed scene with small tables, `Conversion::Fast`.
@@ -120,6 +122,8 @@ impl Digest {
             cells_evicted,
             cells_held,
             pool_held,
+            screened,
+            exhaustive,
         } = *s;
         for x in [
             particles,
@@ -145,6 +149,14 @@ impl Digest {
             pool_held,
         ] {
             self.u64(x);
+        }
+        // Counters added later go in only when they count something, so that the goldens of
+        // runs that never use them stay comparable across the addition.
+        for (tag, x) in [(1u8, screened), (2, exhaustive)] {
+            if x != 0 {
+                self.bytes(&[tag]);
+                self.u64(x);
+            }
         }
     }
 
@@ -392,7 +404,12 @@ const ADAPTER_COUNTER_GAP: AdapterCheck = AdapterCheck::Full;
 
 /// Compare `digest(Single)` with the golden, and every parallel driver with it; print the
 /// golden when regenerating.
-fn check(name: &str, golden: u64, adapter: AdapterCheck, digest: impl Fn(Driver) -> Digests) {
+fn check(
+    name: &str,
+    golden: u64,
+    adapter: AdapterCheck,
+    digest: impl Fn(Driver) -> Digests,
+) -> Digests {
     let single = digest(Driver::Single);
     if std::env::var_os("PENTAGRID_PRINT_GOLDENS").is_some() {
         println!("const {name}: u64 = {:#018X};", single.golden());
@@ -417,17 +434,25 @@ fn check(name: &str, golden: u64, adapter: AdapterCheck, digest: impl Fn(Driver)
         }
     }
     assert!(failures.is_empty(), "{name}:\n  {}", failures.join("\n  "));
+    single
 }
 
 // (a), (b): the paper scene.
 
-fn paper_scene(name: &str, golden: u64, culling: Culling, conversion: Conversion) {
+fn paper_scene(
+    name: &str,
+    golden: u64,
+    culling: Culling,
+    conversion: Conversion,
+    strategy: Strategy,
+) -> Digests {
     let scene = paper::scene();
     // The paper's method: every particle within reach of an object goes through its 5-D
     // cell (with the nearest-object shortcut, almost none does in this two-object scene).
     let settings = Settings::new(culling, 4)
         .expect("valid settings")
-        .with_nearest_shortcut(false);
+        .with_nearest_shortcut(false)
+        .with_strategy(strategy);
     // The paper's storage (`PaperStorage`'s capacities).
     let tables = (16_384, 32_768);
     check(name, golden, AdapterCheck::Full, |driver| {
@@ -447,7 +472,7 @@ fn paper_scene(name: &str, golden: u64, culling: Culling, conversion: Conversion
             paper::DT,
             driver,
         )
-    });
+    })
 }
 
 const SAMPLED: Culling = Culling::Sampled {
@@ -462,6 +487,7 @@ fn paper_sampled_precise() {
         PAPER_SAMPLED_PRECISE,
         SAMPLED,
         Conversion::Precise,
+        Strategy::Grid,
     );
 }
 
@@ -472,19 +498,54 @@ fn paper_sampled_fast() {
         PAPER_SAMPLED_FAST,
         SAMPLED,
         Conversion::Fast,
+        Strategy::Grid,
     );
 }
 
 #[test]
 fn paper_conservative_precise() {
     let (name, golden) = ("PAPER_CONSERVATIVE_PRECISE", PAPER_CONSERVATIVE_PRECISE);
-    paper_scene(name, golden, Culling::Conservative, Conversion::Precise);
+    paper_scene(
+        name,
+        golden,
+        Culling::Conservative,
+        Conversion::Precise,
+        Strategy::Grid,
+    );
 }
 
 #[test]
 fn paper_conservative_fast() {
     let (name, golden) = ("PAPER_CONSERVATIVE_FAST", PAPER_CONSERVATIVE_FAST);
-    paper_scene(name, golden, Culling::Conservative, Conversion::Fast);
+    paper_scene(
+        name,
+        golden,
+        Culling::Conservative,
+        Conversion::Fast,
+        Strategy::Grid,
+    );
+}
+
+/// The direct strategy on the paper scene, with the sampled settings (which it does not
+/// use): its own golden (its counters differ), and the particles' digest of the
+/// conservative grid (both have the reference's bits).
+#[test]
+fn paper_direct() {
+    let direct = paper_scene(
+        "PAPER_DIRECT",
+        PAPER_DIRECT,
+        SAMPLED,
+        Conversion::Fast,
+        Strategy::Direct,
+    );
+    let grid = paper_scene(
+        "PAPER_CONSERVATIVE_FAST",
+        PAPER_CONSERVATIVE_FAST,
+        Culling::Conservative,
+        Conversion::Fast,
+        Strategy::Grid,
+    );
+    assert_eq!(direct.state, grid.state);
 }
 
 // (c): a mixed scene.
@@ -664,7 +725,9 @@ fn mixed_scene(name: &str, golden: u64, conversion: Conversion, adapter: Adapter
         DirectionWindow::around(Vec3::new(0.3, -1.0, 0.2), 2.6, 1.3).expect("valid window");
     // Conservative culling: every shape's cone bound. Tables small enough to fill up, so
     // that cells are refused and lists overflow the pool: the insertion order matters.
-    let settings = Settings::conservative(3).expect("valid settings");
+    let settings = Settings::conservative(3)
+        .expect("valid settings")
+        .with_strategy(Strategy::Grid);
     let tables = (1024, 2048);
     check(name, golden, adapter, |driver| {
         let grid =
