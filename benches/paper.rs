@@ -44,7 +44,9 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("paper");
     group.throughput(Throughput::Elements(state.len() as u64));
 
-    let variants: [(&str, Conversion, Settings); 3] = [
+    let variants: [(&str, Conversion, Settings); 4] = [
+        // What `Pipeline::new` chooses for two objects: the direct strategy.
+        ("accelerated_default", Conversion::Fast, Settings::default()),
         ("accelerated_sampled/fast", Conversion::Fast, sampled()),
         (
             "accelerated_conservative/precise",

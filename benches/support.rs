@@ -7,23 +7,27 @@ use glam::Vec3;
 use pentagrid::shape::Sphere;
 use pentagrid::{
     Aabb, Collider, Conversion, DirectionWindow, FixedStorage, Grid, PaperGrid, PaperStorage,
-    Particles, Pipeline, Response, Settings,
+    Particles, Pipeline, Response, Settings, Strategy,
 };
 use pentagrid_scenarios::scenario::{paper, PaperScene, Rng};
 
 /// Most hits resolved per particle per step, in every bench.
 pub const MAX_BOUNCES: u32 = 4;
 
-/// The paper's sampled culling: 16 rays per cone, error factor 0.1.
+/// The grid with the paper's sampled culling: 16 rays per cone, error factor 0.1.
 #[must_use]
 pub fn sampled() -> Settings {
-    Settings::sampled(16, 0.1, MAX_BOUNCES).expect("valid settings")
+    Settings::sampled(16, 0.1, MAX_BOUNCES)
+        .expect("valid settings")
+        .with_strategy(Strategy::Grid)
 }
 
-/// Conservative culling (provably never misses a hit).
+/// The grid with conservative culling (provably never misses a hit).
 #[must_use]
 pub fn conservative() -> Settings {
-    Settings::conservative(MAX_BOUNCES).expect("valid settings")
+    Settings::conservative(MAX_BOUNCES)
+        .expect("valid settings")
+        .with_strategy(Strategy::Grid)
 }
 
 /// A particle state (structure of arrays), cloned before every timed step.

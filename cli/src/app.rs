@@ -12,7 +12,7 @@ use pentagrid::scene::Scene;
 use pentagrid::shape::AnyShape;
 use pentagrid::{
     CellEntry, Conversion, Culling, Grid, Kinematic, KinematicSet, PaperStorage, Pipeline,
-    PlaneEntry, PoolEntry, Settings, Storage,
+    PlaneEntry, PoolEntry, Settings, Storage, Strategy,
 };
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::StepMode;
@@ -170,6 +170,27 @@ pub enum CullingArg {
     Conservative,
 }
 
+/// How the pipeline steps the particles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StrategyArg {
+    /// The 3-D tables and the 5-D cells: the paper's method.
+    Grid,
+    /// No grid: every particle screened against every object, exact tests for the rest.
+    Direct,
+    /// What the core chooses for the scene (the direct strategy for the paper's two objects).
+    Auto,
+}
+
+impl From<StrategyArg> for Strategy {
+    fn from(s: StrategyArg) -> Strategy {
+        match s {
+            StrategyArg::Grid => Strategy::Grid,
+            StrategyArg::Direct => Strategy::Direct,
+            StrategyArg::Auto => Strategy::Auto,
+        }
+    }
+}
+
 /// How directions are converted to spherical angles when binning.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ConversionArg {
@@ -206,6 +227,10 @@ pub struct PaperArgs {
     /// Exact either way: this changes costs and the "tested" count, never the results.
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
     pub nearest_shortcut: bool,
+    /// How the particles are stepped: `grid` is the paper's method (the experiment's
+    /// default); `auto` lets the core choose (the direct strategy here); `direct` forces it.
+    #[arg(long, value_enum, default_value_t = StrategyArg::Grid)]
+    pub strategy: StrategyArg,
     /// Threads, output directory, quiet.
     #[command(flatten)]
     pub common: CommonArgs,
@@ -422,7 +447,8 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
     };
     let settings = Settings::new(culling, a.max_bounces)
         .map_err(|e| AppError::Usage(e.to_string()))?
-        .with_nearest_shortcut(a.nearest_shortcut);
+        .with_nearest_shortcut(a.nearest_shortcut)
+        .with_strategy(a.strategy.into());
     let conversion = match a.conversion {
         ConversionArg::Precise => Conversion::Precise,
         ConversionArg::Fast => Conversion::Fast,

@@ -469,16 +469,27 @@ fn scene_lines(title: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     }
     let s = &t.stats;
     let pc = |k: u64| 100.0 * k as f64 / s.particles.max(1) as f64;
-    say(&format!(
-        "  one accelerated step: far {:.1}%, nearest object only {:.1}%, 5-D cells {:.1}% \
-         ({:.1}% culled there), all objects {:.1}%; {:.2} exact tests per particle",
-        pc(s.far),
-        pc(s.nearest_only),
-        pc(s.culled + s.candidates),
-        pc(s.culled),
-        pc(s.fallbacks()),
-        s.object_tests as f64 / s.particles.max(1) as f64
-    ));
+    if s.screened + s.exhaustive > 0 {
+        say(&format!(
+            "  one accelerated step (direct strategy, no grid): screened {:.1}%, every object \
+             {:.1}%; {:.2} exact tests per particle",
+            pc(s.screened),
+            pc(s.exhaustive),
+            s.object_tests as f64 / s.particles.max(1) as f64
+        ));
+    } else {
+        say(&format!(
+            "  one accelerated step (grid strategy): far {:.1}%, nearest object only {:.1}%, \
+             5-D cells {:.1}% ({:.1}% culled there), all objects {:.1}%; {:.2} exact tests per \
+             particle",
+            pc(s.far),
+            pc(s.nearest_only),
+            pc(s.culled + s.candidates),
+            pc(s.culled),
+            pc(s.fallbacks()),
+            s.object_tests as f64 / s.particles.max(1) as f64
+        ));
+    }
     say(&format!(
         "  wall clock of the accelerated step: {:.2} ns per particle",
         t.wall

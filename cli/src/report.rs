@@ -32,7 +32,7 @@ pub const CSV_HEADER: &str =
 pub const PHASES_HEADER: &str =
     "frames,classify_ms,cones_ms,exact_ms,fallback_ms,time_5d_ms,time_brute_ms,\
 particles,invalid,far,nearest_only,culled,candidates,out_of_bounds,out_of_window,over_capacity,\
-occupied_cells,new_cells,pool_overflows,object_tests,collisions,hits";
+screened,exhaustive,occupied_cells,new_cells,pool_overflows,object_tests,collisions,hits";
 
 /// The core's counters of one step: [`StepStats`] itself (serialisable through the core's
 /// `serde` feature), under the name the reports use.
@@ -239,7 +239,7 @@ impl Report {
             let c = &f.counters;
             let _ = writeln!(
                 s,
-                "{},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 f.frame,
                 f.phases.classify_ms,
                 f.phases.cones_ms,
@@ -256,6 +256,8 @@ impl Report {
                 c.out_of_bounds,
                 c.out_of_window,
                 c.over_capacity,
+                c.screened,
+                c.exhaustive,
                 c.occupied_cells,
                 c.new_cells,
                 c.pool_overflows,

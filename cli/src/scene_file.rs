@@ -22,6 +22,8 @@
 //! max_bounces = 4
 //! nearest_shortcut = true   # test particles that reach only their cell's nearest object
 //!                           # directly (the core's default); false: as in the paper
+//! strategy = "auto"         # "grid" (the tables and 5-D cells), "direct" (no grid: every
+//!                           # object screened per particle), or "auto" (the core chooses)
 //!
 //! [[sphere]]
 //! center = [0, 7, 0]
@@ -184,7 +186,7 @@ use pentagrid::shape::{
 };
 use pentagrid::{
     Aabb, Collider, ConfigError, Conversion, Culling, DirectionWindow, Kinematic, Response,
-    Settings, ShapeError,
+    Settings, ShapeError, Strategy,
 };
 use pentagrid_scenarios::scenario::{Plume, Rng};
 use serde::Deserialize;
@@ -295,6 +297,15 @@ struct CullingSpec {
     error_factor: Option<S<f32>>,
     max_bounces: Option<S<i64>>,
     nearest_shortcut: Option<bool>,
+    strategy: Option<StrategySpec>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum StrategySpec {
+    Auto,
+    Grid,
+    Direct,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
@@ -912,9 +923,10 @@ impl SceneConfig {
 #[must_use]
 pub fn culling_label(settings: &Settings) -> String {
     let rest = format!(
-        "max_bounces={}, nearest_shortcut={}",
+        "max_bounces={}, nearest_shortcut={}, strategy={:?}",
         settings.max_bounces(),
-        settings.nearest_shortcut()
+        settings.nearest_shortcut(),
+        settings.strategy()
     );
     match settings.culling() {
         Culling::Sampled { rays, error_factor } => {
@@ -1175,7 +1187,12 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
             }
             _ => cx.field(&c.mode, "culling", e.to_string()),
         })?
-        .with_nearest_shortcut(c.nearest_shortcut.unwrap_or(true));
+        .with_nearest_shortcut(c.nearest_shortcut.unwrap_or(true))
+        .with_strategy(match c.strategy {
+            None | Some(StrategySpec::Auto) => Strategy::Auto,
+            Some(StrategySpec::Grid) => Strategy::Grid,
+            Some(StrategySpec::Direct) => Strategy::Direct,
+        });
 
     // Shapes.
     let mut colliders = Vec::new();

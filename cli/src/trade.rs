@@ -66,7 +66,7 @@ use pentagrid::shape::{Capsule, Cuboid, HalfSpace, Obb};
 use pentagrid::{
     Aabb, CellEntry, Collider, ConfigError, Conversion, Culling, DirectionWindow, Grid, Particles,
     Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepError, StepStats,
-    Storage,
+    Storage, Strategy,
 };
 use pentagrid_scenarios::scenario::{paper, Plume, Rng};
 use pentagrid_std::parallel::{reference_step, ParallelStepper, StepReport};
@@ -1001,7 +1001,8 @@ fn accelerated<'a, S: Scene + Sync>(
     conversion: Conversion,
     tables: &'a mut Tables,
 ) -> Result<Box<dyn Accelerated + 'a>, ConfigError> {
-    let settings = Settings::new(culling, MAX_BOUNCES)?;
+    // The sweep measures the grid's culling modes: the grid, whatever the scene.
+    let settings = Settings::new(culling, MAX_BOUNCES)?.with_strategy(Strategy::Grid);
     let window = DirectionWindow::full(spec.base)?;
     let storage = Storage::new(&mut tables.near, &mut tables.cells, &mut tables.pool)
         .with_planes(&mut tables.planes);

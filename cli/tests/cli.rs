@@ -164,10 +164,9 @@ fn paper_run_writes_every_file() {
     for f in &report.frames {
         assert_eq!(f.counters.particles, f.particles);
         let c = &f.counters;
-        let accounted =
-            c.invalid + c.far + c.nearest_only + c.culled + c.candidates + c.fallbacks();
         assert_eq!(
-            accounted, c.particles,
+            c.accounted(),
+            c.particles,
             "every particle in exactly one category"
         );
         assert!(f.phases.total_ms() <= f.time_5d_ms * 1.001 + 1e-3);

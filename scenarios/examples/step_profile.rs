@@ -2,13 +2,14 @@
 //! (callgrind counts instructions repeatably; `perf record -e cpu-clock` samples time).
 //!
 //! `cargo run --release -p pentagrid-scenarios --example step_profile -- SCENE VARIANT [STEPS]`
-//! with SCENE `paper` (200,000 particles) or `game` (1,000,000), VARIANT `accelerated`,
-//! `brute` or `floor`. Every step starts from the same state; the last line gives the
+//! with SCENE `paper` (200,000 particles) or `game` (1,000,000), VARIANT `accelerated` (the
+//! strategy `Pipeline::new` picks), `grid` or `direct` (that strategy forced), `brute` or
+//! `floor`. Every step starts from the same state; the last line gives the
 //! median time of a step.
 
 use pentagrid::{
     integrate, reference, Conversion, DirectionWindow, FixedStorage, Grid, PaperStorage, Particles,
-    Pipeline, Settings,
+    Pipeline, Settings, Strategy,
 };
 
 use pentagrid_scenarios::game::{self, Rock, Tables};
@@ -45,7 +46,11 @@ fn main() {
     let scene_name = args.first().map_or("paper", String::as_str);
     let variant = args.get(1).map_or("accelerated", String::as_str);
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
-    let settings = Settings::default();
+    let settings = Settings::default().with_strategy(match variant {
+        "grid" => Strategy::Grid,
+        "direct" => Strategy::Direct,
+        _ => Strategy::Auto,
+    });
     match scene_name {
         "paper" | "paper32" => {
             let scene = paper::scene();
@@ -66,6 +71,7 @@ fn main() {
             let mut pipeline = Pipeline::new(grid, &scene, settings, storage.as_storage())
                 .expect("valid pipeline");
             let state = paper::state(&mut pipeline, paper::FRAMES);
+            println!("strategy: {:?}", pipeline.strategy());
             match variant {
                 "brute" => run(
                     |ps| ignore(reference::step(&scene, ps, paper::DT, 4)),
@@ -88,7 +94,7 @@ fn main() {
             {
                 let (mut p, mut v) = state.clone();
                 let stats = pipeline.step(&mut Particles::new(&mut p, &mut v).unwrap(), game::DT);
-                println!("first step: {stats:?}");
+                println!("first step ({:?}): {stats:?}", pipeline.strategy());
             }
             match variant {
                 "brute" => run(
