@@ -79,11 +79,18 @@ if [[ -n "$objdump_tool" ]]; then
         frame=$((frame + imm))
     done
     printf '  %-28s %8d  (%s KiB: storage, particles and locals)\n' "reset handler stack frame" "$frame" "$(kib "$frame")"
-    # The stack starts at the top of the RAM that link.x declares; the frame must fit in it.
+    # The stack starts at the top of the RAM that link.x declares (the STM32F405's 128 KiB of
+    # SRAM); the frame and the calls below it must fit in it. Those calls need under 1 KiB:
+    # under qemu (.ci/cortex-m.sh) the canary still runs with the RAM cut to the frame plus
+    # 1 KiB and locks up on a stack overflow with the frame alone. The check keeps 4 KiB.
     ram=$(awk '/^ *RAM *:/ { for (i = 1; i <= NF; i++) if ($i ~ /^[0-9]+K,?$/) { sub(/K,?$/, "", $i); print $i * 1024 } }' link.x)
-    if [[ -n "$ram" ]] && ((frame >= ram)); then
-        echo "canary: the reset handler's frame ($frame B) does not fit the $ram B of RAM in link.x" >&2
-        exit 1
+    margin=4096
+    if [[ -n "$ram" ]]; then
+        printf '  %-28s %8d  (%s KiB; the frame + %d B for calls must fit)\n' "RAM (link.x)" "$ram" "$(kib "$ram")" "$margin"
+        if ((frame + margin > ram)); then
+            echo "canary: the reset handler's frame ($frame B) + $margin B does not fit the $ram B of RAM in link.x" >&2
+            exit 1
+        fi
     fi
 fi
 

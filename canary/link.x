@@ -1,8 +1,10 @@
-/* A Cortex-M4F with 1 MiB of flash and 256 KiB of RAM (an STM32F4-class part). */
+/* The STM32F405 (a Cortex-M4F; the Netduino Plus 2 board that .ci/cortex-m.sh emulates):
+   1 MiB of flash, and 128 KiB of SRAM (SRAM1 and SRAM2, contiguous). Its other 64 KiB of
+   RAM, the core-coupled memory at 0x10000000, is not used: the stack is one region. */
 MEMORY
 {
   FLASH : ORIGIN = 0x08000000, LENGTH = 1024K
-  RAM   : ORIGIN = 0x20000000, LENGTH = 256K
+  RAM   : ORIGIN = 0x20000000, LENGTH = 128K
 }
 
 SECTIONS

@@ -9,8 +9,25 @@
 //! particle arrays as `&mut`, so a bare-metal caller can keep them on its stack (as the
 //! `pentagrid-canary` binary does) and nothing needs a `static mut` or `unsafe`.
 //!
-//! Memory: [`STORAGE_BYTES`] for the pipeline's tables plus [`BYTES_PER_PARTICLE`] for
-//! each particle (position and velocity).
+//! ## Memory
+//!
+//! [`STORAGE_BYTES`] for the pipeline's tables plus [`BYTES_PER_PARTICLE`] for each particle
+//! (position and velocity): 84 KiB + 24 KiB. The firmware's reset handler holds both in a
+//! 115 KiB stack frame, which with the calls below it fits the 128 KiB of SRAM of an
+//! STM32F405 (`link.x`); `.ci/canary-size.sh` reads the frame off the machine code and checks
+//! it against `link.x` with 4 KiB to spare.
+//!
+//! ## On an emulated Cortex-M4F
+//!
+//! `.ci/cortex-m.sh` runs the firmware under `qemu-system-arm -machine netduinoplus2` (a
+//! Netduino Plus 2: an STM32F405, Cortex-M4F with its FPU) and compares the checksum it
+//! reports over semihosting with the host build's: the same bits are the determinism
+//! contract (the same IEEE operations in the same order) checked on Thumb-2 and the M4F's
+//! single-precision FPU. [`run_observed`] calls back once the pipeline is built and after
+//! every step, so the firmware reads SysTick between phases; qemu runs with `-icount
+//! shift=0` (its clock advances 1 ns per instruction), so the ticks are instructions, scaled
+//! by a calibration loop of known length. [`run`] is the same computation without the
+//! callback.
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -20,15 +37,29 @@ use pentagrid::direction::{Frame, Spherical};
 use pentagrid::shape::{HalfSpace, Sphere};
 use pentagrid::{
     Aabb, Collider, ConfigError, Conversion, DirectionWindow, FixedStorage, PaperGrid, Particles,
-    Pipeline, Response, Settings, ShapeError, StepError, StepStats,
+    Pipeline, Response, Settings, ShapeError, StepError, StepStats, Storage,
 };
 
 /// The paper's scene: a sphere above a ground plane.
 pub type CanaryScene = ([Collider<Sphere>; 1], [Collider<HalfSpace>; 1]);
 
-/// The pipeline's tables, sized for a microcontroller: every position cell of the paper's
-/// grid, 2,048 cell slots (1,792 usable) and 4,096 (cell, object) pairs.
-pub type CanaryStorage = FixedStorage<4096, 2048, 4096>;
+/// The pipeline's tables, sized for a microcontroller with 128 KiB of RAM: every position
+/// cell of the paper's grid, 1,024 cell slots (896 usable) and 2,048 (cell, object) pairs.
+///
+/// The canary's particles never need the cell table: with two objects, each one is decided
+/// by its position cell (far from both, or near the nearest alone and tested exactly
+/// against it), so the cell table and the pool stay empty and their capacity does not
+/// change a bit of the result (2,048 slots and 4,096 pairs give the same checksum).
+pub type CanaryStorage = FixedStorage<POSITION_CELLS, CELL_SLOTS, POOL_PAIRS>;
+
+/// Position-table entries of [`CanaryStorage`]: one per position cell of the paper's grid.
+pub const POSITION_CELLS: usize = 4096;
+
+/// Cell-table slots of [`CanaryStorage`].
+pub const CELL_SLOTS: usize = 1024;
+
+/// Object-pool entries of [`CanaryStorage`].
+pub const POOL_PAIRS: usize = 2048;
 
 /// Bytes of [`CanaryStorage`].
 pub const STORAGE_BYTES: usize = CanaryStorage::BYTES;
@@ -191,14 +222,31 @@ pub fn run(
     velocity: &mut [Vec3],
     frames: u32,
 ) -> Result<u32, Error> {
+    run_observed(storage.as_storage(), position, velocity, frames, |_| {})
+}
+
+/// [`run`] in tables the caller lays out itself (the same capacities as [`CanaryStorage`],
+/// or larger, give the same result), calling `observe(f)` once the pipeline is built and the
+/// plume emitted (`f = 0`) and after each step (`f` = the frames done, up to `frames`). The
+/// callback sees nothing of the state and cannot change the result: it is there to read a
+/// clock between phases.
+pub fn run_observed(
+    storage: Storage<'_>,
+    position: &mut [Vec3],
+    velocity: &mut [Vec3],
+    frames: u32,
+    mut observe: impl FnMut(u32),
+) -> Result<u32, Error> {
     let scene = scene()?;
     let settings = Settings::sampled(16, 0.1, MAX_BOUNCES)?;
-    let mut pipeline = Pipeline::new(grid()?, &scene, settings, storage.as_storage())?;
+    let mut pipeline = Pipeline::new(grid()?, &scene, settings, storage)?;
     emit(position, velocity, 1997);
+    observe(0);
     let mut total = StepStats::default();
-    for _ in 0..frames {
+    for frame in 1..=frames {
         let stats = pipeline.step(&mut Particles::new(position, velocity)?, DT)?;
         total.merge(&stats);
+        observe(frame);
     }
     Ok(checksum(position, velocity, &total))
 }
