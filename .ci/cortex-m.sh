@@ -5,11 +5,12 @@
 #   .ci/cortex-m.sh
 #
 # The machine is qemu-system-arm's netduinoplus2, a Netduino Plus 2 board: an STM32F405, the
-# Cortex-M4F with FPU that canary/link.x lays out (1 MiB of flash, 128 KiB of SRAM). It is
-# the one Cortex-M4F system-on-chip that qemu models with its own memory map (mps2-an386 is
-# an FPGA image with 4 MiB of RAM; ast1030-evb is a BMC), so the image runs as it would on
-# the part. The firmware reports over ARM semihosting (`bkpt 0xAB`): its lines go to a file,
-# and SYS_EXIT ends qemu with status 0 (the canary ran) or 1 (it failed or panicked).
+# Cortex-M4F with FPU that canary/link.x lays out (1 MiB of flash at 0x08000000, 128 KiB of
+# SRAM at 0x20000000, as qemu maps them). Of the Cortex-M4 machines qemu models it is the
+# common microcontroller (mps2-an386 is an FPGA development image, ast1030-evb a server
+# management controller), so the image is the one a real STM32F4 board would run. The
+# firmware reports over ARM semihosting (`bkpt 0xAB`): its lines go to a file, and SYS_EXIT
+# ends qemu with status 0 (the canary ran) or 1 (it failed or panicked).
 #
 # Instructions: qemu runs with `-icount shift=0`, so its virtual clock advances exactly 1 ns
 # per guest instruction, and the firmware reads SysTick (on the processor clock) around each
