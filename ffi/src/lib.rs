@@ -351,3 +351,15 @@ fn non_null<T>(p: *const T) -> Result<(), PgStatus> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panic_becomes_a_status_code() {
+        assert_eq!(guard(|| panic!("a bug")), PG_ERR_PANIC);
+        assert_eq!(guard(|| Err(PG_ERR_INVALID_DT)), PG_ERR_INVALID_DT);
+        assert_eq!(guard(|| Ok(())), PG_OK);
+    }
+}

@@ -899,3 +899,56 @@ pub unsafe extern "C" fn pg_pipeline_step_events(
         Ok(())
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{pg_scene_add_sphere, pg_scene_free, pg_scene_new, PG_OK};
+
+    #[test]
+    fn a_poisoned_pipeline_refuses_steps() {
+        let mut scene = core::ptr::null_mut();
+        // SAFETY: valid out-pointers and live handles throughout.
+        unsafe {
+            assert_eq!(pg_scene_new(&mut scene), PG_OK);
+            let c = PgVec3 {
+                x: 0.0,
+                y: 1.0,
+                z: 0.0,
+            };
+            let none = core::ptr::null_mut();
+            assert_eq!(
+                pg_scene_add_sphere(scene, c, 0.5, core::ptr::null(), none),
+                PG_OK
+            );
+            let mut config = pg_pipeline_config_default();
+            config.bounds_min = PgVec3 {
+                x: -2.0,
+                y: -2.0,
+                z: -2.0,
+            };
+            config.bounds_max = PgVec3 {
+                x: 2.0,
+                y: 2.0,
+                z: 2.0,
+            };
+            let mut p = core::ptr::null_mut();
+            assert_eq!(pg_pipeline_new(scene, &config, &mut p), PG_OK);
+            pg_scene_free(scene);
+            let (mut pos, mut vel) = ([Vec3::ZERO; 2], [Vec3::Y; 2]);
+            let parts = pg_particles(pos.as_mut_ptr().cast(), vel.as_mut_ptr().cast(), 2);
+            assert_eq!(
+                pg_pipeline_step(p, &parts, 0.1, core::ptr::null_mut()),
+                PG_OK
+            );
+            // As a step that panicked leaves it.
+            (*p).poisoned = true;
+            assert_eq!(
+                pg_pipeline_step(p, &parts, 0.1, core::ptr::null_mut()),
+                PG_ERR_POISONED
+            );
+            assert_eq!(pg_pipeline_clear_cells(p), PG_ERR_POISONED);
+            pg_pipeline_free(p);
+        }
+    }
+}

@@ -16,7 +16,7 @@ fn header_is_current() {
     bindings.write(&mut generated);
     let generated = String::from_utf8(generated).expect("the header is UTF-8");
     let path = Path::new(dir).join("include/pentagrid.h");
-    if std::env::var_os("PENTAGRID_BLESS_HEADER").is_some() {
+    if std::env::var("PENTAGRID_BLESS_HEADER").is_ok_and(|v| v == "1") {
         std::fs::write(&path, &generated).expect("write ffi/include/pentagrid.h");
         return;
     }
