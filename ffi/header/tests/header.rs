@@ -1,12 +1,16 @@
-//! The committed header `include/pentagrid.h` is what cbindgen generates from this crate.
+//! The committed header `ffi/include/pentagrid.h` is what cbindgen generates from the crate
+//! `pentagrid-ffi`.
 
 use std::path::Path;
 
 #[test]
 fn header_is_current() {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let config = cbindgen::Config::from_file(Path::new(dir).join("cbindgen.toml"))
-        .expect("ffi/cbindgen.toml parses");
+    // This package lives in ffi/header; the crate and its header in ffi.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("ffi/header has a parent");
+    let config =
+        cbindgen::Config::from_file(dir.join("cbindgen.toml")).expect("ffi/cbindgen.toml parses");
     let bindings = cbindgen::Builder::new()
         .with_crate(dir)
         .with_config(config)
@@ -15,7 +19,7 @@ fn header_is_current() {
     let mut generated = Vec::new();
     bindings.write(&mut generated);
     let generated = String::from_utf8(generated).expect("the header is UTF-8");
-    let path = Path::new(dir).join("include/pentagrid.h");
+    let path = dir.join("include/pentagrid.h");
     if std::env::var("PENTAGRID_BLESS_HEADER").is_ok_and(|v| v == "1") {
         std::fs::write(&path, &generated).expect("write ffi/include/pentagrid.h");
         return;
@@ -33,7 +37,7 @@ fn header_is_current() {
         panic!(
             "ffi/include/pentagrid.h is not what cbindgen generates from ffi/src (first \
              difference at line {line}). Regenerate it with\n    \
-             PENTAGRID_BLESS_HEADER=1 cargo test --release -p pentagrid-ffi --test header\n\
+             PENTAGRID_BLESS_HEADER=1 cargo test --release -p pentagrid-ffi-header\n\
              and commit it."
         );
     }
