@@ -41,6 +41,35 @@
 //!   [`pg_pipeline_usage`], [`pg_pipeline_clear_cells`], then [`pg_pipeline_free`]; the grid
 //!   sizes it accepts: [`pg_supported_grid_count`], [`pg_supported_grid`].
 //!
+//! The same calls from Rust (the tests call them so):
+//!
+//! ```
+//! use pentagrid_ffi::*;
+//! use std::ptr::{null, null_mut};
+//!
+//! let mut scene = null_mut();
+//! let mut pipeline = null_mut();
+//! let mut config = pg_pipeline_config_default();
+//! config.bounds_min = PgVec3 { x: -4.0, y: -1.0, z: -4.0 };
+//! config.bounds_max = PgVec3 { x: 4.0, y: 7.0, z: 4.0 };
+//! let (mut pos, mut vel) = (vec![[0.0f32, 0.5, 0.0]; 8], vec![[0.0f32, -10.0, 0.0]; 8]);
+//! let particles = pg_particles(pos.as_mut_ptr().cast(), vel.as_mut_ptr().cast(), 8);
+//! let mut stats = PgStepStats::default();
+//! // SAFETY: every pointer is valid for what each call says.
+//! unsafe {
+//!     assert_eq!(pg_scene_new(&mut scene), PG_OK);
+//!     let (origin, up) = (PgVec3::default(), PgVec3 { x: 0.0, y: 1.0, z: 0.0 });
+//!     assert_eq!(pg_scene_add_half_space(scene, origin, up, null(), null_mut()), PG_OK);
+//!     assert_eq!(pg_pipeline_new(scene, &config, &mut pipeline), PG_OK);
+//!     pg_scene_free(scene);
+//!     assert_eq!(pg_pipeline_step(pipeline, &particles, 0.1, &mut stats), PG_OK);
+//!     assert_eq!(pg_pipeline_step(pipeline, &particles, f32::NAN, null_mut()), PG_ERR_INVALID_DT);
+//!     pg_pipeline_free(pipeline);
+//! }
+//! assert_eq!((stats.particles, stats.collisions), (8, 8));
+//! assert!(vel[0][1] > 0.0); // bounced off the ground
+//! ```
+//!
 //! ## Particles
 //! A step takes a [`PgParticles`] view ([`pg_particles`] fills the defaults): `positions`
 //! and `velocities` are `float` arrays of `3 * count` values, `x, y, z` interleaved per
