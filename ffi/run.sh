@@ -26,7 +26,7 @@ cflags=(-O2 -std=c99 -ffp-contract=off -Wall -Wextra -Werror -Iffi/include)
 static_libs=(-lgcc_s -lutil -lrt -lpthread -lm -ldl -lc)
 
 cargo build --quiet --release -p pentagrid-ffi --lib --example paper_digest
-"$cc" --version | head -n 1
+"$cc" --version 2>&1 | sed -n 1p
 
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT

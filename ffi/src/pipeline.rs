@@ -16,9 +16,8 @@
 
 use crate::{
     config_status, guard, non_null, step_status, write_out, PgStatus, PgVec3, PG_ERR_BAD_LENGTH,
-    PG_ERR_INVALID_ENUM, PG_ERR_MISALIGNED, PG_ERR_NULL_POINTER, PG_ERR_OUT_OF_MEMORY,
-    PG_ERR_OUT_OF_RANGE, PG_ERR_OVERLAP, PG_ERR_POISONED, PG_ERR_UNSUPPORTED_GRID, PG_MAX_EVENTS,
-    PG_MAX_TABLE_ENTRIES,
+    PG_ERR_INVALID_ENUM, PG_ERR_MISALIGNED, PG_ERR_OUT_OF_MEMORY, PG_ERR_OUT_OF_RANGE,
+    PG_ERR_OVERLAP, PG_ERR_POISONED, PG_ERR_UNSUPPORTED_GRID, PG_MAX_EVENTS, PG_MAX_TABLE_ENTRIES,
 };
 use crate::{PgScene, PG_ERR_TOO_MANY_OBJECTS};
 use core::mem::{size_of, ManuallyDrop};
@@ -368,6 +367,11 @@ struct Tables {
     pool: *mut [PoolEntry],
     planes: *mut [PlaneEntry],
 }
+
+// SAFETY: `Tables` owns its allocations exclusively, as boxes would (nothing else points to
+// them but the pipeline it travels with), and the tables hold plain data and atomics: moving
+// it to another thread moves that ownership, nothing thread-affine.
+unsafe impl Send for Tables {}
 
 /// `n` values of `fill()` on the heap, or [`PG_ERR_OUT_OF_MEMORY`].
 fn boxed<T>(n: usize, fill: impl FnMut() -> T) -> Result<*mut [T], PgStatus> {
@@ -859,7 +863,7 @@ pub unsafe extern "C" fn pg_pipeline_step_events(
         if capacity > 0 {
             check_array::<PgHitEvent, _>(events)?;
         }
-        non_null(pipeline).map_err(|_| PG_ERR_NULL_POINTER)?;
+        non_null(pipeline)?;
         // Take the scratch out of the handle while the step borrows the handle.
         // SAFETY: a live handle, not aliased during the call (caller's contract); this
         // reference ends before `step_checked` makes its own.

@@ -837,3 +837,30 @@ fn hits_are_reported_and_overflow_counted() {
         assert!(e.velocity_after.y > 0.0);
     }
 }
+
+#[test]
+fn handles_move_between_threads() {
+    fn send<T: Send>(_: &T) {}
+    let scene = mixed_scene();
+    let p = new_pipeline(scene, &config()).unwrap();
+    // SAFETY: `p` is a live handle from `pg_pipeline_new`, owned here and freed once.
+    let owned = unsafe { Box::from_raw(p) };
+    send(&owned);
+    let stepped = std::thread::spawn(move || {
+        let p = Box::into_raw(owned);
+        let (mut pos, mut vel) = particles(100);
+        let parts = pg_particles(floats(&mut pos), floats(&mut vel), 100);
+        let mut stats = PgStepStats::default();
+        // SAFETY: a live pipeline and valid arrays; freed once.
+        unsafe {
+            assert_eq!(pg_pipeline_step(p, &parts, 0.05, &mut stats), PG_OK);
+            pg_pipeline_free(p);
+        }
+        stats.particles
+    })
+    .join()
+    .unwrap();
+    assert_eq!(stepped, 100);
+    // SAFETY: a live scene.
+    unsafe { pg_scene_free(scene) };
+}
