@@ -37,7 +37,7 @@ use pentagrid::direction::{Frame, Spherical};
 use pentagrid::shape::{HalfSpace, Sphere};
 use pentagrid::{
     Aabb, Collider, ConfigError, Conversion, DirectionWindow, FixedStorage, PaperGrid, Particles,
-    Pipeline, Response, Settings, ShapeError, StepError, StepStats, Storage,
+    Pipeline, Response, Settings, ShapeError, StepError, StepStats, Storage, Strategy,
 };
 
 /// The paper's scene: a sphere above a ground plane.
@@ -242,7 +242,9 @@ pub fn run_observed(
     mut observe: impl FnMut(u32),
 ) -> Result<u32, Error> {
     let scene = scene()?;
-    let settings = Settings::sampled(16, 0.1, MAX_BOUNCES)?;
+    // The grid, as the paper steps it (the core would choose the direct strategy for two
+    // objects): the tables and cones are the code the canary is for.
+    let settings = Settings::sampled(16, 0.1, MAX_BOUNCES)?.with_strategy(Strategy::Grid);
     let mut pipeline = Pipeline::new(grid()?, &scene, settings, storage)?;
     emit(position, velocity, 1997);
     observe(0);
