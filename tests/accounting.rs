@@ -18,7 +18,7 @@
 use glam::Vec3;
 use pentagrid::{
     reference, Aabb, Conversion, Culling, DirectionWindow, Grid, OnMiss, Outcome, PaperGrid,
-    Particles, Pipeline, Scene, Settings, StepStats,
+    Particles, Pipeline, Scene, Settings, StepStats, Strategy,
 };
 use pentagrid_tests::{
     first_difference, log_uniform, random_particles, same_bits, unit_vector, Counts, HeapStorage,
@@ -72,7 +72,9 @@ fn random_config(seed: u64, bounds: &Aabb) -> Config {
         let rays = 1 + (rng.next_u64() % 64) as u32;
         Settings::sampled(rays, rng.range(0.0, 0.5), bounces).unwrap()
     }
-    .with_nearest_shortcut(rng.unit() < 0.5);
+    .with_nearest_shortcut(rng.unit() < 0.5)
+    // Every strategy, without a draw (the rest of the configuration stays as it was).
+    .with_strategy([Strategy::Auto, Strategy::Grid, Strategy::Direct][(seed % 3) as usize]);
     let cells = pick(&mut rng, &[0, 1, 4, 64, 4096]);
     let pool = pick(&mut rng, &[0, 1, 16, 1 << 16]);
     let n = pick(&mut rng, &[0, 1, 7, 300, 3000]);
@@ -115,7 +117,7 @@ fn check_stats(what: &str, s: &StepStats, n: usize, bounces: u32, capacity: usiz
     assert!(s.plane_culled <= s.nearest_only, "{what}: {s:?}");
     assert_eq!(
         s.tested(),
-        s.nearest_only - s.plane_culled + s.candidates + s.fallbacks(),
+        s.nearest_only - s.plane_culled + s.candidates + s.exhaustive + s.fallbacks(),
         "{what}: {s:?}"
     );
     assert!(
@@ -173,7 +175,17 @@ fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const
             .unwrap();
         check_stats(&what, &s, n, bounces, cfg.cells);
         assert_eq!(s.invalid, invalid as u64, "{what}: {s:?}");
-        assert_eq!(s.out_of_bounds, outside as u64, "{what}: {s:?}");
+        if whole.strategy() == Strategy::Grid {
+            assert_eq!(s.out_of_bounds, outside as u64, "{what}: {s:?}");
+            assert_eq!(s.screened + s.exhaustive, 0, "{what}: {s:?}");
+        } else {
+            // No grid: nothing is outside it, every valid particle is screened.
+            assert_eq!(
+                s.screened + s.exhaustive + s.invalid,
+                n as u64,
+                "{what}: {s:?}"
+            );
+        }
 
         // The same step one particle at a time.
         let (mut sp, mut sv) = (p0.clone(), v0.clone());

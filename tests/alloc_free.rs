@@ -13,7 +13,7 @@
 use glam::Vec3;
 use pentagrid::{
     reference, CellEntry, Conversion, EventBuffer, HitEvent, OnMiss, PaperStorage, Particles,
-    Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings, StepStats, Storage,
+    Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings, StepStats, Storage, Strategy,
 };
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::{reference_step, ParallelStepper};
@@ -157,13 +157,19 @@ impl Tables {
 fn core_step_allocates_nothing() {
     let _serial = serial();
     let scene = paper::scene();
-    let sampled = Settings::sampled(16, 0.1, 4).expect("valid settings");
-    let conservative = Settings::conservative(4).expect("valid settings");
+    let sampled = Settings::sampled(16, 0.1, 4)
+        .expect("valid settings")
+        .with_strategy(Strategy::Grid);
+    let conservative = Settings::conservative(4)
+        .expect("valid settings")
+        .with_strategy(Strategy::Grid);
     let configs = [
         (sampled.with_nearest_shortcut(false), Conversion::Precise),
         (sampled, Conversion::Fast),
         (conservative, Conversion::Precise),
         (conservative.with_nearest_shortcut(false), Conversion::Fast),
+        // What `Pipeline::new` chooses for the paper's scene: the direct strategy.
+        (Settings::default(), Conversion::Fast),
     ];
     for (k, (settings, conversion)) in configs.into_iter().enumerate() {
         let (mut pos, mut vel) = particles();
@@ -198,6 +204,13 @@ fn core_step_allocates_nothing() {
             "{STEPS} steps allocated {n} times ({settings:?}, {conversion:?})"
         );
         // The run went through every kind of work, so the zero covers it.
+        if pipeline.strategy() == Strategy::Direct {
+            assert!(
+                total.screened > 0 && total.exhaustive > 0 && total.collisions > 0,
+                "{total:?}"
+            );
+            continue;
+        }
         assert!(
             total.far > 0 && total.out_of_bounds > 0 && total.collisions > 0,
             "{total:?}"
@@ -221,7 +234,8 @@ fn core_apis_allocate_nothing() {
     let scene = paper::scene();
     let settings = Settings::sampled(16, 0.1, 4)
         .expect("valid settings")
-        .with_nearest_shortcut(false);
+        .with_nearest_shortcut(false)
+        .with_strategy(Strategy::Grid);
     let mut storage = Box::new(PaperStorage::new());
     let mut pipeline = Pipeline::new(
         paper::grid(Conversion::Precise),

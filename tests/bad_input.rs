@@ -7,7 +7,8 @@ use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Shape, Sphere};
 use pentagrid::{
     integrate, reference, Aabb, Collider, ConfigError, Conversion, DirectionWindow, Grid,
-    Particles, Pipeline, Response, Scene, Settings, ShapeError, StepError, StepStats, MAX_RAYS,
+    Particles, Pipeline, Response, Scene, Settings, ShapeError, StepError, StepStats, Strategy,
+    MAX_RAYS,
 };
 use pentagrid_tests::{bits, first_difference, point_in, same_bits, unit_vector, HeapStorage, Rng};
 
@@ -595,9 +596,15 @@ fn poison(k: usize) -> f32 {
 fn non_finite_particles_are_counted_left_alone_and_harmless() {
     let s = scene();
     for settings in [
+        // Auto: the direct strategy for these five objects.
         Settings::default(),
-        Settings::default().with_nearest_shortcut(false),
-        Settings::sampled(8, 0.1, BOUNCES).unwrap(),
+        Settings::default().with_strategy(Strategy::Grid),
+        Settings::default()
+            .with_nearest_shortcut(false)
+            .with_strategy(Strategy::Grid),
+        Settings::sampled(8, 0.1, BOUNCES)
+            .unwrap()
+            .with_strategy(Strategy::Grid),
     ] {
         let (clean_p, clean_v) = particles(3, 3000);
         // Interleave poisoned particles: every kind of non-finite component, in the
@@ -722,8 +729,13 @@ fn zero_and_tiny_velocities_never_produce_nan() {
     let (p0, v0) = (pos.clone(), vel.clone());
     for settings in [
         Settings::default(),
-        Settings::default().with_nearest_shortcut(false),
-        Settings::sampled(4, 0.1, 2).unwrap(),
+        Settings::default().with_strategy(Strategy::Grid),
+        Settings::default()
+            .with_nearest_shortcut(false)
+            .with_strategy(Strategy::Grid),
+        Settings::sampled(4, 0.1, 2)
+            .unwrap()
+            .with_strategy(Strategy::Grid),
     ] {
         let (mut p, mut v) = (p0.clone(), v0.clone());
         let mut st = storage();
@@ -806,7 +818,13 @@ fn particles_outside_the_bounds_are_counted_and_collide_exactly() {
         .unzip();
     assert!(pos.iter().all(|p| g.position_cell(*p).is_none()));
     let mut st = storage();
-    let mut pipeline = Pipeline::new(g, &s, Settings::default(), st.as_storage()).unwrap();
+    let mut pipeline = Pipeline::new(
+        g,
+        &s,
+        Settings::default().with_strategy(Strategy::Grid),
+        st.as_storage(),
+    )
+    .unwrap();
     let (stats, r) = step_both(&mut pipeline, &&s, &mut pos, &mut vel, DT);
     assert_eq!(stats.out_of_bounds, 3000, "{stats:?}");
     assert_eq!(stats.collisions, r.collisions);
@@ -844,7 +862,9 @@ fn particles_outside_the_window_are_counted_and_collide_exactly() {
         .filter(|(p, v)| g.position_cell(**p).is_some() && g.direction_cell(**v).is_none())
         .count() as u64;
     assert!(expected > 1000, "{expected}");
-    let settings = Settings::default().with_nearest_shortcut(false);
+    let settings = Settings::default()
+        .with_strategy(Strategy::Grid)
+        .with_nearest_shortcut(false);
     let mut st = storage();
     let mut pipeline = Pipeline::new(g, &s, settings, st.as_storage()).unwrap();
     let (stats, r) = step_both(&mut pipeline, &&s, &mut pos.clone(), &mut vel.clone(), DT);
@@ -854,7 +874,13 @@ fn particles_outside_the_window_are_counted_and_collide_exactly() {
     assert!(stats.collisions > 500, "{stats:?}");
     // With the shortcut, some of them may be tested against their nearest object instead.
     let mut st = storage();
-    let mut pipeline = Pipeline::new(g, &s, Settings::default(), st.as_storage()).unwrap();
+    let mut pipeline = Pipeline::new(
+        g,
+        &s,
+        Settings::default().with_strategy(Strategy::Grid),
+        st.as_storage(),
+    )
+    .unwrap();
     let (stats, _) = step_both(&mut pipeline, &&s, &mut pos, &mut vel, DT);
     assert!(stats.out_of_window <= expected, "{stats:?}");
 }
@@ -867,7 +893,9 @@ fn tiny_cell_table_falls_back_to_exact_tests() {
     let s = scene();
     for slots in [0, 1, 2, 3, 8] {
         for shortcut in [false, true] {
-            let settings = Settings::default().with_nearest_shortcut(shortcut);
+            let settings = Settings::default()
+                .with_strategy(Strategy::Grid)
+                .with_nearest_shortcut(shortcut);
             let mut st = HeapStorage::new(TestGrid::POSITION_CELLS, slots, 1024);
             let mut pipeline = Pipeline::new(grid(), &s, settings, st.as_storage()).unwrap();
             let (mut pos, mut vel) = particles(10, 5000);
@@ -900,7 +928,9 @@ fn tiny_cell_table_falls_back_to_exact_tests() {
 fn tiny_pool_falls_back_to_every_object() {
     let s = scene();
     for pool in [0, 1, 2] {
-        let settings = Settings::default().with_nearest_shortcut(false);
+        let settings = Settings::default()
+            .with_strategy(Strategy::Grid)
+            .with_nearest_shortcut(false);
         let mut st = HeapStorage::new(TestGrid::POSITION_CELLS, 4096, pool);
         let mut pipeline = Pipeline::new(grid(), &s, settings, st.as_storage()).unwrap();
         let (mut pos, mut vel) = particles(11, 5000);

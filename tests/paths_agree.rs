@@ -20,7 +20,7 @@
 use glam::Vec3;
 use pentagrid::{
     reference, Aabb, Conversion, DirectionWindow, Grid, PaperStorage, Particles, Pipeline, Scene,
-    Settings, StepStats,
+    Settings, StepStats, Strategy,
 };
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_tests::{
@@ -198,7 +198,8 @@ fn paper_scene_conservative_matches_reference_bits() {
         for shortcut in [true, false] {
             let settings = Settings::conservative(BOUNCES)
                 .unwrap()
-                .with_nearest_shortcut(shortcut);
+                .with_nearest_shortcut(shortcut)
+                .with_strategy(Strategy::Grid);
             let steps = paper_run(settings, conversion);
             let last = steps.last().unwrap().0;
             let collisions: u64 = steps.iter().map(|s| s.0.collisions).sum();
