@@ -123,10 +123,10 @@ pub(crate) fn run<S, G, R, X>(
             end: [Vec3::ZERO; LANES],
             vel: [Vec3::ZERO; LANES],
             clear: [false; LANES],
-            radius: [uniform.unwrap_or(0.0); LANES],
         };
+        let mut radius = [uniform.unwrap_or(0.0); LANES];
         if uniform.is_none() {
-            for (j, r) in block.radius[..m].iter_mut().enumerate() {
+            for (j, r) in radius[..m].iter_mut().enumerate() {
                 *r = particles.radius_of(start + j);
             }
         }
@@ -142,11 +142,12 @@ pub(crate) fn run<S, G, R, X>(
             dt,
             mask,
         };
-        if m == LANES {
-            // A whole block: a loop of constant length, which the compiler unrolls.
-            at.screen(&mut block, pos, v0, LANES);
-        } else {
-            at.screen(&mut block, pos, v0, m);
+        match (m == LANES, uniform) {
+            // A whole block of one radius: a loop of constant length, which the compiler
+            // unrolls, with the radius's part of every screen computed once.
+            (true, Some(r)) => at.screen(&mut block, pos, v0, LANES, |_| r),
+            (true, None) => at.screen(&mut block, pos, v0, LANES, |j| radius[j]),
+            (false, _) => at.screen(&mut block, pos, v0, m, |j| radius[j]),
         }
         if !G::NONE {
             particles.velocity[start..start + m].copy_from_slice(&block.vel[..m]);
@@ -172,13 +173,12 @@ pub(crate) fn run<S, G, R, X>(
     stats.screened += screened;
 }
 
-/// One block's screen results: per lane the end point, the velocity after the forces,
-/// whether the screen cleared it, and the radius it was screened with.
+/// One block's screen results: per lane the end point, the velocity after the forces and
+/// whether the screen cleared it.
 struct Block {
     end: [Vec3; LANES],
     vel: [Vec3; LANES],
     clear: [bool; LANES],
-    radius: [f32; LANES],
 }
 
 /// What a block's screen needs besides the particles.
@@ -193,16 +193,24 @@ struct Lanes<'s, S: ?Sized, G, R> {
 }
 
 impl<S: Scene + ?Sized, G: Forces, R: Fn(Vec3, Vec3) -> bool> Lanes<'_, S, G, R> {
-    /// Screen lanes `0..m` (`m <= LANES`, the slices' length) into `block`.
+    /// Screen lanes `0..m` (`m <= LANES`, the slices' length) into `block`, lane `j` with
+    /// the radius `radius(j)`.
     #[inline(always)]
-    fn screen(&self, block: &mut Block, pos: &[Vec3], vel: &[Vec3], m: usize) {
+    fn screen(
+        &self,
+        block: &mut Block,
+        pos: &[Vec3],
+        vel: &[Vec3],
+        m: usize,
+        radius: impl Fn(usize) -> f32,
+    ) {
         for j in 0..m.min(pos.len()).min(vel.len()) {
             let p = pos[j];
             let v = self.forces.velocity(self.first + j, p, vel[j], self.dt);
             let d = v * self.dt;
             let e = p + d;
             let probe = Probe {
-                radius: block.radius[j],
+                radius: radius(j),
                 mask: self.mask,
             };
             block.end[j] = e;

@@ -2,7 +2,7 @@
 //! (callgrind counts instructions repeatably; `perf record -e cpu-clock` samples time).
 //!
 //! `cargo run --release -p pentagrid-scenarios --example step_profile -- SCENE VARIANT [STEPS]`
-//! with SCENE `paper` (200,000 particles) or `game` (1,000,000), VARIANT `accelerated` (the
+//! with SCENE `paper` (200,000 particles), `containment` (200,000) or `game` (1,000,000), VARIANT `accelerated` (the
 //! strategy `Pipeline::new` picks), `grid` or `direct` (that strategy forced), `brute` or
 //! `floor`. Every step starts from the same state; the last line gives the
 //! median time of a step.
@@ -12,6 +12,7 @@ use pentagrid::{
     Pipeline, Settings, Strategy,
 };
 
+use pentagrid_scenarios::containment;
 use pentagrid_scenarios::game::{self, Rock, Tables};
 use pentagrid_scenarios::scenario::paper;
 use std::time::Instant;
@@ -80,6 +81,32 @@ fn main() {
                 ),
                 "floor" => run(|ps| ignore(integrate(ps, paper::DT)), &state, steps),
                 _ => run(|ps| ignore(pipeline.step(ps, paper::DT)), &state, steps),
+            }
+        }
+        "containment" => {
+            let walls = containment::walls();
+            let mut tables = Box::new(FixedStorage::<4096, 16384, 65536, 4096>::new());
+            let mut pipeline = Pipeline::new(
+                containment::grid(Conversion::Fast),
+                &walls,
+                settings,
+                tables.as_storage(),
+            )
+            .expect("valid pipeline");
+            println!("strategy: {:?}", pipeline.strategy());
+            let state = containment::particles(200_000, containment::SEED);
+            match variant {
+                "brute" => run(
+                    |ps| ignore(reference::step(&walls, ps, containment::DT, 4)),
+                    &state,
+                    steps,
+                ),
+                "floor" => run(|ps| ignore(integrate(ps, containment::DT)), &state, steps),
+                _ => run(
+                    |ps| ignore(pipeline.step(ps, containment::DT)),
+                    &state,
+                    steps,
+                ),
             }
         }
         _ => {
