@@ -312,9 +312,9 @@ fn auto_chooses_by_the_scene() {
         Settings::default(),
         storage.as_storage(),
     )
-    .expect("valid pipeline");
-    assert_eq!(auto.strategy(), Strategy::Direct, "sphere and plane");
-    drop(auto);
+    .expect("valid pipeline")
+    .strategy();
+    assert_eq!(auto, Strategy::Direct, "sphere and plane");
     let forced = Pipeline::new(
         grid,
         &paper_scene,
