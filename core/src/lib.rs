@@ -26,6 +26,15 @@
 //!   no grid; [`reference`](mod@reference): brute force.
 //! - [`storage`]: caller-owned tables; [`stats`]: what a step did.
 //!
+//! ## glam
+//! The API speaks [`glam`] 0.32 (re-exported), the glam of the current Bevy release
+//! (0.19) that the workspace builds: a release follows that glam, so a Bevy app's `Vec3` is
+//! this crate's. A glam upgrade keeps the determinism goldens, or names the glam operation
+//! that moved them. A caller on another glam passes its particles without a copy: every
+//! glam's `Vec3` (and `mint::Vector3<f32>`) has the layout of `[f32; 3]` (`#[repr(C)]`,
+//! three `f32`s), and with the `bytemuck` feature `Particles::from_arrays` takes `[f32; 3]`
+//! slices and casts them in place (a compile-time checked cast, no `unsafe` here).
+//!
 //! ## Example
 //! ```
 //! use pentagrid::shape::{HalfSpace, Sphere};

@@ -65,6 +65,33 @@ impl<'a> Particles<'a> {
         })
     }
 
+    /// [`Particles::new`] over `[f32; 3]` slices (`x, y, z`), cast in place to [`Vec3`]
+    /// (`#[repr(C)]`, three `f32`s, the same size and alignment; the cast is checked at
+    /// compile time, so it cannot fail): how a caller on another glam version, or on no
+    /// glam, passes its particles without a copy. Its own `Vec3` slices become `[f32; 3]`
+    /// ones with `bytemuck::must_cast_slice_mut` (its glam's `bytemuck` feature), `mint`'s
+    /// `Vector3<f32>` likewise. Needs the `bytemuck` feature. Errors as [`Particles::new`].
+    ///
+    /// ```
+    /// use pentagrid::Particles;
+    /// let mut p = vec![[0.0f32, 1.0, 2.0]; 4];
+    /// let mut v = vec![[0.0f32, -1.0, 0.0]; 4];
+    /// let parts = Particles::from_arrays(&mut p, &mut v)?;
+    /// assert_eq!(parts.position[0], glam::Vec3::new(0.0, 1.0, 2.0));
+    /// assert!(Particles::from_arrays(&mut p, &mut v[..3]).is_err());
+    /// # Ok::<(), pentagrid::StepError>(())
+    /// ```
+    #[cfg(feature = "bytemuck")]
+    pub fn from_arrays(
+        position: &'a mut [[f32; 3]],
+        velocity: &'a mut [[f32; 3]],
+    ) -> Result<Self, StepError> {
+        Particles::new(
+            bytemuck::must_cast_slice_mut(position),
+            bytemuck::must_cast_slice_mut(velocity),
+        )
+    }
+
     /// Every particle a ball of `radius` (finite, `>= 0`), or [`StepError::InvalidRadius`].
     pub fn with_radius(mut self, radius: f32) -> Result<Self, StepError> {
         if !(radius.is_finite() && radius >= 0.0) {
