@@ -314,7 +314,6 @@ fn auto_chooses_by_the_scene() {
     )
     .expect("valid pipeline");
     assert_eq!(auto.strategy(), Strategy::Direct, "sphere and plane");
-    drop(auto);
     let forced = Pipeline::new(
         grid,
         &paper_scene,
