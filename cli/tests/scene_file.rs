@@ -4,7 +4,7 @@
 use glam::Vec3;
 use pentagrid::{
     CellEntry, Conversion, PaperGrid, PaperStorage, Particles, Pipeline, PlaneEntry, PoolEntry,
-    Settings, Storage,
+    Settings, Storage, Strategy,
 };
 use pentagrid_cli::experiment::{Group, Population};
 use pentagrid_cli::scene_file::{self, SceneError};
@@ -25,7 +25,12 @@ fn paper_toml_is_the_paper_experiment_bit_for_bit() {
     assert_eq!(config.dt, paper::DT);
     assert_eq!(config.grid_size, [16, 16, 16, 32, 16]);
     assert_eq!(config.bounds, paper::bounds());
-    assert_eq!(config.settings, Settings::sampled(16, 0.1, 4).unwrap());
+    assert_eq!(
+        config.settings,
+        Settings::sampled(16, 0.1, 4)
+            .unwrap()
+            .with_strategy(Strategy::Grid)
+    );
     assert_eq!(config.cell_slots, 16_384);
     assert_eq!(config.pool_entries, 32_768);
     let plume = paper::plume();
