@@ -8,7 +8,10 @@
 //! odd-sized 5x3x7 x 9x5), every particle whose position and velocity both get a cell has
 //! `cone.contains(p + t v)` for `t` from 0 to far beyond the grid (up to 10^4 grid
 //! diagonals), and `|p - apex| <= cone.far_distance(cell box)`, the two facts the pipeline's
-//! culling bound rests on.
+//! culling bound rests on; and, for half-spaces of many orientations (tight ones included),
+//! and spheres around the cell, that the particle approaches each at most at the rate
+//! `Shape::approach_rate` reports for the cell, the fact the per-particle test of the 5-D
+//! cells rests on.
 //!
 //! Cones with a half-angle of at least 90° (below π) are not convex; the pipeline never uses
 //! them to cull (it falls back to the position bound, see `Cone::is_wide`), so containment is
@@ -19,6 +22,7 @@
 
 use glam::Vec3;
 use pentagrid::direction::Spherical;
+use pentagrid::shape::{HalfSpace, Shape, Sphere};
 use pentagrid::{Aabb, Conversion, DirectionWindow, Grid, PaperGrid};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
@@ -27,6 +31,10 @@ use std::f32::consts::{FRAC_PI_2, PI};
 use std::marker::PhantomData;
 
 const CASES: u32 = 2_000;
+
+/// What a rate may be below the f64 approach: the few ulps by which an f32 unit vector is
+/// not of length 1 (the pipeline's margin of `1e-5` of the travel covers far more).
+const SLACK: f64 = 1.0e-6;
 
 #[derive(Debug, Clone)]
 enum Base {
@@ -170,6 +178,19 @@ struct Counts {
     wide: Cell<u64>,
     points: Cell<u64>,
     windows: Cell<u64>,
+    rates: Cell<u64>,
+}
+
+/// The six axes and directions tilted from `d` (unit) by growing angles, so that the rate
+/// bounds are probed where they are tight.
+fn normals_around(d: Vec3) -> Vec<Vec3> {
+    let (b1, b2) = d.any_orthonormal_pair();
+    let mut normals: Vec<Vec3> = (0..6).map(axis).collect();
+    for tilt in [0.0f32, 0.05, 0.2, 0.5, 1.0, 3.0] {
+        normals.push((d + b1 * tilt).normalize());
+        normals.push((d - b2 * tilt).normalize());
+    }
+    normals
 }
 
 fn bump(c: &Cell<u64>, n: u64) {
@@ -243,6 +264,44 @@ fn check<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, con
                 reach <= far * (1.0 + 1e-6),
                 "|p - apex| = {reach} > far_distance {far}: p={p:?} cone={cone:?}"
             );
+            // The approach rate a half-space reports for the cell's directions bounds how
+            // fast this particle closes its signed distance: `-n · u <= w` for every normal
+            // (the axes, the particle's own reverse direction and normals tilted from it, so
+            // that the bound is probed where it is tight), with the unit `u` in f64.
+            let unit = v.as_dvec3().normalize();
+            for n in normals_around(-u) {
+                let Ok(plane) = HalfSpace::new(Vec3::ZERO, n) else {
+                    continue;
+                };
+                let w = plane.approach_rate(&cell, cone.axis, cone.half_angle);
+                let approach = -plane.normal().as_dvec3().normalize().dot(unit);
+                bump(&counts.rates, 1);
+                prop_assert!(
+                    (0.0..=1.0).contains(&w) && approach <= f64::from(w) + SLACK,
+                    "approach {approach} above the rate {w}: n={n:?} v={v:?} cell {pc} x {dc} \
+                     cone={cone:?}"
+                );
+            }
+            // A sphere's rate: the particle closes on the tangent plane at the sphere's point
+            // nearest it at most at `w`, i.e. `(c - p) · u / |c - p| <= w`, for spheres in
+            // every direction from the cell, just outside its bounding ball and further.
+            let half = cell.half_extents().length();
+            for (j, n) in normals_around(u).into_iter().enumerate() {
+                let far = half * [1.001, 1.1, 2.0, 10.0][j % 4];
+                let c = cell.center() + n * far;
+                let Ok(sphere) = Sphere::new(c, half * 0.5) else {
+                    continue;
+                };
+                let w = sphere.approach_rate(&cell, cone.axis, cone.half_angle);
+                let to_c = (c.as_dvec3() - p.as_dvec3()).normalize();
+                let approach = to_c.dot(unit);
+                bump(&counts.rates, 1);
+                prop_assert!(
+                    (0.0..=1.0).contains(&w) && approach <= f64::from(w) + SLACK,
+                    "sphere approach {approach} above the rate {w}: c={c:?} p={p:?} v={v:?} \
+                     cell {pc} x {dc} cone={cone:?}"
+                );
+            }
             if cone.is_wide() && cone.half_angle < PI {
                 bump(&counts.wide, 1);
                 continue;
@@ -270,12 +329,14 @@ fn check<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, con
     });
     println!(
         "{name}: {CASES} cases ({} with a windowed direction range), {} particles, {} binned \
-         to a 5-D cell, {} in wide cones, {} points checked inside their cone",
+         to a 5-D cell, {} in wide cones, {} points checked inside their cone, {} approach \
+         rates checked",
         counts.windows.get(),
         counts.particles.get(),
         counts.binned.get(),
         counts.wide.get(),
-        counts.points.get()
+        counts.points.get(),
+        counts.rates.get()
     );
     if let Err(e) = result {
         panic!("{name}: {e}");

@@ -14,12 +14,26 @@
 //!    window: exact test against every object.
 //! 5. The 5-D cell's entry in the cell table (a hash lookup). An entry holds, for each object
 //!    the cell's cone can reach, the travel a particle of the cell needs to reach it:
-//!    `max(dist(box, object), m (1 - e) - d_far)`, where `m` is the distance from the cone's
+//!    `max(dist(box, object) / w, m (1 - e) - d_far)`, where `w` is the object's *approach
+//!    rate* for the cell's directions ([`crate::shape::Shape::approach_rate`]: how fast
+//!    those directions can close a distance to it, 1 in general, less for a half-space
+//!    the directions run nearly parallel to or away from), `m` the distance from the cone's
 //!    apex to the object inside the cone (sampled or bounded, see [`Culling`]), `e` the error
 //!    factor and `d_far` the farthest point of the cell's box from the apex (so
-//!    `|p - apex| <= d_far` for every particle of the cell). If `|d|` is below the smallest
-//!    threshold, the particle moves; otherwise it is tested exactly against the objects whose
-//!    threshold it reaches ([`crate::response`]).
+//!    `|p - apex| <= d_far` for every particle of the cell); and `w` itself. If `|d|` is
+//!    below the smallest threshold, the particle moves. Otherwise the *per-particle test*
+//!    runs over the list: the particle's own distance bound to each object
+//!    ([`crate::shape::Shape::point_distance_bound`]: `|p - c| - R` for a sphere, the signed
+//!    distance for a half-space) against `|d| w`. The particle moves if no object passes
+//!    both; else it is tested exactly against the objects that do ([`crate::response`]).
+//!
+//! The cone's threshold alone is weak where the paper's method is weakest: an apex pushed
+//! back until the cone encloses a 1.5 m box for an 11° cell of directions starts metres
+//! behind the box (below the ground for the cells next to it), and `d_far` is the box's
+//! farthest point from it, so a cell next to an object rarely culls anything. The
+//! per-particle test compares each particle's own distance, as the paper does, and the rate
+//! lets a half-space drop the directions that cannot reach it (`w = 0`: the object leaves
+//! the list) or approach it only slowly.
 //!
 //! A cell's entry depends only on the cell's geometry, the scene and the settings, never on
 //! the particles or `dt`, so it is computed once, the first time a particle needs it, and kept
@@ -42,6 +56,17 @@
 //! `|x - apex| <= |p - apex| + t <= d_far + |d|`; and `|d| >= dist(p, k) >= dist(box, k)`.
 //! Either bound being above `|d|` proves the particle cannot reach `k`. Thresholds are lowered
 //! by a relative 1e-5 to absorb rounding in `|d|`.
+//!
+//! The rate: every direction `u` of the cell is within the cone's half-angle of its axis, so
+//! by [`crate::shape::Shape::approach_rate`]'s contract a ball of radius `r` at `p + t u`
+//! touches `k` only if `t w >= b - r`, for `b` the box's distance bound (`p` in the box) or
+//! the particle's own point bound. So `|d| >= (dist(box, k) - r) / w` (no hit at all if
+//! `w = 0` and the gap is positive), and the per-particle test `|d| w >= b(p) - r` holds for
+//! every particle that hits. The stored `w` is rounded up ([`PoolEntry::rate`]), the point
+//! bound carries its shape's rounding, and the test lowers it further by `1e-5 · (|p|max +
+//! L + |d|)` (`|p|max` bounds a position in the grid, `L` its diagonal): what the dot
+//! products and lengths of the bound and of the exact test can be off by in those
+//! magnitudes. A non-finite bound reads "may reach".
 //! The same distance bounds decide which objects the rest of a segment is tested against after
 //! a bounce (none, the nearest, or all), and the nearest-object shortcut of step 3.
 //!
@@ -392,6 +417,9 @@ pub struct Pipeline<
     planes: &'a mut [PlaneEntry],
     /// Squared travel below which the plane test is used (its rounding margin assumes it).
     plane_reach_sq: f32,
+    /// The particle radius plus the rounding margin of the per-particle test of the 5-D
+    /// cells' lists ([`PoolEntry::reaches`]): see "Per-particle test" in the module docs.
+    point_pad: f32,
     /// Per position cell: squared distance bound to every kinematic object's sweep.
     kin: &'a mut [f32],
     cells_used: usize,
@@ -516,6 +544,7 @@ impl<
             pool,
             planes: &mut planes[..plane_len],
             plane_reach_sq: 0.0,
+            point_pad: f32::INFINITY,
             kin: &mut kinematic_table[..kin_len],
             cells_used: 0,
             pool_used: 0,
@@ -552,6 +581,20 @@ impl<
             };
         }
         p.fill_planes();
+        p.point_pad = {
+            // 1e-5 of the largest position in the grid and of its diagonal: far more than
+            // the few ulps a distance of a point of the grid can be off by (the shapes cover
+            // the rounding in their own magnitudes, the test the part in the travel).
+            let b = *p.grid.bounds();
+            let far = b.min.length().max(b.max.length());
+            let reach = (b.max - b.min).length();
+            let pad = r.max(0.0) + 1.0e-5 * (far + reach);
+            if pad.is_finite() {
+                pad
+            } else {
+                f32::INFINITY
+            }
+        };
         for k in p.kin.iter_mut() {
             *k = 0.0;
         }
@@ -1242,7 +1285,7 @@ impl<
         let e = &self.cells[slot];
         stats.occupied_cells += u64::from(e.touch(frame.stamp));
         let travel = libm::sqrtf(l2);
-        if travel < e.t_min {
+        if travel < e.t_min || !(e.all || self.listed_reach(e, p, travel)) {
             if movers {
                 stats.candidates += 1;
                 return Class::Exact(ExactWork::NOTHING);
@@ -1256,6 +1299,16 @@ impl<
             slot: if e.all { u32::MAX } else { slot as u32 },
             travel,
         })
+    }
+
+    /// Whether a particle at `p` with travel `travel` may reach an object of cell entry `e`'s
+    /// list ([`PoolEntry::reaches`]; the same test [`Pipeline::finish`] applies per object).
+    #[inline]
+    fn listed_reach(&self, e: &CellEntry, p: Vec3, travel: f32) -> bool {
+        let start = e.start as usize;
+        let list = self.pool.get(start..start + e.len as usize).unwrap_or(&[]);
+        list.iter()
+            .any(|x| x.reaches(&self.scene, p, travel, self.point_pad))
     }
 
     /// The direct strategy's exact path for particle `i`, which its screen did not clear:
@@ -1335,6 +1388,7 @@ impl<
                     FirstTest::Listed {
                         list,
                         travel: work.travel,
+                        pad: self.point_pad,
                     }
                 }
             }
@@ -1570,7 +1624,13 @@ impl<
         let mut count = 0usize;
         let mut overflow = false;
         for k in 0..self.scene.len() {
-            let Some(threshold) = self.threshold(k, &region, &cone, d_far) else {
+            let rate = PoolEntry::quantize_rate(self.scene.approach_rate(
+                k,
+                &region,
+                cone.axis,
+                cone.half_angle,
+            ));
+            let Some(threshold) = self.threshold(k, &region, &cone, d_far, rate) else {
                 continue;
             };
             t_min = t_min.min(threshold);
@@ -1578,6 +1638,7 @@ impl<
                 self.pool[self.pool_used] = PoolEntry {
                     threshold,
                     object: k as u16,
+                    rate,
                 };
                 self.pool_used += 1;
                 count += 1;
@@ -1609,8 +1670,16 @@ impl<
         stats.pool_overflows += u64::from(overflow);
     }
 
-    /// Travel a particle of the cell needs to reach object `k`, or `None` if it cannot.
-    fn threshold(&self, k: usize, region: &crate::Aabb, cone: &Cone, d_far: f32) -> Option<f32> {
+    /// Travel a particle of the cell needs to reach object `k`, or `None` if it cannot;
+    /// `rate` is the object's stored approach rate for the cell ([`PoolEntry::rate`]).
+    fn threshold(
+        &self,
+        k: usize,
+        region: &crate::Aabb,
+        cone: &Cone,
+        d_far: f32,
+        rate: u16,
+    ) -> Option<f32> {
         let lb = self.scene.distance_lower_bound(k, region);
         let lb = if lb.is_nan() { 0.0 } else { lb.max(0.0) };
         if lb == f32::INFINITY {
@@ -1644,8 +1713,21 @@ impl<
         };
         let m = if m.is_nan() { 0.0 } else { m };
         let r = self.settings.max_radius;
-        let t = lb.max(m - d_far);
-        let t = if r > 0.0 { t - r } else { t };
+        // The box bound, divided by the rate at which the cell's directions can close it.
+        let gap = if r > 0.0 { lb - r } else { lb };
+        let gap = if !(gap > 0.0) || rate == u16::MAX {
+            gap
+        } else if rate == 0 {
+            return None; // no direction of the cell approaches the object
+        } else {
+            gap / (PoolEntry {
+                rate,
+                ..PoolEntry::EMPTY
+            })
+            .rate()
+        };
+        let cone = if r > 0.0 { m - d_far - r } else { m - d_far };
+        let t = gap.max(cone);
         Some(t - t.abs() * 1.0e-5)
     }
 }

@@ -307,10 +307,12 @@ pub(crate) enum FirstTest<'a> {
     One(usize),
     /// No object is within reach.
     Nothing,
-    /// Only the listed objects whose threshold is at most the particle's travel.
+    /// Only the listed objects that the particle's travel may reach
+    /// ([`crate::storage::PoolEntry::reaches`], with this `pad`).
     Listed {
         list: &'a [crate::storage::PoolEntry],
         travel: f32,
+        pad: f32,
     },
 }
 
@@ -356,9 +358,9 @@ fn first_hit<S: Scene + ?Sized>(
                 keep_earliest(&mut best, k, h, d);
             }
         }
-        FirstTest::Listed { list, travel } => {
+        FirstTest::Listed { list, travel, pad } => {
             for e in list {
-                if e.threshold <= travel {
+                if e.reaches(scene, p, travel, pad) {
                     *tests += 1;
                     let k = e.object as usize;
                     if let Some(h) = scene.cast(k, p, d, 1.0, probe) {

@@ -130,6 +130,21 @@ pub trait Scene {
         None
     }
 
+    /// [`Shape::point_distance_bound`] of object `object`. Default: `0.0` (no bound; the
+    /// 5-D cell's thresholds alone decide).
+    #[inline]
+    fn point_distance_bound(&self, object: usize, p: Vec3) -> f32 {
+        let _ = (object, p);
+        0.0
+    }
+
+    /// [`Shape::approach_rate`] of object `object`. Default: `1.0` (true of every shape).
+    #[inline]
+    fn approach_rate(&self, object: usize, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        let _ = (object, region, axis, half_angle);
+        1.0
+    }
+
     /// The response of object `object`.
     fn response(&self, object: usize) -> Response;
 
@@ -289,6 +304,16 @@ impl<S: Shape> Scene for [Collider<S>] {
         self.get(object)?.shape.separating_plane(region)
     }
     #[inline]
+    fn point_distance_bound(&self, object: usize, p: Vec3) -> f32 {
+        self.get(object)
+            .map_or(f32::INFINITY, |c| c.shape.point_distance_bound(p))
+    }
+    #[inline]
+    fn approach_rate(&self, object: usize, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        self.get(object)
+            .map_or(1.0, |c| c.shape.approach_rate(region, axis, half_angle))
+    }
+    #[inline]
     fn response(&self, object: usize) -> Response {
         self.get(object)
             .map_or_else(Response::default, |c| c.response)
@@ -384,6 +409,15 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
         self.as_slice().separating_plane(object, region)
     }
     #[inline]
+    fn point_distance_bound(&self, object: usize, p: Vec3) -> f32 {
+        self.as_slice().point_distance_bound(object, p)
+    }
+    #[inline]
+    fn approach_rate(&self, object: usize, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        self.as_slice()
+            .approach_rate(object, region, axis, half_angle)
+    }
+    #[inline]
     fn response(&self, object: usize) -> Response {
         self.as_slice().response(object)
     }
@@ -461,6 +495,14 @@ impl<T: Scene + ?Sized> Scene for &T {
     #[inline]
     fn separating_plane(&self, object: usize, region: &Aabb) -> Option<Plane> {
         (**self).separating_plane(object, region)
+    }
+    #[inline]
+    fn point_distance_bound(&self, object: usize, p: Vec3) -> f32 {
+        (**self).point_distance_bound(object, p)
+    }
+    #[inline]
+    fn approach_rate(&self, object: usize, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        (**self).approach_rate(object, region, axis, half_angle)
     }
     #[inline]
     fn response(&self, object: usize) -> Response {
@@ -568,6 +610,28 @@ macro_rules! tuple_scene {
                 )+
                 let _ = o;
                 None
+            }
+            #[inline]
+            fn point_distance_bound(&self, object: usize, p: Vec3) -> f32 {
+                let mut o = object;
+                $(
+                    let n = self.$idx.len();
+                    if o < n { return self.$idx.point_distance_bound(o, p); }
+                    o -= n;
+                )+
+                let _ = o;
+                f32::INFINITY
+            }
+            #[inline]
+            fn approach_rate(&self, object: usize, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+                let mut o = object;
+                $(
+                    let n = self.$idx.len();
+                    if o < n { return self.$idx.approach_rate(o, region, axis, half_angle); }
+                    o -= n;
+                )+
+                let _ = o;
+                1.0
             }
             #[inline]
             fn response(&self, object: usize) -> Response {

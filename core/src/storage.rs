@@ -8,7 +8,7 @@
 //! |---|---|---|---|
 //! | position table | `Grid::POSITION_CELLS` | 12 | per position cell, lower bounds on the squared distances to the nearest and second-nearest objects, and the nearest one's index |
 //! | cell table | any (a hash table) | 20 | per *occupied* 5-D cell near an object: its cone's thresholds |
-//! | object pool | any | 8 | per (cell, object) pair: the travel a particle needs to reach the object |
+//! | object pool | any | 8 | per (cell, object) pair: the travel a particle needs to reach the object, and how fast the cell's directions approach it |
 //! | plane table (optional, [`Storage::with_planes`]) | `Grid::POSITION_CELLS` or 0 | 16 | per position cell, a plane with its nearest object behind it |
 //!
 //! Nothing scales with the number of 5-D cells (2,097,152 for the paper's grid): only the
@@ -115,18 +115,32 @@ impl Default for CellEntry {
     }
 }
 
-/// One (object, threshold) pair of a cell's list (8 bytes).
+/// One object of a cell's list (8 bytes): the travel a particle of the cell needs to reach
+/// the object, and the rate at which the cell's directions can approach it.
+///
+/// A particle at `p` with travel `t` (`|v dt|`) is tested against the object only if
+/// `t >= threshold` *and* `t · rate >= dist(p) - pad`, where `dist(p)` is the object's own
+/// per-particle bound ([`crate::shape::Shape::point_distance_bound`]) and `pad` the particle
+/// radius plus a rounding margin (see [`crate::pipeline`], "Why this is sound"). The rate is
+/// [`crate::shape::Shape::approach_rate`] for the cell's directions, rounded up to a multiple
+/// of 1/65535, so the test stays conservative.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PoolEntry {
     pub(crate) threshold: f32,
     pub(crate) object: u16,
+    /// [`PoolEntry::rate`] times 65535, rounded up.
+    pub(crate) rate: u16,
 }
+
+// The documented size (and `FixedStorage::BYTES`) rest on it.
+const _: () = assert!(core::mem::size_of::<PoolEntry>() == 8);
 
 impl PoolEntry {
     /// An unused entry, for initialising storage.
     pub const EMPTY: PoolEntry = PoolEntry {
         threshold: 0.0,
         object: 0,
+        rate: u16::MAX,
     };
 
     /// The object index.
@@ -141,6 +155,51 @@ impl PoolEntry {
     #[must_use]
     pub fn threshold(&self) -> f32 {
         self.threshold
+    }
+
+    /// An upper bound on how fast (per unit of travel, in `[0, 1]`) a particle of the cell
+    /// can close its distance to the object.
+    #[inline]
+    #[must_use]
+    pub fn rate(&self) -> f32 {
+        f32::from(self.rate) * (1.0 / 65535.0)
+    }
+
+    /// `rate` (in `[0, 1]`) as stored: times 65535, rounded up (1 for NaN or above 1).
+    #[inline]
+    pub(crate) fn quantize_rate(rate: f32) -> u16 {
+        if !(rate < 1.0) {
+            return u16::MAX;
+        }
+        if !(rate > 0.0) {
+            return 0;
+        }
+        // `q / 65535` rounds to within a relative 6e-8 of the quotient; the extra 1e-6 keeps
+        // the stored rate at or above `rate` after that rounding.
+        let q = libm::ceilf(rate * (65535.0 * (1.0 + 1.0e-6)));
+        if q >= 65535.0 {
+            u16::MAX
+        } else {
+            q as u16
+        }
+    }
+
+    /// Whether a particle at `p` with travel `travel` may reach the listed object: its travel
+    /// reaches the threshold, and the object's per-particle bound, less `pad`, does not
+    /// exceed what the travel can close at the cell's rate. `NaN` anywhere reads "may reach".
+    #[inline(always)]
+    pub(crate) fn reaches<S: crate::scene::Scene + ?Sized>(
+        &self,
+        scene: &S,
+        p: glam::Vec3,
+        travel: f32,
+        pad: f32,
+    ) -> bool {
+        if !(self.threshold <= travel) {
+            return false;
+        }
+        let dist = scene.point_distance_bound(self.object(), p);
+        !(dist - (pad + travel * 1.0e-5) > travel * self.rate())
     }
 }
 

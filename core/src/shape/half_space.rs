@@ -218,4 +218,37 @@ impl Shape for HalfSpace {
         }
         Some(s / cos)
     }
+
+    /// The signed distance `normal · p - offset`, lowered by `1e-5 · |offset|` (the rounding
+    /// of the dot product in the magnitude of the offset; the pipeline adds the part in the
+    /// magnitude of `p`).
+    #[inline]
+    fn point_distance_bound(&self, p: Vec3) -> f32 {
+        self.signed_distance(p) - self.offset.abs() * 1.0e-5
+    }
+
+    /// The largest `-normal · u` over the unit directions `u` within `half_angle` of `axis`:
+    /// with `γ` the angle between `axis` and `-normal`, `cos(max(0, γ - α))`, 0 past 90°.
+    /// The signed distance changes by exactly `t · normal · u` along `p + t u`, so a ball of
+    /// radius `r` that starts at signed distance `s` touches the solid (`s + t normal · u <=
+    /// r`) only if `t w >= s - r`. `cos γ` and `sin γ` come from a dot and a cross product
+    /// (accurate at small angles, unlike an arc cosine); the result is raised by `1e-6` and
+    /// a relative `2e-5`, far more than their rounding and that of `sin α`, `cos α`.
+    #[inline]
+    fn approach_rate(&self, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        let _ = region; // a plane's rate is the same wherever the particle starts
+        let alpha = half_angle.clamp(0.0, core::f32::consts::PI);
+        let (sin_a, cos_a) = crate::Conversion::Precise.sin_cos(alpha);
+        let cos_g = -self.normal.dot(axis);
+        let sin_g = self.normal.cross(axis).length();
+        let w = if cos_g >= cos_a {
+            1.0 // -normal is within the cone
+        } else {
+            cos_g * cos_a + sin_g * sin_a // cos(γ - α)
+        };
+        if !w.is_finite() {
+            return 1.0;
+        }
+        ((w + 1.0e-6) * (1.0 + 2.0e-5)).clamp(0.0, 1.0)
+    }
 }

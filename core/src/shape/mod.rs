@@ -191,6 +191,41 @@ pub trait Shape {
             .map(|m| m.max(d))
     }
 
+    /// A lower bound on the distance from the point `p` to the solid (at most 0 if `p` may be
+    /// inside), rounding included: the pipeline compares it, per particle, with the travel of
+    /// a particle at `p` (see [`Shape::approach_rate`]). It must be cheap (a few operations):
+    /// it runs for every particle whose 5-D cell's thresholds it reaches. Default: the
+    /// distance to the bounding box ([`Shape::local_aabb`]; 0 for an unbounded box).
+    #[inline]
+    fn point_distance_bound(&self, p: Vec3) -> f32 {
+        let d = self.local_aabb().distance_to_point(p);
+        if d.is_finite() {
+            d
+        } else {
+            0.0
+        }
+    }
+
+    /// A rate `w` in `[0, 1]` such that a particle that starts in `region` and moves along
+    /// any unit direction within `half_angle` (radians) of the unit `axis` brings its
+    /// distance to the solid down by at most `w` per unit of travel, as far as the lower
+    /// bounds go: for every point `p` of `region`, such direction `u` and radius `r >= 0`, if
+    /// the ball of radius `r` at `p + t u` (`t >= 0`) touches the solid then `t w >= b - r`,
+    /// for `b` both [`Shape::point_distance_bound`] of `p` and
+    /// [`Shape::distance_lower_bound`] of `region`. Rounding is the implementation's to
+    /// cover (round `w` up), all but the few ulps by which a stored unit vector is not of
+    /// length 1, which the pipeline's margin of `1e-5` of the travel covers.
+    ///
+    /// Default `1.0`, which holds for every shape: a distance lower bound can only shrink
+    /// by as much as the particle travels. A half-space answers the largest speed at which
+    /// the directions approach its plane (0 when none does); a sphere, the largest at which
+    /// they approach the tangent plane at the point nearest `p`, over every `p` of the region.
+    #[inline]
+    fn approach_rate(&self, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        let _ = (region, axis, half_angle);
+        1.0
+    }
+
     /// A plane with the whole solid behind it ([`Plane`]), chosen for particles in `region`,
     /// or `None`. The pipeline keeps one per position cell for the cell's nearest object: a
     /// particle that can reach only that object and whose step starts and ends in front of
@@ -254,6 +289,14 @@ impl<S: Shape + ?Sized> Shape for &S {
     #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         (**self).cone_distance_bound(cone)
+    }
+    #[inline]
+    fn point_distance_bound(&self, p: Vec3) -> f32 {
+        (**self).point_distance_bound(p)
+    }
+    #[inline]
+    fn approach_rate(&self, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        (**self).approach_rate(region, axis, half_angle)
     }
     #[inline]
     fn separating_plane(&self, region: &Aabb) -> Option<Plane> {
@@ -355,6 +398,14 @@ impl Shape for AnyShape {
     #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         any_dispatch!(self, s => s.cone_distance_bound(cone))
+    }
+    #[inline]
+    fn point_distance_bound(&self, p: Vec3) -> f32 {
+        any_dispatch!(self, s => s.point_distance_bound(p))
+    }
+    #[inline]
+    fn approach_rate(&self, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        any_dispatch!(self, s => s.approach_rate(region, axis, half_angle))
     }
     #[inline]
     fn separating_plane(&self, region: &Aabb) -> Option<Plane> {

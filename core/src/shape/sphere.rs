@@ -213,4 +213,44 @@ impl Shape for Sphere {
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         cone.sphere_distance_bound(self.center, self.radius)
     }
+
+    /// `|p - centre| - radius`, lowered by `1e-5 · (|p - centre| + radius)` (the rounding
+    /// of the length and of the exact test, which works in the same magnitudes).
+    #[inline]
+    fn point_distance_bound(&self, p: Vec3) -> f32 {
+        let w = (p - self.center).length();
+        (w - self.radius) - (w + self.radius) * 1.0e-5
+    }
+
+    /// With `n_p` the outward unit normal at the point nearest `p`, the ball lies behind
+    /// the tangent plane `n_p · (x - c) <= R`, and along `p + t u` that plane's distance
+    /// `|p - c| - R + t n_p · u` falls at the rate `-n_p · u`. For `p` in the region (centre
+    /// `b`, half-diagonal `h < |c - b|`) the direction from `p` to the centre is within
+    /// `δ = asin(h / |c - b|)` of `c - b`, so `-n_p · u <= cos(max(0, γ - α - δ))`, `γ` the
+    /// angle between the axis and `c - b`: 1 when the region's directions to the centre
+    /// meet the cone, 0 past 90°. A ball of radius `r` touches only if `|x - c| <= R + r`,
+    /// hence `n_p · (x - c) <= R + r`: `t w >= |p - c| - R - r`. Angles come from `atan2`
+    /// (accurate at small angles) and are widened by [`crate::cone::ANGLE_SLACK`]; the cosine
+    /// is raised as the half-space's is.
+    fn approach_rate(&self, region: &Aabb, axis: Vec3, half_angle: f32) -> f32 {
+        let conv = crate::Conversion::Precise;
+        let b = region.center();
+        let h = region.half_extents().length() * (1.0 + 1.0e-5);
+        let w = self.center - b;
+        let dist = w.length();
+        if !(dist > h * (1.0 + 1.0e-4)) || !b.is_finite() || !h.is_finite() {
+            return 1.0;
+        }
+        let gamma = conv.atan2(axis.cross(w).length(), axis.dot(w));
+        let delta = conv.atan2(h, libm::sqrtf((dist - h) * (dist + h)));
+        let theta = gamma - half_angle.max(0.0) - delta - 2.0 * crate::cone::ANGLE_SLACK;
+        if !(theta > 0.0) {
+            return 1.0;
+        }
+        if theta >= core::f32::consts::FRAC_PI_2 {
+            return 0.0;
+        }
+        let (_, cos) = conv.sin_cos(theta);
+        ((cos + 1.0e-6) * (1.0 + 2.0e-5)).clamp(0.0, 1.0)
+    }
 }
