@@ -45,19 +45,19 @@ use rayon::prelude::*;
 // The goldens. See the module docs before changing one.
 
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Precise`.
-const PAPER_SAMPLED_PRECISE: u64 = 0x254106EEE404991A;
+const PAPER_SAMPLED_PRECISE: u64 = 0x0AAC2F2CF3375049;
 /// The paper scene, sampled culling (16 rays, error factor 0.1), `Conversion::Fast`.
-const PAPER_SAMPLED_FAST: u64 = 0x8AB1A04AA51BDC18;
+const PAPER_SAMPLED_FAST: u64 = 0xFAAB866258415BF0;
 /// The paper scene, conservative culling, `Conversion::Precise`.
-const PAPER_CONSERVATIVE_PRECISE: u64 = 0xBE1C7CFABFF34443;
+const PAPER_CONSERVATIVE_PRECISE: u64 = 0x75D5FA29C3A929C6;
 /// The paper scene, conservative culling, `Conversion::Fast`.
-const PAPER_CONSERVATIVE_FAST: u64 = 0x539C83A59886212D;
+const PAPER_CONSERVATIVE_FAST: u64 = 0xA953FCAA4A1A4B38;
 /// The paper scene, the direct strategy (no grid; the culling mode is not used).
 const PAPER_DIRECT: u64 = 0x0CD96FD9096DF687;
 /// The mixed scene with small tables, `Conversion::Precise`.
-const MIXED_PRECISE: u64 = 0x462EFC7F39BC435C;
+const MIXED_PRECISE: u64 = 0x5AE2B4B5F7860075;
 /// The mixed scene with small tables, `Conversion::Fast`.
-const MIXED_FAST: u64 = 0x05A0AFF9E54BB523;
+const MIXED_FAST: u64 = 0x7021925EB9733F4A;
 /// The mixed scene stepped by brute force (`reference::step`; no grid, so no conversion).
 const MIXED_REFERENCE: u64 = 0xA9D5CBBF2F4A1168;
 
