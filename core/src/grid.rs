@@ -281,6 +281,43 @@ impl<const NX: usize, const NY: usize, const NZ: usize> CellMapper<NX, NY, NZ> {
     }
 }
 
+impl<const NX: usize, const NY: usize, const NZ: usize> CellMapper<NX, NY, NZ> {
+    /// Whether [`CellMapper::cell_f32`] serves this grid: fewer than `2^22` position cells.
+    pub(crate) const FLOAT_INDEX: bool =
+        NX < 1 << 22 && NY < 1 << 22 && NZ < 1 << 22 && NX * NY * NZ <= 1 << 22;
+
+    /// [`CellMapper::cell`] in floating point, so that a loop over particles compiles to
+    /// vector instructions (no float-to-integer conversion, which has no vector form with
+    /// Rust's saturating semantics): whether `p` is inside the grid, and (only then
+    /// meaningful) its cell's index. Valid when [`CellMapper::FLOAT_INDEX`].
+    ///
+    /// The same cell as [`CellMapper::cell`] for every `p`: both add `MAGIC` to `f - 0.5`
+    /// (the same rounded sum `g`); `cell` takes `bits(g) - bits(MAGIC)`, this takes `g -
+    /// MAGIC`, exact (Sterbenz) for `g` in `[MAGIC / 2, 2 MAGIC]`, where both are the same
+    /// integer `k`; for `k` in `[0, N)` both say inside, and outside that range (`g` beyond
+    /// it included, and NaN) both say outside, since `N < 2^22`. The index, an integer below
+    /// `2^22` computed exactly in `f32`, becomes a `u32` the same way: `bits(c + 2^23) -
+    /// bits(2^23)`.
+    #[inline(always)]
+    pub(crate) fn cell_f32(&self, p: Vec3) -> (bool, u32) {
+        const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23
+        const TWO_23: f32 = 8_388_608.0;
+        let f = (p - self.min) * self.inv_cell;
+        let x = ((f.x - 0.5) + MAGIC) - MAGIC;
+        let y = ((f.y - 0.5) + MAGIC) - MAGIC;
+        let z = ((f.z - 0.5) + MAGIC) - MAGIC;
+        let inside = (x >= 0.0)
+            & (x < NX as f32)
+            & (y >= 0.0)
+            & (y < NY as f32)
+            & (z >= 0.0)
+            & (z < NZ as f32);
+        let c = x + NX as f32 * (y + NY as f32 * z);
+        let index = (c + TWO_23).to_bits().wrapping_sub(TWO_23.to_bits());
+        (inside, if inside { index } else { 0 })
+    }
+}
+
 impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>
     Grid<NX, NY, NZ, NU, NV>
 {
@@ -404,4 +441,64 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
 fn magic_floor(f: f32) -> u32 {
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23
     ((f - 0.5) + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `cell_f32` names the cell `cell` does, for coordinates on and around cell faces, far
+    /// outside, huge, infinite and NaN.
+    #[test]
+    fn float_cell_index_is_the_integer_one() {
+        let mapper = CellMapper::<32, 16, 8> {
+            min: Vec3::new(-3.0, 0.0, 100.0),
+            inv_cell: Vec3::new(0.25, 1.5, 1.0 / 3.0),
+        };
+        const { assert!(CellMapper::<32, 16, 8>::FLOAT_INDEX) };
+        let mut coords = std::vec![
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE,
+            -1.0e-30,
+            1.0e30,
+            -1.0e30,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            8_388_608.0,
+            12_582_912.0,
+            -12_582_912.0,
+        ];
+        // Every cell face of each axis, and the floats either side of it.
+        for k in -40i32..=40 {
+            for (min, inv) in [(-3.0f32, 0.25f32), (0.0, 1.5), (100.0, 1.0 / 3.0)] {
+                let c = min + k as f32 / inv;
+                coords.extend([
+                    c,
+                    f32::from_bits(c.to_bits() + 1),
+                    f32::from_bits(c.to_bits().wrapping_sub(1)),
+                ]);
+                coords.push(c + 0.5 / inv);
+            }
+        }
+        let mut checked = 0;
+        for &x in &coords {
+            for &y in coords.iter().step_by(7) {
+                for &z in coords.iter().step_by(11) {
+                    let p = Vec3::new(x, y, z);
+                    let (inside, index) = mapper.cell(p);
+                    let (inside_f, index_f) = mapper.cell_f32(p);
+                    assert_eq!(inside, inside_f, "{p:?}");
+                    if inside {
+                        assert_eq!(index, index_f, "{p:?}");
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 100_000, "{checked}");
+    }
 }

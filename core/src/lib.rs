@@ -24,6 +24,8 @@
 //!   events into caller storage.
 //! - [`pipeline`]: the accelerated step; [`direct`]: the strategy for a few cheap objects,
 //!   no grid; [`reference`](mod@reference): brute force.
+//! - [`soa`]: particles kept as separate arrays (`x`, `y`, `z`, `vx`, ...), stepped in place
+//!   with a first pass in vector instructions.
 //! - [`storage`]: caller-owned tables; [`stats`]: what a step did.
 //!
 //! ## glam
@@ -94,6 +96,7 @@ pub mod reference;
 pub mod response;
 pub mod scene;
 pub mod shape;
+pub mod soa;
 pub mod stats;
 pub mod storage;
 
@@ -112,6 +115,7 @@ pub use pipeline::{
 };
 pub use response::{Contact, Fate, Response};
 pub use scene::{Collider, Probe, Scene};
+pub use soa::SoaParticles;
 pub use stats::StepStats;
 pub use storage::{
     CellEntry, FixedStorage, PaperStorage, PlaneEntry, PoolEntry, PositionEntry, Storage,

@@ -288,6 +288,27 @@ impl<'a> Particles<'a> {
         }
     }
 
+    /// A view over the given parts, naming its particles from `base` (for views staged from
+    /// another layout, [`crate::soa`]); lengths are the caller's to keep equal.
+    #[inline(always)]
+    pub(crate) fn staged(
+        position: &'a mut [Vec3],
+        velocity: &'a mut [Vec3],
+        radius: Radius<'a>,
+        mask: u32,
+        life: Option<&'a mut [f32]>,
+        base: usize,
+    ) -> Particles<'a> {
+        Particles {
+            position,
+            velocity,
+            radius,
+            mask,
+            life,
+            base,
+        }
+    }
+
     /// Check the view against a pipeline built for `max_radius`: slices of equal length, every
     /// radius at most `max_radius`.
     pub(crate) fn check(&self, max_radius: f32) -> Result<(), StepError> {

@@ -371,6 +371,17 @@ pub enum Outcome {
     Missing(u32),
 }
 
+/// Where [`Pipeline::near_shortcut`] leaves a particle the first pass listed.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Near {
+    /// Resolved with no hit: it moves to this point (counted).
+    Moved(Vec3),
+    /// Outside the grid: every object.
+    Outside,
+    /// Its position cell and the cell's entry: the 5-D cells next.
+    Cell(u32, PositionEntry),
+}
+
 /// The accelerated collision pipeline over a static scene `S` and a grid.
 ///
 /// ```
@@ -925,59 +936,193 @@ impl<
         let listed = count.min(CHUNK);
         stats.particles += m - listed as u64;
         stats.far += m - listed as u64;
-        let mut nearest_misses = 0u64;
-        let mut plane_misses = 0u64;
         for &(j, p) in &near[..listed] {
             let i = j as usize;
             chunk.position[i] = p;
-            // The cell again: cheaper here, for the listed particles, than carried for all.
-            let (inside, pc) = self.grid.position_cell_unchecked(p);
-            let pc = if inside { pc } else { OUTSIDE };
-            let class = if pc == OUTSIDE {
-                self.classify_outside(&chunk.position[i], &chunk.velocity[i], stats)
-            } else {
-                let cell = self
-                    .positions
-                    .get(pc as usize)
-                    .copied()
-                    .unwrap_or(PositionEntry::EMPTY);
-                let d = chunk.velocity[i] * frame.dt;
-                let l2 = d.length_squared();
-                if self.settings.nearest_shortcut && l2 < cell.second_sq && l2 < self.kin_sq(pc) {
-                    // Only the nearest object is within reach (and `d` is finite). The
-                    // no-hit case is resolved here: the same `p + d` as `resolve`.
-                    if self.in_front(pc, p, d, l2) {
-                        plane_misses += 1;
-                        chunk.position[i] = p + d;
-                        continue;
-                    }
-                    let k = usize::from(cell.nearest);
-                    let probe = crate::scene::Probe {
-                        radius: chunk.radius_of(i),
-                        mask: chunk.mask(),
-                    };
-                    let hit = self.scene.cast(k, p, d, 1.0, probe);
-                    if hit.is_none_or(|h| !crate::scene::resolves(&h, d)) {
-                        nearest_misses += 1;
-                        chunk.position[i] = p + d;
-                        continue;
-                    }
-                }
-                let (pos, vel) = (&mut chunk.position[i], &mut chunk.velocity[i]);
-                self.classify_near(frame, pc, cell, pos, vel, OnMiss::Defer, stats)
+            self.listed(frame, chunk, i, stats, missing, events);
+        }
+    }
+
+    /// Whether [`Pipeline::soa_first_pass`] serves this pipeline: the grid strategy, no
+    /// kinematic objects, and a grid whose cell index is exact in `f32`.
+    pub(crate) fn soa_first_pass_applies(&self) -> bool {
+        !self.direct
+            && self.movers.is_empty()
+            && crate::grid::CellMapper::<NX, NY, NZ>::FLOAT_INDEX
+            && !self.positions.is_empty()
+    }
+
+    /// The first pass of [`Pipeline::step_soa_with`] over particles `start..end` (at most
+    /// [`CHUNK`]), when [`Pipeline::soa_first_pass_applies`]: the forces, then every
+    /// particle far from all objects moved, `far[j]` set to 1 for particle `start + j` (0
+    /// for the others); the others
+    /// keep their start (their velocity has the forces). The same operations as
+    /// [`Pipeline::run_chunk`]'s first pass, in three loops over the chunk that compile to
+    /// vector instructions ([`crate::soa`]).
+    #[inline(always)]
+    pub(crate) fn soa_first_pass<G: Forces>(
+        &self,
+        frame: &Frame,
+        parts: &mut crate::soa::SoaParticles<'_>,
+        start: usize,
+        end: usize,
+        forces: &G,
+        far: &mut [u8; CHUNK],
+    ) {
+        let m = end.saturating_sub(start).min(CHUNK);
+        let (Some(x), Some(y), Some(z), Some(vx), Some(vy), Some(vz)) = (
+            parts.x.get_mut(start..start + m),
+            parts.y.get_mut(start..start + m),
+            parts.z.get_mut(start..start + m),
+            parts.vx.get_mut(start..start + m),
+            parts.vy.get_mut(start..start + m),
+            parts.vz.get_mut(start..start + m),
+        ) else {
+            return;
+        };
+        let grid = self.grid.cell_mapper();
+        let dt = frame.dt;
+        let mut l2 = [0.0f32; CHUNK];
+        let mut cell = [0u32; CHUNK];
+        let mut inside = [false; CHUNK];
+        // 1. Forces, |d|², the cell.
+        for j in 0..m {
+            let p = Vec3::new(x[j], y[j], z[j]);
+            let v = forces.velocity(start + j, p, Vec3::new(vx[j], vy[j], vz[j]), dt);
+            if !G::NONE {
+                (vx[j], vy[j], vz[j]) = (v.x, v.y, v.z);
+            }
+            let d = v * dt;
+            l2[j] = d.length_squared();
+            (inside[j], cell[j]) = grid.cell_f32(p);
+        }
+        // 2. The table (a gather).
+        let table: &[PositionEntry] = self.positions;
+        let mut near = [0.0f32; CHUNK];
+        for j in 0..m {
+            near[j] = table.get(cell[j] as usize).map_or(-1.0, |e| e.near_sq);
+        }
+        // 3. The far test and the move, blended on the bits (no branch, so that it
+        // vectorises; the values are exactly `p + d` or `p`).
+        for j in 0..m {
+            let f = inside[j] & (l2[j] < near[j]);
+            let keep = u32::from(f).wrapping_sub(1); // all ones where not far
+            let blend = |p: f32, v: f32| {
+                let e = p + v * dt;
+                f32::from_bits((e.to_bits() & !keep) | (p.to_bits() & keep))
             };
-            match class {
-                Class::Done => {}
-                Class::Exact(work) => {
-                    self.finish_with(frame, work, chunk, i, stats, events);
-                }
-                Class::Missing(key) => missing(i, key),
+            x[j] = blend(x[j], vx[j]);
+            y[j] = blend(y[j], vy[j]);
+            z[j] = blend(z[j], vz[j]);
+            far[j] = u8::from(f);
+        }
+    }
+
+    /// The second pass for particle `i` of `chunk`, which the first pass listed (it is back at
+    /// its start): [`Pipeline::near_shortcut`], else its 5-D cell ([`Pipeline::listed_rest`]).
+    #[inline(always)]
+    pub(crate) fn listed<E: EventSink>(
+        &self,
+        frame: &Frame,
+        chunk: &mut Particles<'_>,
+        i: usize,
+        stats: &mut StepStats,
+        missing: &mut dyn FnMut(usize, u32),
+        events: &mut E,
+    ) {
+        let (Some(&p), Some(&v)) = (chunk.position.get(i), chunk.velocity.get(i)) else {
+            return;
+        };
+        let probe = crate::scene::Probe {
+            radius: chunk.radius_of(i),
+            mask: chunk.mask(),
+        };
+        match self.near_shortcut(frame, p, v, probe, stats) {
+            Near::Moved(e) => chunk.position[i] = e,
+            rest => self.listed_rest(frame, rest, chunk, i, stats, missing, events),
+        }
+    }
+
+    /// The cheap part of the second pass for a listed particle at `p` with velocity `v`: if
+    /// only its cell's nearest object is within reach, the plane table or one exact test of
+    /// that object may resolve it with no hit ([`Near::Moved`], counted); else where it goes
+    /// next.
+    #[inline(always)]
+    pub(crate) fn near_shortcut(
+        &self,
+        frame: &Frame,
+        p: Vec3,
+        v: Vec3,
+        probe: crate::scene::Probe,
+        stats: &mut StepStats,
+    ) -> Near {
+        // The cell again: cheaper here, for the listed particles, than carried for all.
+        let (inside, pc) = self.grid.position_cell_unchecked(p);
+        if !inside {
+            return Near::Outside;
+        }
+        let cell = self
+            .positions
+            .get(pc as usize)
+            .copied()
+            .unwrap_or(PositionEntry::EMPTY);
+        let d = v * frame.dt;
+        let l2 = d.length_squared();
+        if self.settings.nearest_shortcut && l2 < cell.second_sq && l2 < self.kin_sq(pc) {
+            // Only the nearest object is within reach (and `d` is finite). The no-hit case
+            // is resolved here: the same `p + d` as `resolve`.
+            if self.in_front(pc, p, d, l2) {
+                stats.particles += 1;
+                stats.nearest_only += 1;
+                stats.plane_culled += 1;
+                return Near::Moved(p + d);
+            }
+            let hit = self.scene.cast(usize::from(cell.nearest), p, d, 1.0, probe);
+            if hit.is_none_or(|h| !crate::scene::resolves(&h, d)) {
+                stats.particles += 1;
+                stats.nearest_only += 1;
+                stats.object_tests += 1;
+                return Near::Moved(p + d);
             }
         }
-        stats.particles += nearest_misses + plane_misses;
-        stats.nearest_only += nearest_misses + plane_misses;
-        stats.plane_culled += plane_misses;
-        stats.object_tests += nearest_misses;
+        Near::Cell(pc, cell)
+    }
+
+    /// The rest of the second pass for particle `i` of `chunk` after
+    /// [`Pipeline::near_shortcut`] said `near` (not [`Near::Moved`]): its 5-D cell, then the
+    /// exact test; a particle whose cell has no entry goes to `missing`, untouched.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn listed_rest<E: EventSink>(
+        &self,
+        frame: &Frame,
+        near: Near,
+        chunk: &mut Particles<'_>,
+        i: usize,
+        stats: &mut StepStats,
+        missing: &mut dyn FnMut(usize, u32),
+        events: &mut E,
+    ) {
+        let (Some(pos), Some(vel)) = (chunk.position.get_mut(i), chunk.velocity.get_mut(i)) else {
+            return;
+        };
+        let class = match near {
+            Near::Moved(e) => {
+                *pos = e;
+                return;
+            }
+            Near::Outside => self.classify_outside(pos, vel, stats),
+            Near::Cell(pc, cell) => {
+                self.classify_near(frame, pc, cell, pos, vel, OnMiss::Defer, stats)
+            }
+        };
+        match class {
+            Class::Done => {}
+            Class::Exact(work) => {
+                self.finish_with(frame, work, chunk, i, stats, events);
+            }
+            Class::Missing(key) => missing(i, key),
+        }
     }
 
     /// Fill the plane table (if there is one) from the position table's nearest objects.
@@ -1741,8 +1886,24 @@ pub const AGEING_INTERVAL: u32 = 8;
 /// Age groups of the cell table's ageing: the last frame, then powers of two, then "never".
 const AGE_GROUPS: usize = 34;
 
-/// Marks a listed particle outside the bounds in [`Pipeline::step_slice`].
-const OUTSIDE: u32 = u32::MAX;
+/// Calls `listed(j)` for every `j` with `far[j] == 0`, in order, reading the flags eight at
+/// a time; returns how many flags are set (1).
+#[inline(always)]
+pub(crate) fn for_each_listed(far: &[u8], mut listed: impl FnMut(usize)) -> u64 {
+    let mut moved = 0u64;
+    for (w, word) in far.chunks(8).enumerate() {
+        let mut bytes = [1u8; 8];
+        bytes[..word.len()].copy_from_slice(word);
+        let flags = u64::from_le_bytes(bytes);
+        moved += u64::from(flags.count_ones()) - (8 - word.len() as u64);
+        let mut near = !flags & 0x0101_0101_0101_0101;
+        while near != 0 {
+            listed(8 * w + (near.trailing_zeros() / 8) as usize);
+            near &= near - 1;
+        }
+    }
+    moved
+}
 
 /// Home slot of a key: a multiplicative hash mapped onto `0..len` without division.
 #[inline]

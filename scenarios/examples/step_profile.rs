@@ -3,8 +3,8 @@
 //!
 //! `cargo run --release -p pentagrid-scenarios --example step_profile -- SCENE VARIANT [STEPS]`
 //! with SCENE `paper` (200,000 particles), `containment` (200,000) or `game` (1,000,000), VARIANT `accelerated` (the
-//! strategy `Pipeline::new` picks), `grid` or `direct` (that strategy forced), `brute` or
-//! `floor`. Every step starts from the same state; the last line gives the
+//! strategy `Pipeline::new` picks), `grid` or `direct` (that strategy forced), `soa` (game only: the particles as
+//! separate arrays, `Pipeline::step_soa`), `brute` or `floor`. Every step starts from the same state; the last line gives the
 //! median time of a step.
 
 use pentagrid::{
@@ -20,6 +20,13 @@ use std::time::Instant;
 /// Discard a step's result (a profile needs only its cost).
 fn ignore<T>(_: T) {}
 
+/// Run the step (not inlined, so that a profiler can count it alone:
+/// `valgrind --tool=callgrind --toggle-collect='*timed_step*'`).
+#[inline(never)]
+fn timed_step<P>(step: &mut impl FnMut(&mut P), particles: &mut P) {
+    step(particles);
+}
+
 fn run(
     mut step: impl FnMut(&mut Particles<'_>),
     state: &(Vec<glam::Vec3>, Vec<glam::Vec3>),
@@ -30,7 +37,7 @@ fn run(
         let (mut p, mut v) = state.clone();
         let mut particles = Particles::new(&mut p, &mut v).expect("equal lengths");
         let t = Instant::now();
-        step(&mut particles);
+        timed_step(&mut step, &mut particles);
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     times.sort_by(f64::total_cmp);
@@ -38,6 +45,40 @@ fn run(
     let ms = times[times.len() / 2];
     println!(
         "{n} particles, median {ms:.3} ms per step, {:.2} ns per particle",
+        ms * 1e6 / n as f64
+    );
+}
+
+/// [`run`] for particles as separate arrays (`pentagrid::SoaParticles`): the split into
+/// arrays is not timed.
+fn run_soa(
+    mut step: impl FnMut(&mut pentagrid::SoaParticles<'_>),
+    state: &(Vec<glam::Vec3>, Vec<glam::Vec3>),
+    steps: usize,
+) {
+    let mut times = Vec::new();
+    for _ in 0..steps {
+        let split = |v: &[glam::Vec3]| -> [Vec<f32>; 3] {
+            [
+                v.iter().map(|a| a.x).collect(),
+                v.iter().map(|a| a.y).collect(),
+                v.iter().map(|a| a.z).collect(),
+            ]
+        };
+        let [mut x, mut y, mut z] = split(&state.0);
+        let [mut vx, mut vy, mut vz] = split(&state.1);
+        let mut particles =
+            pentagrid::SoaParticles::new(&mut x, &mut y, &mut z, &mut vx, &mut vy, &mut vz)
+                .expect("equal lengths");
+        let t = Instant::now();
+        timed_step(&mut step, &mut particles);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    let n = state.0.len();
+    let ms = times[times.len() / 2];
+    println!(
+        "{n} particles (separate arrays), median {ms:.3} ms per step, {:.2} ns per particle",
         ms * 1e6 / n as f64
     );
 }
@@ -130,6 +171,7 @@ fn main() {
                     steps,
                 ),
                 "floor" => run(|ps| ignore(integrate(ps, game::DT)), &state, steps),
+                "soa" => run_soa(|ps| ignore(pipeline.step_soa(ps, game::DT)), &state, steps),
                 _ => run(|ps| ignore(pipeline.step(ps, game::DT)), &state, steps),
             }
         }
