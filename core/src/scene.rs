@@ -365,7 +365,7 @@ impl<S: Shape> Scene for [Collider<S>] {
     ) -> u32 {
         let mut tests = 0;
         for (k, c) in self.iter().enumerate() {
-            if !(c.shape.distance_lower_bound(region) > 0.0) {
+            if c.shape.may_touch(region) {
                 tests += 1;
                 if let Some(h) = c.cast(origin, dir, 1.0, probe) {
                     keep_earliest(best, base + k, h, dir);

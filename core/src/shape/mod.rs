@@ -176,6 +176,15 @@ pub trait Shape {
         self.local_aabb().distance_to_aabb(region)
     }
 
+    /// Whether `region` may touch the solid: exactly `!(distance_lower_bound(region) > 0)`,
+    /// for the exact path's filter, which needs only the sign; a shape whose bound is costly
+    /// (a mesh's descent of its hierarchy) answers "no" sooner where it can. Default: that
+    /// expression.
+    #[inline]
+    fn may_touch(&self, region: &Aabb) -> bool {
+        !(self.distance_lower_bound(region) > 0.0)
+    }
+
     /// A lower bound on the distance from the cone's apex to any point of the solid that lies
     /// inside the cone, or `None` if the cone provably does not meet the solid. Used by
     /// conservative culling. Default: the same bound for the bounding box's circumscribed
@@ -287,6 +296,10 @@ impl<S: Shape + ?Sized> Shape for &S {
         (**self).distance_lower_bound(region)
     }
     #[inline]
+    fn may_touch(&self, region: &Aabb) -> bool {
+        (**self).may_touch(region)
+    }
+    #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         (**self).cone_distance_bound(cone)
     }
@@ -394,6 +407,10 @@ impl Shape for AnyShape {
     #[inline]
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
         any_dispatch!(self, s => s.distance_lower_bound(region))
+    }
+    #[inline]
+    fn may_touch(&self, region: &Aabb) -> bool {
+        any_dispatch!(self, s => s.may_touch(region))
     }
     #[inline]
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {

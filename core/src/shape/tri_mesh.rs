@@ -821,6 +821,15 @@ impl Shape for TriMesh<'_> {
         best
     }
 
+    /// The root box first: a region apart from it is apart from every leaf box inside it,
+    /// so the bound's descent would end positive (and `contains` would say no), the same
+    /// answer for a few operations instead of a walk of the hierarchy.
+    #[inline]
+    fn may_touch(&self, region: &Aabb) -> bool {
+        !(self.node(0).aabb().distance_to_aabb(region) > 0.0)
+            && !(self.distance_lower_bound(region) > 0.0)
+    }
+
     fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
         if self.mode == MeshMode::Solid && self.contains(cone.apex) {
             return Some(0.0);
