@@ -9,7 +9,7 @@
 //! [`crate::baseline`]: the reference brute force ([`pentagrid::reference`]), the scene's
 //! tight loop (every scene), the parry3d `Bvh` cast (game, dense), the bare
 //! Euler step and, for the game, the fused floor (forces and move in one pass) against the
-//! accelerated *frame* ([`game_frame`]: the forces pass, then the step).
+//! accelerated *frame* ([`game_frame`]: the forces applied in the step's own pass).
 //!
 //! For each scene the particle state is built once; every sample steps a fresh clone of it
 //! (the clone is not timed) with each variant in turn, so that load on the machine falls on
@@ -32,7 +32,8 @@ use crate::report::thousands;
 use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::{
-    integrate, reference, Conversion, PaperStorage, Particles, Pipeline, Settings, StepStats,
+    integrate, reference, Conversion, GravityOn, NoEvents, PaperStorage, Particles, Pipeline,
+    Settings, SoaParticles, StepStats,
 };
 use pentagrid_scenarios::game::{self, GameState, Rock, Tables};
 use pentagrid_scenarios::scenario::paper;
@@ -104,6 +105,11 @@ pub enum Kind {
     Floor,
     /// Forces and the Euler step in one pass (the game).
     FusedFloor,
+    /// The accelerated frame over the particles as separate arrays
+    /// ([`Pipeline::step_soa_with`], one thread).
+    FrameSoa,
+    /// The fused floor over the particles as separate arrays.
+    FusedFloorSoa,
 }
 
 /// One variant's figures.
@@ -174,6 +180,9 @@ impl SceneTimes {
             }
         }
         line.push_str(&format!(" {key}_vs_floor={:.2}", self.vs_floor()));
+        if let (Some(a), Some(f)) = (self.ns(Kind::FrameSoa), self.ns(Kind::FusedFloorSoa)) {
+            line.push_str(&format!(" {key}_soa_vs_floor={:.2}", a / f));
+        }
         line
     }
 }
@@ -213,11 +222,56 @@ impl Summary {
 /// A particle state: positions and velocities.
 type State = (Vec<Vec3>, Vec<Vec3>);
 
+/// A variant's step: of the particles as `Vec3` arrays, or as separate arrays (split from
+/// them before the clock starts).
+enum Step<'a> {
+    Vectors(Box<dyn FnMut(&mut Particles<'_>) -> u64 + 'a>),
+    Arrays(Box<dyn FnMut(&mut SoaParticles<'_>) -> u64 + 'a>),
+}
+
+/// The particles as six arrays: `x, y, z, vx, vy, vz`.
+type Arrays = [Vec<f32>; 6];
+
+/// Split `(positions, velocities)` into separate arrays.
+fn arrays(state: &State) -> Arrays {
+    let c = |s: &[Vec3], k: usize| s.iter().map(|a| a[k]).collect::<Vec<f32>>();
+    let (p, v) = state;
+    [c(p, 0), c(p, 1), c(p, 2), c(v, 0), c(v, 1), c(v, 2)]
+}
+
+impl Step<'_> {
+    /// Step a fresh copy of `state`, timing only the step: `(collided, CPU ns or None, wall
+    /// ns)`.
+    fn run(&mut self, state: &State) -> (u64, Option<u64>, f64) {
+        let timed = |f: &mut dyn FnMut() -> u64| {
+            let cpu = cpu_ns();
+            let start = Instant::now();
+            let c = std::hint::black_box(f());
+            let wall = start.elapsed().as_secs_f64() * 1.0e9;
+            (c, cpu.zip(cpu_ns()).map(|(a, b)| b.saturating_sub(a)), wall)
+        };
+        match self {
+            Step::Vectors(step) => {
+                let (mut p, mut u) = state.clone();
+                let mut particles = Particles::new(&mut p, &mut u).expect("equal lengths");
+                timed(&mut || step(&mut particles))
+            }
+            Step::Arrays(step) => {
+                let [mut x, mut y, mut z, mut vx, mut vy, mut vz] = arrays(state);
+                let mut particles =
+                    SoaParticles::new(&mut x, &mut y, &mut z, &mut vx, &mut vy, &mut vz)
+                        .expect("equal lengths");
+                timed(&mut || step(&mut particles))
+            }
+        }
+    }
+}
+
 /// One timed variant: a step of the whole state that returns the particles that collided.
 struct Variant<'a> {
     kind: Kind,
     label: &'static str,
-    step: Box<dyn FnMut(&mut Particles<'_>) -> u64 + 'a>,
+    step: Step<'a>,
     collisions: u64,
     times: Vec<f64>,
     wall: Vec<f64>,
@@ -232,7 +286,25 @@ impl<'a> Variant<'a> {
         Variant {
             kind,
             label,
-            step: Box::new(step),
+            step: Step::Vectors(Box::new(step)),
+            collisions: 0,
+            times: Vec::new(),
+            wall: Vec::new(),
+        }
+    }
+}
+
+impl<'a> Variant<'a> {
+    /// A variant over the particles as separate arrays.
+    fn arrays(
+        kind: Kind,
+        label: &'static str,
+        step: impl FnMut(&mut SoaParticles<'_>) -> u64 + 'a,
+    ) -> Variant<'a> {
+        Variant {
+            kind,
+            label,
+            step: Step::Arrays(Box::new(step)),
             collisions: 0,
             times: Vec::new(),
             wall: Vec::new(),
@@ -272,22 +344,12 @@ fn cpu_ns() -> Option<u64> {
 fn measure(state: &State, variants: &mut [Variant<'_>], samples: usize, threads: usize) {
     let n = state.0.len().max(1) as f64;
     for v in variants.iter_mut() {
-        let (mut p, mut u) = state.clone();
-        let mut particles = Particles::new(&mut p, &mut u).expect("equal lengths");
-        v.collisions = (v.step)(&mut particles);
+        v.collisions = v.step.run(state).0;
     }
     for _ in 0..samples.max(1) {
         for v in variants.iter_mut() {
-            let (mut p, mut u) = state.clone();
-            let mut particles = Particles::new(&mut p, &mut u).expect("equal lengths");
-            let cpu = cpu_ns();
-            let start = Instant::now();
-            std::hint::black_box((v.step)(&mut particles));
-            let wall = start.elapsed().as_secs_f64() * 1.0e9;
-            let t = match (cpu, cpu_ns()) {
-                (Some(a), Some(b)) => b.saturating_sub(a) as f64 / threads.max(1) as f64,
-                _ => wall,
-            };
+            let (_, cpu, wall) = v.step.run(state);
+            let t = cpu.map_or(wall, |c| c as f64 / threads.max(1) as f64);
             v.times.push(t / n);
             v.wall.push(wall / n);
         }
@@ -321,9 +383,10 @@ where
     stats.unwrap_or_default()
 }
 
-/// The accelerated game frame: the game's forces (gravity on the `fountain`'s drops, a pass
-/// of its own, [`floor::forces`]), then the accelerated step. The one place the frame is
-/// written, so that a step applying the forces in its own pass can replace both here.
+/// The accelerated game frame in one pass: the game's forces (gravity on the `fountain`'s
+/// drops, [`GravityOn`]) applied by the step as it moves each particle
+/// ([`Pipeline::step_with`], through [`ParallelStepper::step_with_forces`] on threads): the
+/// bits of the forces as a pass of their own ([`floor::forces`]) and then the step.
 pub fn game_frame<
     S,
     const NX: usize,
@@ -342,11 +405,18 @@ pub fn game_frame<
 where
     S: Scene + Sync,
 {
-    baseline::chunked(particles, parallel, |_, v, base| {
-        floor::forces(v, base, fountain, dt);
-        0
-    });
-    accelerated(pipeline, stepper, particles, dt, parallel)
+    let forces = GravityOn {
+        gravity: game::GRAVITY,
+        range: fountain.clone(),
+    };
+    let stats = if parallel {
+        stepper
+            .step_with_forces(pipeline, particles, dt, &forces)
+            .map(|r| r.stats)
+    } else {
+        pipeline.step_with(particles, dt, &forces, &mut NoEvents)
+    };
+    stats.unwrap_or_default()
 }
 
 /// Brute force, in parallel chunks when `parallel`; returns the particles that collided.
@@ -457,7 +527,7 @@ fn scene_lines(title: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     let ms = |ns: f64| ns * t.particles as f64 * 1.0e-6;
     for v in &t.timings {
         let collided = match v.kind {
-            Kind::Floor | Kind::FusedFloor => String::new(),
+            Kind::Floor | Kind::FusedFloor | Kind::FusedFloorSoa => String::new(),
             _ => format!("  {} collided", thousands(v.collisions)),
         };
         say(&format!(
@@ -587,11 +657,19 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
         let scene = game::scene(&mut rock);
         let bvh = BvhScene::new(&scene, &twin);
         let mut tables_frame = Tables::for_game();
+        let mut tables_arrays = Tables::for_game();
         let mut tables_step = Tables::for_game();
         let grid = game::grid(Conversion::Fast);
         let mut frame_pipeline =
             Pipeline::new(grid, &scene, Settings::default(), tables_frame.as_storage())
                 .map_err(|e| e.to_string())?;
+        let mut arrays_pipeline = Pipeline::new(
+            grid,
+            &scene,
+            Settings::default(),
+            tables_arrays.as_storage(),
+        )
+        .map_err(|e| e.to_string())?;
         let mut pipeline =
             Pipeline::new(grid, &scene, Settings::default(), tables_step.as_storage())
                 .map_err(|e| e.to_string())?;
@@ -604,11 +682,16 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
         let state = (position, velocity);
         let mut frame_stepper = ParallelStepper::new();
         let frame_fountain = fountain.clone();
+        let arrays_forces = GravityOn {
+            gravity: game::GRAVITY,
+            range: fountain.clone(),
+        };
+        let floor_fountain = fountain.clone();
         let bvh_ref = &bvh;
         let objects = GameObjects::new(&scene);
         let objects_ref = &objects;
-        let extra = vec![
-            Variant::new(Kind::Frame, "accelerated frame (forces, then step)", |p| {
+        let mut extra = vec![
+            Variant::new(Kind::Frame, "accelerated frame (forces in the step)", |p| {
                 game_frame(
                     &mut frame_pipeline,
                     &mut frame_stepper,
@@ -635,6 +718,23 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
                 move |p, v, base| floor::fused_floor(p, v, base, &fountain, game::DT),
             ),
         ];
+        if !parallel {
+            // Separate arrays (one thread: the parallel driver takes `Vec3` arrays).
+            extra.push(Variant::arrays(
+                Kind::FrameSoa,
+                "accelerated frame, separate arrays",
+                move |p| {
+                    arrays_pipeline
+                        .step_soa_with(p, game::DT, &arrays_forces, &mut NoEvents)
+                        .map_or(0, |s| s.collisions)
+                },
+            ));
+            extra.push(Variant::arrays(
+                Kind::FusedFloorSoa,
+                "fused floor, separate arrays",
+                move |p| floor::fused_floor_arrays(p, &floor_fountain, game::DT),
+            ));
+        }
         let game_times = time_scene(
             "game",
             &scene,

@@ -41,6 +41,39 @@ pub fn fused_floor(
     0
 }
 
+/// [`fused_floor`] over the particles as separate arrays: the same arithmetic per
+/// component, in loops over contiguous `f32`s. Returns 0.
+pub fn fused_floor_arrays(
+    particles: &mut pentagrid::SoaParticles<'_>,
+    fountain: &Range<usize>,
+    dt: f32,
+) -> u64 {
+    let n = particles.len();
+    let start = fountain.start.min(n);
+    let end = fountain.end.clamp(start, n);
+    let g = GRAVITY * dt;
+    let pentagrid::SoaParticles {
+        x,
+        y,
+        z,
+        vx,
+        vy,
+        vz,
+        ..
+    } = particles;
+    for (v, gk) in [(&mut **vx, g.x), (&mut **vy, g.y), (&mut **vz, g.z)] {
+        for v in &mut v[start..end] {
+            *v += gk;
+        }
+    }
+    for (p, v) in [(&mut **x, &**vx), (&mut **y, &**vy), (&mut **z, &**vz)] {
+        for (p, v) in p.iter_mut().zip(v.iter()) {
+            *p += *v * dt;
+        }
+    }
+    0
+}
+
 /// The game's forces as a pass of its own over the velocities (the particles from index
 /// `base` on): `v += GRAVITY dt` for those in `fountain` (global indices), the same
 /// arithmetic as [`GameState::forces`](pentagrid_scenarios::game::GameState::forces). The first half of the accelerated frame.
