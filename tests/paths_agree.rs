@@ -222,6 +222,36 @@ fn paper_scene_conservative_matches_reference_bits() {
 }
 
 #[test]
+fn paper_scene_without_cells_matches_reference_bits() {
+    for conversion in [Conversion::Precise, Conversion::Fast] {
+        for shortcut in [true, false] {
+            let settings = Settings::conservative(BOUNCES)
+                .unwrap()
+                .with_nearest_shortcut(shortcut)
+                .with_cells(false)
+                .with_strategy(Strategy::Grid);
+            let steps = paper_run(settings, conversion);
+            let last = steps.last().unwrap().0;
+            let collisions: u64 = steps.iter().map(|s| s.0.collisions).sum();
+            let culled: u64 = steps.iter().map(|s| s.0.culled).sum();
+            let candidates: u64 = steps.iter().map(|s| s.0.candidates).sum();
+            println!(
+                "paper, conservative, no 5-D cells, {conversion:?}, nearest shortcut {shortcut}: \
+                 {} frames, {} particles at the end, {candidates} candidates, {collisions} \
+                 collisions, identical bits every frame",
+                steps.len(),
+                last.particles
+            );
+            assert!(collisions > 10_000, "only {collisions} collisions");
+            // No cone culls anything: every particle within reach of both objects is a
+            // candidate (with the shortcut on, the plume never reaches both).
+            assert_eq!(culled, 0);
+            assert!(candidates > 0 || shortcut);
+        }
+    }
+}
+
+#[test]
 fn paper_scene_sampled_differs_only_by_culling() {
     let cases = [
         (1, 0.1, false),
@@ -364,6 +394,21 @@ fn mixed_scene_conservative_matches_reference_bits() {
                 "{t:?}"
             );
         }
+    }
+    for (seed, shortcut) in [(5, true), (6, false)] {
+        let settings = Settings::conservative(BOUNCES)
+            .unwrap()
+            .with_nearest_shortcut(shortcut)
+            .with_cells(false);
+        let (t, _, _) = mixed_run(full_grid(Conversion::Fast), settings, seed);
+        println!(
+            "mixed {seed}, conservative, no 5-D cells, shortcut {shortcut}: {STEPS} steps x {N} \
+             particles, {} collisions, {} candidates: identical bits every step",
+            t.collisions, t.candidates
+        );
+        assert!(t.collisions > 1_000 && t.culled == 0, "{t:?}");
+        let (t, _, _) = mixed_run(windowed_grid(), settings, seed);
+        assert!(t.out_of_window == 0, "{t:?}");
     }
     let settings = Settings::conservative(BOUNCES).unwrap();
     let (t, _, _) = mixed_run(windowed_grid(), settings, 4);

@@ -44,6 +44,18 @@
 //! moving them invalidates nothing; each step bounds every position cell's distance to their
 //! swept boxes, and that bound joins step 2's test.
 //!
+//! # Without the 5-D cells
+//! [`Settings::with_cells`]`(false)` replaces steps 4 and 5 with a classic uniform grid's
+//! candidate list: the position cell's entry in the cell table, stored under the key of the
+//! cell's direction cell 0 (no 5-D cell is ever stored then, so the key is free), lists every
+//! object whose distance bound to the cell's box, less the particle radius, is finite, with
+//! that bound (lowered by a relative 1e-5) as its threshold and rate 1; every particle that
+//! reaches it is a candidate, tested exactly against the listed objects its travel and its
+//! own distance bound let it reach ([`PoolEntry::reaches`]). No direction is binned, so no
+//! particle is out of the window. It is the baseline the 5-D cells are measured against
+//! (`pentagrid ablate`). Sound for the same reason as the box bound of step 5: a particle of
+//! the cell that hits `k` travels at least `dist(box, k) - r`.
+//!
 //! # Particle radius
 //! A pipeline built with [`Settings::with_max_radius`] lowers every distance bound by that
 //! radius (the cone's apex is also moved back by `r / sin α`, so that the cone still holds
@@ -145,6 +157,7 @@ pub struct Settings {
     culling: Culling,
     max_bounces: u32,
     nearest_shortcut: bool,
+    cells: bool,
     max_radius: f32,
     strategy: Strategy,
 }
@@ -156,6 +169,7 @@ impl Default for Settings {
             culling: Culling::Conservative,
             max_bounces: 4,
             nearest_shortcut: true,
+            cells: true,
             max_radius: 0.0,
             strategy: Strategy::Auto,
         }
@@ -201,6 +215,7 @@ impl Settings {
             culling,
             max_bounces,
             nearest_shortcut: true,
+            cells: true,
             max_radius: 0.0,
             strategy: Strategy::Auto,
         })
@@ -253,6 +268,32 @@ impl Settings {
     #[must_use]
     pub fn nearest_shortcut(&self) -> bool {
         self.nearest_shortcut
+    }
+
+    /// With `on` (the default), a particle the position table and the nearest-object
+    /// shortcut do not decide goes through its 5-D cell (its cone and per-particle test,
+    /// steps 4 and 5 of the module docs). With `off`, the grid is a classic uniform grid: such
+    /// a particle is tested exactly against every object within reach of its *position* cell,
+    /// whatever its direction (see "Without the 5-D cells" in the module docs). Exact either
+    /// way in conservative mode (the reference's bits); it changes cost, and what sampled
+    /// culling may miss.
+    ///
+    /// ```
+    /// use pentagrid::Settings;
+    /// assert!(Settings::default().cells());
+    /// assert!(!Settings::default().with_cells(false).cells());
+    /// ```
+    #[must_use]
+    pub fn with_cells(mut self, on: bool) -> Settings {
+        self.cells = on;
+        self
+    }
+
+    /// Whether the 5-D cells are on.
+    #[inline]
+    #[must_use]
+    pub fn cells(&self) -> bool {
+        self.cells
     }
 
     /// Most hits resolved per particle per step.
@@ -1267,6 +1308,9 @@ impl<
             *position = p + d;
             return Class::Done;
         }
+        if !self.settings.cells {
+            return self.classify_listed(frame, pc, l2, on_miss, stats);
+        }
         let Some(dc) = self.grid.direction_cell(v) else {
             stats.particles += 1;
             stats.out_of_window += 1;
@@ -1298,6 +1342,37 @@ impl<
         Class::Exact(ExactWork {
             slot: if e.all { u32::MAX } else { slot as u32 },
             travel,
+        })
+    }
+
+    /// [`Pipeline::classify_near`] without the 5-D cells ([`Settings::with_cells`]): the
+    /// particle (finite, moving, within reach of an object of position cell `pc`, `|d|² = l2`)
+    /// is a candidate for the exact test against its position cell's list.
+    #[inline(never)]
+    fn classify_listed(
+        &self,
+        frame: &Frame,
+        pc: u32,
+        l2: f32,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+    ) -> Class {
+        let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, 0);
+        let Some(slot) = self.find(key) else {
+            if on_miss == OnMiss::Defer {
+                return Class::Missing(key);
+            }
+            stats.particles += 1;
+            stats.over_capacity += 1;
+            return Class::Exact(ExactWork::FALLBACK);
+        };
+        stats.particles += 1;
+        let e = &self.cells[slot];
+        stats.occupied_cells += u64::from(e.touch(frame.stamp));
+        stats.candidates += 1;
+        Class::Exact(ExactWork {
+            slot: if e.all { u32::MAX } else { slot as u32 },
+            travel: libm::sqrtf(l2),
         })
     }
 
@@ -1609,6 +1684,14 @@ impl<
             return;
         }
         let (pc, _) = Grid::<NX, NY, NZ, NU, NV>::split(key);
+        if !self.settings.cells {
+            // The position cell's list, under its reserved key (module docs).
+            let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, 0);
+            if self.find(key).is_none() {
+                self.insert_position_list(key, pc, stats);
+            }
+            return;
+        }
         let region = self.grid.cell_box(pc);
         let r = self.settings.max_radius;
         let mut cone = self.grid.cone(key);
@@ -1650,6 +1733,20 @@ impl<
             self.pool_used = start;
             count = 0;
         }
+        self.store_cell(key, t_min, start, count, overflow, stats);
+    }
+
+    /// Store a new cell entry (the table has room: [`Pipeline::insert_cell`] checked).
+    fn store_cell(
+        &mut self,
+        key: u32,
+        t_min: f32,
+        start: usize,
+        count: usize,
+        overflow: bool,
+        stats: &mut StepStats,
+    ) {
+        let len = self.cells.len();
         let mut i = slot_of(key, len);
         while self.cells[i].key != EMPTY {
             i += 1;
@@ -1668,6 +1765,45 @@ impl<
         self.cells_used += 1;
         stats.new_cells += 1;
         stats.pool_overflows += u64::from(overflow);
+    }
+
+    /// The candidate list of position cell `pc` without the 5-D cells, stored under `key`:
+    /// every object whose distance bound to the cell's box is finite, with that bound less the
+    /// particle radius (lowered by a relative 1e-5) as its threshold and rate 1.
+    /// O(objects).
+    fn insert_position_list(&mut self, key: u32, pc: u32, stats: &mut StepStats) {
+        let region = self.grid.cell_box(pc);
+        let r = self.settings.max_radius;
+        let start = self.pool_used;
+        let mut t_min = f32::INFINITY;
+        let mut count = 0usize;
+        let mut overflow = false;
+        for k in 0..self.scene.len() {
+            let lb = self.scene.distance_lower_bound(k, &region);
+            let lb = if lb.is_nan() { 0.0 } else { lb.max(0.0) };
+            if lb == f32::INFINITY {
+                continue;
+            }
+            let gap = if r > 0.0 { lb - r } else { lb };
+            let threshold = gap - gap.abs() * 1.0e-5;
+            t_min = t_min.min(threshold);
+            if self.pool_used < self.pool.len() && count < u16::MAX as usize {
+                self.pool[self.pool_used] = PoolEntry {
+                    threshold,
+                    object: k as u16,
+                    rate: u16::MAX,
+                };
+                self.pool_used += 1;
+                count += 1;
+            } else {
+                overflow = true;
+            }
+        }
+        if overflow {
+            self.pool_used = start;
+            count = 0;
+        }
+        self.store_cell(key, t_min, start, count, overflow, stats);
     }
 
     /// Travel a particle of the cell needs to reach object `k`, or `None` if it cannot;
