@@ -237,16 +237,15 @@ fn paper_scene_without_cells_matches_reference_bits() {
             let candidates: u64 = steps.iter().map(|s| s.0.candidates).sum();
             println!(
                 "paper, conservative, no 5-D cells, {conversion:?}, nearest shortcut {shortcut}: \
-                 {} frames, {} particles at the end, {candidates} candidates, {collisions} \
-                 collisions, identical bits every frame",
+                 {} frames, {} particles at the end, {culled} culled by the lists, \
+                 {candidates} candidates, {collisions} collisions, identical bits every frame",
                 steps.len(),
                 last.particles
             );
             assert!(collisions > 10_000, "only {collisions} collisions");
-            // No cone culls anything: every particle within reach of both objects is a
-            // candidate (with the shortcut on, the plume never reaches both).
-            assert_eq!(culled, 0);
-            assert!(candidates > 0 || shortcut);
+            // The position cells' lists decide the particles within reach of both objects
+            // (with the shortcut on, the plume never reaches both).
+            assert!(culled + candidates > 0 || shortcut);
         }
     }
 }
@@ -406,7 +405,7 @@ fn mixed_scene_conservative_matches_reference_bits() {
              particles, {} collisions, {} candidates: identical bits every step",
             t.collisions, t.candidates
         );
-        assert!(t.collisions > 1_000 && t.culled == 0, "{t:?}");
+        assert!(t.collisions > 1_000 && t.candidates > 1_000, "{t:?}");
         let (t, _, _) = mixed_run(windowed_grid(), settings, seed);
         assert!(t.out_of_window == 0, "{t:?}");
     }

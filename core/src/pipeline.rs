@@ -46,15 +46,19 @@
 //!
 //! # Without the 5-D cells
 //! [`Settings::with_cells`]`(false)` replaces steps 4 and 5 with a classic uniform grid's
-//! candidate list: the position cell's entry in the cell table, stored under the key of the
-//! cell's direction cell 0 (no 5-D cell is ever stored then, so the key is free), lists every
-//! object whose distance bound to the cell's box, less the particle radius, is finite, with
-//! that bound (lowered by a relative 1e-5) as its threshold and rate 1; every particle that
-//! reaches it is a candidate, tested exactly against the listed objects its travel and its
-//! own distance bound let it reach ([`PoolEntry::reaches`]). No direction is binned, so no
-//! particle is out of the window. It is the baseline the 5-D cells are measured against
-//! (`pentagrid ablate`). Sound for the same reason as the box bound of step 5: a particle of
-//! the cell that hits `k` travels at least `dist(box, k) - r`.
+//! candidate lists: one per position cell and *travel class* (class `j` holds travels up to
+//! `c 2^j / 16`, `c` the cell's shortest edge; the last, at most the 16th or the number of
+//! direction cells, is unbounded), stored in the cell table under the key of the direction
+//! cell numbered `j` (no 5-D cell is ever stored then, so the keys are free). The list of
+//! class `j` holds every object whose distance bound to the cell's box, less the particle
+//! radius and lowered by a relative 1e-5, is at most the class's largest travel, with that
+//! as its threshold and rate 1. A particle then gets the same per-particle test as in step 5
+//! (its own distance bound to each listed object against its travel): if no object passes,
+//! it moves (counted in [`StepStats::culled`]); else it is a candidate, tested exactly
+//! against the listed objects that pass. No direction is binned, so no particle is out of
+//! the window. It is the baseline the 5-D cells are measured against (`pentagrid ablate`).
+//! Sound for the same reason as the box bound of step 5: a particle of the cell that hits `k`
+//! travels at least `dist(box, k) - r`, so `k` is in the list of its class.
 //!
 //! # Particle radius
 //! A pipeline built with [`Settings::with_max_radius`] lowers every distance bound by that
@@ -1309,7 +1313,7 @@ impl<
             return Class::Done;
         }
         if !self.settings.cells {
-            return self.classify_listed(frame, pc, l2, on_miss, stats);
+            return self.classify_listed(frame, pc, position, d, movers, on_miss, stats);
         }
         let Some(dc) = self.grid.direction_cell(v) else {
             stats.particles += 1;
@@ -1346,18 +1350,24 @@ impl<
     }
 
     /// [`Pipeline::classify_near`] without the 5-D cells ([`Settings::with_cells`]): the
-    /// particle (finite, moving, within reach of an object of position cell `pc`, `|d|² = l2`)
-    /// is a candidate for the exact test against its position cell's list.
+    /// particle (finite, moving, within reach of an object of position cell `pc`, moving by
+    /// `d`) gets its position cell's list for its travel class; it moves if no listed object
+    /// passes the per-particle test, else it is a candidate for the exact test.
     #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
     fn classify_listed(
         &self,
         frame: &Frame,
         pc: u32,
-        l2: f32,
+        position: &mut Vec3,
+        d: Vec3,
+        movers: bool,
         on_miss: OnMiss,
         stats: &mut StepStats,
     ) -> Class {
-        let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, 0);
+        let p = *position;
+        let travel = libm::sqrtf(d.length_squared());
+        let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, self.reach_class(travel));
         let Some(slot) = self.find(key) else {
             if on_miss == OnMiss::Defer {
                 return Class::Missing(key);
@@ -1369,11 +1379,48 @@ impl<
         stats.particles += 1;
         let e = &self.cells[slot];
         stats.occupied_cells += u64::from(e.touch(frame.stamp));
+        if travel < e.t_min || !(e.all || self.listed_reach(e, p, travel)) {
+            if movers {
+                stats.candidates += 1;
+                return Class::Exact(ExactWork::NOTHING);
+            }
+            stats.culled += 1;
+            *position = p + d;
+            return Class::Done;
+        }
         stats.candidates += 1;
         Class::Exact(ExactWork {
             slot: if e.all { u32::MAX } else { slot as u32 },
-            travel: libm::sqrtf(l2),
+            travel,
         })
+    }
+
+    /// Travel classes of the position cells' lists without the 5-D cells (at most the
+    /// direction cells, whose keys they use).
+    #[inline]
+    fn reach_classes() -> u32 {
+        (NU * NV).min(REACH_CLASSES) as u32
+    }
+
+    /// The largest travel of class `j`: `c 2^j / 16` for `c` the cell's shortest edge, the
+    /// last class unbounded. Exact powers of two, so every caller gets the same bits.
+    #[inline]
+    fn class_reach(&self, j: u32) -> f32 {
+        if j + 1 >= Self::reach_classes() {
+            f32::INFINITY
+        } else {
+            self.grid.cell_size().min_element() * (1.0 / 16.0) * (1u32 << j) as f32
+        }
+    }
+
+    /// The travel class of `travel`: the first whose largest travel is at least it.
+    #[inline]
+    fn reach_class(&self, travel: f32) -> u32 {
+        let mut j = 0;
+        while j + 1 < Self::reach_classes() && !(travel <= self.class_reach(j)) {
+            j += 1;
+        }
+        j
     }
 
     /// Whether a particle at `p` with travel `travel` may reach an object of cell entry `e`'s
@@ -1685,10 +1732,10 @@ impl<
         }
         let (pc, _) = Grid::<NX, NY, NZ, NU, NV>::split(key);
         if !self.settings.cells {
-            // The position cell's list, under its reserved key (module docs).
-            let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, 0);
-            if self.find(key).is_none() {
-                self.insert_position_list(key, pc, stats);
+            // A position cell's list for a travel class (module docs).
+            let (_, class) = Grid::<NX, NY, NZ, NU, NV>::split(key);
+            if class < Self::reach_classes() {
+                self.insert_position_list(key, pc, self.class_reach(class), stats);
             }
             return;
         }
@@ -1767,11 +1814,11 @@ impl<
         stats.pool_overflows += u64::from(overflow);
     }
 
-    /// The candidate list of position cell `pc` without the 5-D cells, stored under `key`:
-    /// every object whose distance bound to the cell's box is finite, with that bound less the
-    /// particle radius (lowered by a relative 1e-5) as its threshold and rate 1.
-    /// O(objects).
-    fn insert_position_list(&mut self, key: u32, pc: u32, stats: &mut StepStats) {
+    /// The candidate list of position cell `pc` for travels up to `reach` without the 5-D
+    /// cells, stored under `key`: every object whose distance bound to the cell's box, less
+    /// the particle radius and lowered by a relative 1e-5, is at most `reach`, with that as
+    /// its threshold and rate 1. O(objects).
+    fn insert_position_list(&mut self, key: u32, pc: u32, reach: f32, stats: &mut StepStats) {
         let region = self.grid.cell_box(pc);
         let r = self.settings.max_radius;
         let start = self.pool_used;
@@ -1786,6 +1833,9 @@ impl<
             }
             let gap = if r > 0.0 { lb - r } else { lb };
             let threshold = gap - gap.abs() * 1.0e-5;
+            if !(threshold <= reach) {
+                continue;
+            }
             t_min = t_min.min(threshold);
             if self.pool_used < self.pool.len() && count < u16::MAX as usize {
                 self.pool[self.pool_used] = PoolEntry {
@@ -1870,6 +1920,9 @@ impl<
 
 /// Particles per chunk of [`Pipeline::step_slice`].
 const CHUNK: usize = 256;
+
+/// Most travel classes of the position cells' lists without the 5-D cells.
+const REACH_CLASSES: usize = 16;
 
 /// Frames an ageing pass of the cell table waits after the one before.
 pub const AGEING_INTERVAL: u32 = 8;

@@ -23,7 +23,9 @@ pub struct StepStats {
     /// Of the `nearest_only` particles, those whose step stays in front of their position
     /// cell's plane (see [`crate::Storage::with_planes`]): moved without the exact test.
     pub plane_culled: u64,
-    /// Particles culled by their 5-D cell's cone: moved without any exact test.
+    /// Particles culled by their 5-D cell's cone and per-particle test (without the 5-D
+    /// cells, [`crate::Settings::with_cells`], by their position cell's list and the same
+    /// per-particle test): moved without any exact test.
     pub culled: u64,
     /// Particles that got an exact test through their cell's object list.
     pub candidates: u64,
