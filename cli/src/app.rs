@@ -103,6 +103,17 @@ pub enum Command {
     /// with the Pareto front). The last line printed is
     ///   summary: settings=N scenes=N conservative_missed=N best_sampled_speedup=X.XX
     Trade(crate::trade::TradeArgs),
+    /// Measure what each layer of the grid buys, scene by scene.
+    ///
+    /// Steps seven scenes (paper, rain, sparks, containment, game, dense, and room: fast
+    /// sparks through a room of 300 small spheres) from the same state with the grid's layers
+    /// switched on one by one: the position table alone (then a uniform grid's exact tests),
+    /// + the nearest-object shortcut, + the plane table, + the 5-D cells (the default), and the
+    /// 5-D cells alone behind the position table (the paper's method); every row conservative
+    /// (the reference's bits, checked) and timed against the brute force. Prints a table per
+    /// scene and writes into --out ablation.csv and ablation.png. The last line printed is
+    ///   summary: scenes=N best_5d_gain=X.XX best_5d_share=X.XX paper_tests_per_collision=X.XX
+    Ablate(crate::ablate::AblateArgs),
 }
 
 /// Options of `bench`.
@@ -301,6 +312,7 @@ where
         Command::Run(a) => run_scene_file(&a),
         Command::Bench(a) => run_bench(&a),
         Command::Trade(a) => crate::trade::run_command(&a),
+        Command::Ablate(a) => crate::ablate::run_command(&a),
     };
     match result {
         Ok(summary) => {
@@ -499,18 +511,55 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
         dt: paper::DT,
         frames,
     };
+    // The paper's method on the same frames: the grid, the position table and the 5-D
+    // cells, without the nearest-object shortcut (and so without the plane table).
+    let method_settings = settings
+        .with_nearest_shortcut(false)
+        .with_cells(true)
+        .with_strategy(Strategy::Grid);
+    let mut method_storage = Box::new(PaperStorage::new());
+    let mut method_pipeline = Pipeline::new(
+        paper::grid(conversion),
+        &scene,
+        method_settings,
+        method_storage.as_storage(),
+    )
+    .map_err(|e| AppError::Failed(e.to_string()))?;
+    let mut method_population = Population::new(vec![paper::plume()]);
+    let (method_frames, _) = drive(
+        &pool,
+        &mut method_pipeline,
+        &mut method_population,
+        a.frames as usize,
+        paper::DT,
+        &[],
+        &a.common,
+        |_: &mut (), _| Ok(()),
+    )?;
+    let method = Report {
+        culling: culling_label(&method_settings),
+        frames: method_frames,
+        ..report.clone()
+    };
 
     create_dir(&out)?;
     let mut written = Vec::new();
     write(&out, "table1.csv", &report.table1_csv(), &mut written)?;
     write(&out, "table1.md", &report.table1_markdown(), &mut written)?;
+    write(
+        &out,
+        "table1-paper-method.csv",
+        &method.table1_csv(),
+        &mut written,
+    )?;
     write(&out, "frames.csv", &report.frames_csv(), &mut written)?;
     write(&out, "phases.csv", &report.phases_csv(), &mut written)?;
     write(&out, "report.json", &report.to_json(), &mut written)?;
     figure(&out, "fig4.png", &mut written, |p| {
-        figures::fig4(
+        figures::fig4_methods(
             p,
             &report.frames,
+            Some(("the paper's method (5-D grid)", &method.frames)),
             "Figure 4: time per frame against particles",
             true,
         )
@@ -521,6 +570,16 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
     if !a.common.quiet {
         say("\nTable 1: ours beside the paper's published figures\n");
         say(report.table1_text(true).trim_end());
+        say(&format!(
+            "\nTable 1, these settings ({}) and the paper's method ({}: no nearest-object shortcut), beside the paper's figures\n",
+            report.culling, method.culling
+        ));
+        say(crate::report::table1_methods_text(
+            &report,
+            &method,
+            ("these settings", "the paper's method"),
+        )
+        .trim_end());
         say(&format!("\n{}\n", phases_title(report.mode)));
         say(report.phases_text().trim_end());
         say(&format!("\n{}", report.totals_line()));

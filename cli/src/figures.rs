@@ -226,6 +226,20 @@ pub fn fig4(
     title: &str,
     with_paper: bool,
 ) -> Result<(), FigureError> {
+    fig4_methods(path, frames, None, title, with_paper)
+}
+
+/// [`fig4`] with a second run's 5-D times (`method`: its label and frames, e.g. the paper's
+/// method beside the default settings) drawn in the same panel as the first's.
+///
+/// Errors: drawing or writing the file failed.
+pub fn fig4_methods(
+    path: &Path,
+    frames: &[FrameReport],
+    method: Option<(&str, &[FrameReport])>,
+    title: &str,
+    with_paper: bool,
+) -> Result<(), FigureError> {
     let (w, h) = if with_paper {
         (1200u32, 520u32)
     } else {
@@ -250,12 +264,21 @@ pub fn fig4(
             .iter()
             .map(|f| (f.particles as f64, f.time_brute_ms))
             .collect();
+        let extra: Option<(&str, Vec<(f64, f64)>)> = method.map(|(label, m)| {
+            (
+                label,
+                m.iter()
+                    .map(|f| (f.particles as f64, f.time_5d_ms))
+                    .collect(),
+            )
+        });
         panel(
             &panels[0],
             "this run",
             "time per frame (ms)",
             &ours_5d,
             &ours_bf,
+            extra.as_ref().map(|(l, v)| (*l, v.as_slice())),
         )?;
         if with_paper {
             let p5: Vec<(f64, f64)> = PAPER_TABLE1
@@ -272,6 +295,7 @@ pub fn fig4(
                 "time per frame (s)",
                 &p5,
                 &pb,
+                None,
             )?;
         }
         root.present().map_err(err)?;
@@ -285,13 +309,16 @@ fn panel<DB: DrawingBackend>(
     y_label: &str,
     five_d: &[(f64, f64)],
     brute: &[(f64, f64)],
+    extra: Option<(&str, &[(f64, f64)])>,
 ) -> Result<(), FigureError>
 where
     DB::ErrorType: 'static,
 {
+    let extra_points = extra.map_or(&[][..], |e| e.1);
     let x_max = five_d
         .iter()
         .chain(brute)
+        .chain(extra_points)
         .map(|p| p.0)
         .fold(0.0, f64::max)
         .max(1.0)
@@ -299,6 +326,7 @@ where
     let y_max = five_d
         .iter()
         .chain(brute)
+        .chain(extra_points)
         .map(|p| p.1)
         .fold(0.0, f64::max)
         .max(1e-6)
@@ -344,6 +372,22 @@ where
     chart
         .draw_series(brute.iter().map(|&p| Circle::new(p, 2, orange.filled())))
         .map_err(err)?;
+    if let Some((label, points)) = extra {
+        let purple = RGBColor(148, 103, 189);
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().copied(),
+                purple.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], purple.stroke_width(2))
+            });
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 2, purple.filled())))
+            .map_err(err)?;
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)

@@ -3,7 +3,7 @@
 //! The `pentagrid` command-line program ([`app`]) and what it is made of: the per-frame
 //! experiment that steps the accelerated and the brute-force paths from identical states
 //! ([`experiment`]), per-frame reporting ([`report`]), scene files ([`scene_file`]), figures
-//! ([`figures`]), the speed/accuracy sweep ([`trade`]), and the benchmarks ([`bench`](mod@bench)) with the
+//! ([`figures`]), the speed/accuracy sweep ([`trade`]), the ablation of the grid's layers ([`ablate`]), and the benchmarks ([`bench`](mod@bench)) with the
 //! baselines they time the library against ([`baseline`]: tight loops, the fused floor and a
 //! parry3d bounding-volume hierarchy; the program may link parry3d, the libraries do not).
 //!
@@ -13,6 +13,7 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod ablate;
 pub mod app;
 pub mod baseline;
 pub mod bench;

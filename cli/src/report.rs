@@ -517,6 +517,77 @@ pub fn thousands(n: u64) -> String {
 }
 
 /// Right-aligned columns, two spaces apart; the first row is the header, underlined.
+/// Table 1 of two runs of the same frames side by side (`ours`, e.g. the default settings,
+/// and `method`, e.g. the paper's method) with the paper's published figures: per row the
+/// frame, the particles, and for each run the particles tested, the collisions, the 5-D
+/// time (ms) and the speed-up over its own brute force; then the paper's tested, collisions
+/// and speed-up.
+#[must_use]
+pub fn table1_methods_text(ours: &Report, method: &Report, labels: (&str, &str)) -> String {
+    let strings = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let run = ["tested", "collisions", "5-D ms", "speed-up"];
+    let mut groups: [Vec<Vec<String>>; 4] = [
+        vec![strings(&["frames", "particles"])],
+        vec![strings(&run)],
+        vec![strings(&run)],
+        vec![strings(&["tested", "collisions", "speed-up"])],
+    ];
+    let figures = |f: &FrameReport| {
+        vec![
+            thousands(f.tested),
+            thousands(f.collisions),
+            format!("{:.2}", f.time_5d_ms),
+            format!("{:.2}x", f.speedup),
+        ]
+    };
+    for f in ours.table1_rows() {
+        groups[0].push(vec![f.frame.to_string(), thousands(f.particles)]);
+        groups[1].push(figures(f));
+        groups[2].push(
+            method
+                .frames
+                .iter()
+                .find(|g| g.frame == f.frame)
+                .map_or_else(|| vec!["-".to_string(); 4], figures),
+        );
+        groups[3].push(match paper_row(f.frame) {
+            Some(p) => vec![
+                thousands(p.tested),
+                thousands(p.collisions),
+                format!("{:.2}x", p.speedup()),
+            ],
+            None => vec!["-".to_string(); 3],
+        });
+    }
+    let groups: Vec<Vec<String>> = groups.iter().map(|g| align(g)).collect();
+    let width: Vec<usize> = groups
+        .iter()
+        .map(|g| g.iter().map(|l| l.chars().count()).max().unwrap_or(0))
+        .collect();
+    let titles = ["", labels.0, labels.1, "the paper (Pentium 166 MHz)"];
+    let mut s = String::new();
+    let head: Vec<String> = titles
+        .iter()
+        .zip(&width)
+        .map(|(t, &w)| format!("{t:<w$}"))
+        .collect();
+    let _ = writeln!(s, "{}", head.join(" | ").trim_end());
+    for k in 0..groups[0].len() {
+        let cells: Vec<String> = groups
+            .iter()
+            .zip(&width)
+            .map(|(g, &w)| format!("{:<w$}", g[k]))
+            .collect();
+        let sep = if groups[0][k].starts_with('-') {
+            "-+-"
+        } else {
+            " | "
+        };
+        let _ = writeln!(s, "{}", cells.join(sep).trim_end());
+    }
+    s
+}
+
 fn align(rows: &[Vec<String>]) -> Vec<String> {
     let cols = rows.iter().map(Vec::len).max().unwrap_or(0);
     let width: Vec<usize> = (0..cols)

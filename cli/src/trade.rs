@@ -664,18 +664,18 @@ impl From<StepError> for TradeError {
 }
 
 /// A scene of the sweep: objects, emitters, grid bounds and time step.
-struct SceneSpec<S> {
-    name: &'static str,
-    description: &'static str,
-    scene: S,
-    bounds: Aabb,
+pub(crate) struct SceneSpec<S> {
+    pub(crate) name: &'static str,
+    pub(crate) description: &'static str,
+    pub(crate) scene: S,
+    pub(crate) bounds: Aabb,
     /// Base direction of the (full) direction window.
-    base: Vec3,
-    dt: f32,
-    frames: usize,
-    emitters: Vec<Plume>,
+    pub(crate) base: Vec3,
+    pub(crate) dt: f32,
+    pub(crate) frames: usize,
+    pub(crate) emitters: Vec<Plume>,
     /// The closed box the particles must stay in (containment scene).
-    container: Option<Aabb>,
+    pub(crate) container: Option<Aabb>,
 }
 
 fn response(restitution: f32, friction: f32) -> Response {
@@ -699,7 +699,7 @@ fn plume_towards(seed: u64, origin: Vec3, target: Vec3, per_frame: usize) -> Plu
 }
 
 /// The paper's experiment: smoke rising under a sphere, over the ground.
-fn paper_scene() -> SceneSpec<pentagrid_scenarios::scenario::PaperScene> {
+pub(crate) fn paper_scene() -> SceneSpec<pentagrid_scenarios::scenario::PaperScene> {
     SceneSpec {
         name: "paper",
         description: "the paper's smoke plume under a sphere over the ground (2 objects), 5,000 particles a frame, dt 0.1",
@@ -713,14 +713,14 @@ fn paper_scene() -> SceneSpec<pentagrid_scenarios::scenario::PaperScene> {
     }
 }
 
-type RainScene = (
+pub(crate) type RainScene = (
     [Collider<Cuboid>; 4],
     [Collider<Obb>; 3],
     [Collider<HalfSpace>; 1],
 );
 
 /// Rain on two houses with tilted roofs, a shed, a thin wall, an awning and the ground.
-fn rain_scene() -> SceneSpec<RainScene> {
+pub(crate) fn rain_scene() -> SceneSpec<RainScene> {
     let wall = response(0.1, 0.3);
     let cuboid = |min: Vec3, max: Vec3| {
         Collider::new(Cuboid::from_corners(min, max).expect("valid box"), wall)
@@ -785,7 +785,7 @@ fn rain_scene() -> SceneSpec<RainScene> {
     }
 }
 
-type SparksScene = (
+pub(crate) type SparksScene = (
     [Collider<Cuboid>; 2],
     [Collider<Obb>; 1],
     [Collider<Capsule>; 2],
@@ -793,7 +793,7 @@ type SparksScene = (
 );
 
 /// Fast sparks fired at the edges and corners of thin plates and at two capsules.
-fn sparks_scene() -> SceneSpec<SparksScene> {
+pub(crate) fn sparks_scene() -> SceneSpec<SparksScene> {
     let metal = response(0.6, 0.1);
     let fin_rotation = Quat::from_rotation_y(35f32.to_radians());
     let fin_center = Vec3::new(-4.0, 3.0, -3.0);
@@ -878,7 +878,7 @@ fn sparks_scene() -> SceneSpec<SparksScene> {
 const BOX_HALF: f32 = 5.0;
 
 /// Fast particles bouncing inside a closed box made of six inward half-spaces.
-fn containment_scene() -> SceneSpec<[Collider<HalfSpace>; 6]> {
+pub(crate) fn containment_scene() -> SceneSpec<[Collider<HalfSpace>; 6]> {
     let bouncy = response(0.9, 0.0);
     let wall = |axis: Vec3| {
         // Solid outside the box: the normal points inwards.

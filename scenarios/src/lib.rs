@@ -4,11 +4,13 @@
 //! that they are the same bits on every run: the paper's smoke plume over a sphere and a
 //! ground plane ([`scenario`]), and the game and dense scenes of 64 objects with their
 //! heap-owned pipeline tables ([`game`]), particles in a box of six inward walls
-//! ([`containment`]) and rain on a terrain mesh ([`terrain`]). Not published: nothing here is API of the library.
+//! ([`containment`]), rain on a terrain mesh ([`terrain`]) and fast sparks through a room
+//! of many small spheres ([`room`]). Not published: nothing here is API of the library.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
 pub mod containment;
 pub mod game;
+pub mod room;
 pub mod scenario;
 pub mod terrain;
