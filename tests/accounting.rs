@@ -76,7 +76,7 @@ fn random_config(seed: u64, bounds: &Aabb) -> Config {
     // Every strategy, without a draw (the rest of the configuration stays as it was).
     .with_strategy([Strategy::Auto, Strategy::Grid, Strategy::Direct][(seed % 3) as usize])
     // The 5-D cells off in a third of the configurations, also without a draw.
-    .with_cells((seed / 3) % 3 != 0);
+    .with_cells(!(seed / 3).is_multiple_of(3));
     let cells = pick(&mut rng, &[0, 1, 4, 64, 4096]);
     let pool = pick(&mut rng, &[0, 1, 16, 1 << 16]);
     let n = pick(&mut rng, &[0, 1, 7, 300, 3000]);

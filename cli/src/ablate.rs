@@ -465,7 +465,11 @@ fn ideal_tests<
             // The objects within reach at all (a margin for the bounds' rounding).
             let pad = 1.0e-4 * (1.0 + p.abs().max_element() + travel);
             let near: Vec<usize> = (0..scene.len())
-                .filter(|&k| !(scene.point_distance_bound(k, p) - pad > travel))
+                .filter(|&k| {
+                    // NaN reads "within reach".
+                    let b = scene.point_distance_bound(k, p) - pad;
+                    b.is_nan() || b <= travel
+                })
                 .collect();
             if near.is_empty() {
                 return false;

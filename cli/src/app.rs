@@ -108,8 +108,8 @@ pub enum Command {
     /// Steps seven scenes (paper, rain, sparks, containment, game, dense, and room: fast
     /// sparks through a room of 300 small spheres) from the same state with the grid's layers
     /// switched on one by one: the position table alone (then a uniform grid's exact tests),
-    /// + the nearest-object shortcut, + the plane table, + the 5-D cells (the default), and the
-    /// 5-D cells alone behind the position table (the paper's method); every row conservative
+    /// then with the nearest-object shortcut, the plane table and the 5-D cells (the default),
+    /// and the 5-D cells alone behind the position table (the paper's method); every row conservative
     /// (the reference's bits, checked) and timed against the brute force. Prints a table per
     /// scene and writes into --out ablation.csv and ablation.png. The last line printed is
     ///   summary: scenes=N best_5d_gain=X.XX best_5d_share=X.XX paper_tests_per_collision=X.XX
