@@ -44,6 +44,22 @@
 //! moving them invalidates nothing; each step bounds every position cell's distance to their
 //! swept boxes, and that bound joins step 2's test.
 //!
+//! # Without the 5-D cells
+//! [`Settings::with_cells`]`(false)` replaces steps 4 and 5 with a classic uniform grid's
+//! candidate lists: one per position cell and *travel class* (class `j` holds travels up to
+//! `c 2^j / 16`, `c` the cell's shortest edge; the last, at most the 16th or the number of
+//! direction cells, is unbounded), stored in the cell table under the key of the direction
+//! cell numbered `j` (no 5-D cell is ever stored then, so the keys are free). The list of
+//! class `j` holds every object whose distance bound to the cell's box, less the particle
+//! radius and lowered by a relative 1e-5, is at most the class's largest travel, with that
+//! as its threshold and rate 1. A particle then gets the same per-particle test as in step 5
+//! (its own distance bound to each listed object against its travel): if no object passes,
+//! it moves (counted in [`StepStats::culled`]); else it is a candidate, tested exactly
+//! against the listed objects that pass. No direction is binned, so no particle is out of
+//! the window. It is the baseline the 5-D cells are measured against (`pentagrid ablate`).
+//! Sound for the same reason as the box bound of step 5: a particle of the cell that hits `k`
+//! travels at least `dist(box, k) - r`, so `k` is in the list of its class.
+//!
 //! # Particle radius
 //! A pipeline built with [`Settings::with_max_radius`] lowers every distance bound by that
 //! radius (the cone's apex is also moved back by `r / sin α`, so that the cone still holds
@@ -145,6 +161,7 @@ pub struct Settings {
     culling: Culling,
     max_bounces: u32,
     nearest_shortcut: bool,
+    cells: bool,
     max_radius: f32,
     strategy: Strategy,
 }
@@ -156,6 +173,7 @@ impl Default for Settings {
             culling: Culling::Conservative,
             max_bounces: 4,
             nearest_shortcut: true,
+            cells: true,
             max_radius: 0.0,
             strategy: Strategy::Auto,
         }
@@ -201,6 +219,7 @@ impl Settings {
             culling,
             max_bounces,
             nearest_shortcut: true,
+            cells: true,
             max_radius: 0.0,
             strategy: Strategy::Auto,
         })
@@ -253,6 +272,32 @@ impl Settings {
     #[must_use]
     pub fn nearest_shortcut(&self) -> bool {
         self.nearest_shortcut
+    }
+
+    /// With `on` (the default), a particle the position table and the nearest-object
+    /// shortcut do not decide goes through its 5-D cell (its cone and per-particle test,
+    /// steps 4 and 5 of the module docs). With `off`, the grid is a classic uniform grid: such
+    /// a particle is tested exactly against every object within reach of its *position* cell,
+    /// whatever its direction (see "Without the 5-D cells" in the module docs). Exact either
+    /// way in conservative mode (the reference's bits); it changes cost, and what sampled
+    /// culling may miss.
+    ///
+    /// ```
+    /// use pentagrid::Settings;
+    /// assert!(Settings::default().cells());
+    /// assert!(!Settings::default().with_cells(false).cells());
+    /// ```
+    #[must_use]
+    pub fn with_cells(mut self, on: bool) -> Settings {
+        self.cells = on;
+        self
+    }
+
+    /// Whether the 5-D cells are on.
+    #[inline]
+    #[must_use]
+    pub fn cells(&self) -> bool {
+        self.cells
     }
 
     /// Most hits resolved per particle per step.
@@ -1412,6 +1457,9 @@ impl<
             *position = p + d;
             return Class::Done;
         }
+        if !self.settings.cells {
+            return self.classify_listed(frame, pc, position, d, movers, on_miss, stats);
+        }
         let Some(dc) = self.grid.direction_cell(v) else {
             stats.particles += 1;
             stats.out_of_window += 1;
@@ -1444,6 +1492,80 @@ impl<
             slot: if e.all { u32::MAX } else { slot as u32 },
             travel,
         })
+    }
+
+    /// [`Pipeline::classify_near`] without the 5-D cells ([`Settings::with_cells`]): the
+    /// particle (finite, moving, within reach of an object of position cell `pc`, moving by
+    /// `d`) gets its position cell's list for its travel class; it moves if no listed object
+    /// passes the per-particle test, else it is a candidate for the exact test.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn classify_listed(
+        &self,
+        frame: &Frame,
+        pc: u32,
+        position: &mut Vec3,
+        d: Vec3,
+        movers: bool,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+    ) -> Class {
+        let p = *position;
+        let travel = libm::sqrtf(d.length_squared());
+        let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, self.reach_class(travel));
+        let Some(slot) = self.find(key) else {
+            if on_miss == OnMiss::Defer {
+                return Class::Missing(key);
+            }
+            stats.particles += 1;
+            stats.over_capacity += 1;
+            return Class::Exact(ExactWork::FALLBACK);
+        };
+        stats.particles += 1;
+        let e = &self.cells[slot];
+        stats.occupied_cells += u64::from(e.touch(frame.stamp));
+        if travel < e.t_min || !(e.all || self.listed_reach(e, p, travel)) {
+            if movers {
+                stats.candidates += 1;
+                return Class::Exact(ExactWork::NOTHING);
+            }
+            stats.culled += 1;
+            *position = p + d;
+            return Class::Done;
+        }
+        stats.candidates += 1;
+        Class::Exact(ExactWork {
+            slot: if e.all { u32::MAX } else { slot as u32 },
+            travel,
+        })
+    }
+
+    /// Travel classes of the position cells' lists without the 5-D cells (at most the
+    /// direction cells, whose keys they use).
+    #[inline]
+    fn reach_classes() -> u32 {
+        (NU * NV).min(REACH_CLASSES) as u32
+    }
+
+    /// The largest travel of class `j`: `c 2^j / 16` for `c` the cell's shortest edge, the
+    /// last class unbounded. Exact powers of two, so every caller gets the same bits.
+    #[inline]
+    fn class_reach(&self, j: u32) -> f32 {
+        if j + 1 >= Self::reach_classes() {
+            f32::INFINITY
+        } else {
+            self.grid.cell_size().min_element() * (1.0 / 16.0) * (1u32 << j) as f32
+        }
+    }
+
+    /// The travel class of `travel`: the first whose largest travel is at least it.
+    #[inline]
+    fn reach_class(&self, travel: f32) -> u32 {
+        let mut j = 0;
+        while j + 1 < Self::reach_classes() && !(travel <= self.class_reach(j)) {
+            j += 1;
+        }
+        j
     }
 
     /// Whether a particle at `p` with travel `travel` may reach an object of cell entry `e`'s
@@ -1754,6 +1876,14 @@ impl<
             return;
         }
         let (pc, _) = Grid::<NX, NY, NZ, NU, NV>::split(key);
+        if !self.settings.cells {
+            // A position cell's list for a travel class (module docs).
+            let (_, class) = Grid::<NX, NY, NZ, NU, NV>::split(key);
+            if class < Self::reach_classes() {
+                self.insert_position_list(key, pc, self.class_reach(class), stats);
+            }
+            return;
+        }
         let region = self.grid.cell_box(pc);
         let r = self.settings.max_radius;
         let mut cone = self.grid.cone(key);
@@ -1795,6 +1925,20 @@ impl<
             self.pool_used = start;
             count = 0;
         }
+        self.store_cell(key, t_min, start, count, overflow, stats);
+    }
+
+    /// Store a new cell entry (the table has room: [`Pipeline::insert_cell`] checked).
+    fn store_cell(
+        &mut self,
+        key: u32,
+        t_min: f32,
+        start: usize,
+        count: usize,
+        overflow: bool,
+        stats: &mut StepStats,
+    ) {
+        let len = self.cells.len();
         let mut i = slot_of(key, len);
         while self.cells[i].key != EMPTY {
             i += 1;
@@ -1813,6 +1957,48 @@ impl<
         self.cells_used += 1;
         stats.new_cells += 1;
         stats.pool_overflows += u64::from(overflow);
+    }
+
+    /// The candidate list of position cell `pc` for travels up to `reach` without the 5-D
+    /// cells, stored under `key`: every object whose distance bound to the cell's box, less
+    /// the particle radius and lowered by a relative 1e-5, is at most `reach`, with that as
+    /// its threshold and rate 1. O(objects).
+    fn insert_position_list(&mut self, key: u32, pc: u32, reach: f32, stats: &mut StepStats) {
+        let region = self.grid.cell_box(pc);
+        let r = self.settings.max_radius;
+        let start = self.pool_used;
+        let mut t_min = f32::INFINITY;
+        let mut count = 0usize;
+        let mut overflow = false;
+        for k in 0..self.scene.len() {
+            let lb = self.scene.distance_lower_bound(k, &region);
+            let lb = if lb.is_nan() { 0.0 } else { lb.max(0.0) };
+            if lb == f32::INFINITY {
+                continue;
+            }
+            let gap = if r > 0.0 { lb - r } else { lb };
+            let threshold = gap - gap.abs() * 1.0e-5;
+            if !(threshold <= reach) {
+                continue;
+            }
+            t_min = t_min.min(threshold);
+            if self.pool_used < self.pool.len() && count < u16::MAX as usize {
+                self.pool[self.pool_used] = PoolEntry {
+                    threshold,
+                    object: k as u16,
+                    rate: u16::MAX,
+                };
+                self.pool_used += 1;
+                count += 1;
+            } else {
+                overflow = true;
+            }
+        }
+        if overflow {
+            self.pool_used = start;
+            count = 0;
+        }
+        self.store_cell(key, t_min, start, count, overflow, stats);
     }
 
     /// Travel a particle of the cell needs to reach object `k`, or `None` if it cannot;
@@ -1879,6 +2065,9 @@ impl<
 
 /// Particles per chunk of [`Pipeline::step_slice`].
 const CHUNK: usize = 256;
+
+/// Most travel classes of the position cells' lists without the 5-D cells.
+const REACH_CLASSES: usize = 16;
 
 /// Frames an ageing pass of the cell table waits after the one before.
 pub const AGEING_INTERVAL: u32 = 8;
