@@ -44,6 +44,7 @@
 //! half_extents = [1, 0.5, 2]
 //! axis = [0, 1, 0]
 //! angle_deg = 30
+//! # inverted = false        # sphere, box, obb: true makes a container (below)
 //!
 //! [[capsule]]               # the segment a-b grown by radius
 //! a = [-7, 1, 5]
@@ -135,6 +136,10 @@
 //!   particles collide only with objects sharing a layer with their `mask`. `[]` is no layer.
 //!
 //! # Shapes
+//! - `inverted = true` on a `[[sphere]]`, `[[box]]` or `[[obb]]` makes it a *container*
+//!   ([`pentagrid::shape::Inverted`]): its outside is the solid and particles stay inside
+//!   (normals face inward). It keeps its place in the numbering of its kind. A container
+//!   cannot be a `[[csg]]` operand or a `[[kinematic]]` shape.
 //! - `[[heightfield]]`: `heights` holds `dims[0] × dims[1]` samples, row-major with rows along
 //!   z; sample `(ix, iz)` is at `origin + (ix cell_size[0], heights[iz dims[0] + ix],
 //!   iz cell_size[1])`.
@@ -182,7 +187,7 @@ use pentagrid::cone::Cone;
 use pentagrid::direction::Frame;
 use pentagrid::shape::{
     AnyShape, BvhNode, Capsule, Cuboid, Cylinder, Difference, HalfSpace, HeightField, Intersection,
-    MeshMode, Obb, RayHit, RaySpans, Shape, SpanList, Sphere, TriMesh, Union,
+    Inverted, MeshMode, Obb, RayHit, RaySpans, Shape, SpanList, Sphere, TriMesh, Union,
 };
 use pentagrid::{
     Aabb, Collider, ConfigError, Conversion, Culling, DirectionWindow, Kinematic, Response,
@@ -393,6 +398,7 @@ macro_rules! shape_spec {
 shape_spec!(SphereSpec {
     center: S<[f32; 3]>,
     radius: S<f32>,
+    inverted: Option<S<bool>>,
 });
 
 shape_spec!(PlaneSpec {
@@ -403,6 +409,7 @@ shape_spec!(PlaneSpec {
 shape_spec!(BoxSpec {
     min: S<[f32; 3]>,
     max: S<[f32; 3]>,
+    inverted: Option<S<bool>>,
 });
 
 shape_spec!(ObbSpec {
@@ -410,6 +417,7 @@ shape_spec!(ObbSpec {
     half_extents: S<[f32; 3]>,
     axis: Option<S<[f32; 3]>>,
     angle_deg: Option<S<f32>>,
+    inverted: Option<S<bool>>,
 });
 
 shape_spec!(CapsuleSpec {
@@ -495,6 +503,33 @@ impl SolidSpec {
             SolidSpec::Csg(v) => v.material(),
         }
     }
+
+    /// The `inverted` key, for the kinds that take one.
+    fn inverted(&self) -> Option<&S<bool>> {
+        match self {
+            SolidSpec::Sphere(v) => v.inverted.as_ref(),
+            SolidSpec::Cuboid(v) => v.inverted.as_ref(),
+            SolidSpec::Obb(v) => v.inverted.as_ref(),
+            _ => None,
+        }
+    }
+}
+
+/// A `[[csg]]` operand or a `[[kinematic]]` shape is a solid: `inverted = true` is refused.
+fn no_container(cx: &Ctx<'_>, name: &str, v: &SolidSpec, owner: &str) -> Result<(), SceneError> {
+    match v.inverted() {
+        Some(f) if *f.get_ref() => Err(cx.field(
+            f,
+            format!("{name}.inverted"),
+            format!("a container cannot be a {owner} shape"),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Whether a `[[sphere]]`, `[[box]]` or `[[obb]]` table is a container.
+fn is_inverted(v: Option<&S<bool>>) -> bool {
+    v.is_some_and(|f| *f.get_ref())
 }
 
 shape_spec!(CsgSpec {
@@ -1214,7 +1249,11 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         let v = s.get_ref();
         simple(
             name.clone(),
-            AnyShape::Sphere(sphere(cx, &name, v)?),
+            if is_inverted(v.inverted.as_ref()) {
+                AnyShape::InvertedSphere(Inverted::new(sphere(cx, &name, v)?))
+            } else {
+                AnyShape::Sphere(sphere(cx, &name, v)?)
+            },
             v.material(),
         )?;
     }
@@ -1232,7 +1271,11 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         let v = s.get_ref();
         simple(
             name.clone(),
-            AnyShape::Cuboid(cuboid(cx, &name, v)?),
+            if is_inverted(v.inverted.as_ref()) {
+                AnyShape::InvertedCuboid(Inverted::new(cuboid(cx, &name, v)?))
+            } else {
+                AnyShape::Cuboid(cuboid(cx, &name, v)?)
+            },
             v.material(),
         )?;
     }
@@ -1241,7 +1284,11 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         let v = s.get_ref();
         simple(
             name.clone(),
-            AnyShape::Obb(obb(cx, &name, v)?),
+            if is_inverted(v.inverted.as_ref()) {
+                AnyShape::InvertedObb(Inverted::new(obb(cx, &name, v)?))
+            } else {
+                AnyShape::Obb(obb(cx, &name, v)?)
+            },
             v.material(),
         )?;
     }
@@ -1645,6 +1692,7 @@ fn solid(cx: &Ctx<'_>, name: &str, spec: &S<SolidSpec>) -> Result<Solid, SceneEr
     let v = spec.get_ref();
     let name = format!("{name}.{}", v.kind());
     no_material(cx, &name, v.material(), "[[csg]]")?;
+    no_container(cx, &name, v, "[[csg]]")?;
     Ok(match v {
         SolidSpec::Sphere(s) => Solid::Sphere(sphere(cx, &name, s)?),
         SolidSpec::Plane(s) => Solid::HalfSpace(plane(cx, &name, s)?),
@@ -2042,6 +2090,7 @@ fn kinematic_body(
     let kind = v.shape.get_ref();
     let shape_name = format!("{name}.shape.{}", kind.kind());
     no_material(cx, &shape_name, kind.material(), "[[kinematic]]")?;
+    no_container(cx, &shape_name, kind, "[[kinematic]]")?;
     let shape = match kind {
         SolidSpec::Sphere(s) => AnyShape::Sphere(sphere(cx, &shape_name, s)?),
         SolidSpec::Cuboid(s) => AnyShape::Cuboid(cuboid(cx, &shape_name, s)?),

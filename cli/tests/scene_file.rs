@@ -571,6 +571,9 @@ fn features_toml_uses_every_table_and_hits_every_object() {
             AnyShape::Obb(_) => "obb",
             AnyShape::Capsule(_) => "capsule",
             AnyShape::Cylinder(_) => "cylinder",
+            AnyShape::InvertedCuboid(_) | AnyShape::InvertedSphere(_) | AnyShape::InvertedObb(_) => {
+                "container"
+            }
         })
         .collect();
     for kind in ["sphere", "plane", "box", "obb", "capsule", "cylinder"] {

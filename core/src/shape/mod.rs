@@ -52,6 +52,7 @@ mod cylinder;
 mod geom;
 mod half_space;
 mod height_field;
+mod inverted;
 mod sdf;
 mod sphere;
 mod transformed;
@@ -63,6 +64,7 @@ pub use cuboid::Cuboid;
 pub use cylinder::Cylinder;
 pub use half_space::HalfSpace;
 pub use height_field::HeightField;
+pub use inverted::Inverted;
 pub use sdf::{Sdf, SphereTraced};
 pub use sphere::Sphere;
 pub use transformed::{Obb, Transformed};
@@ -353,6 +355,12 @@ pub enum AnyShape {
     Capsule(Capsule),
     /// A cylinder.
     Cylinder(Cylinder),
+    /// A box-shaped container (the outside of the box is solid: [`Inverted`]).
+    InvertedCuboid(Inverted<Cuboid>),
+    /// A spherical container.
+    InvertedSphere(Inverted<Sphere>),
+    /// An oriented box-shaped container.
+    InvertedObb(Inverted<Obb>),
 }
 
 macro_rules! any_dispatch {
@@ -364,6 +372,9 @@ macro_rules! any_dispatch {
             AnyShape::Obb($s) => $e,
             AnyShape::Capsule($s) => $e,
             AnyShape::Cylinder($s) => $e,
+            AnyShape::InvertedCuboid($s) => $e,
+            AnyShape::InvertedSphere($s) => $e,
+            AnyShape::InvertedObb($s) => $e,
         }
     };
 }

@@ -91,6 +91,13 @@ impl<S: Shape> Transformed<S> {
         self.inverse * (p - self.translation)
     }
 
+    /// A world direction in the shape's frame (the inverse rotation applied, as the ray
+    /// queries do).
+    #[inline]
+    pub(crate) fn to_local_dir(&self, v: Vec3) -> Vec3 {
+        self.inverse * v
+    }
+
     /// The end-point rule in the world (see the [ray semantics](super#ray-semantics-solid-shapes)),
     /// once the inner shape found no hit for the local segment `o + t d`: the particle ends at
     /// the *world* end point `origin + dir * max_toi`, whose rounding (half an ulp of the
