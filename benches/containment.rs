@@ -1,7 +1,9 @@
 //! One step of containment: 200,000 fast particles in a box of six inward walls
 //! (`pentagrid_scenarios::containment`, the scene of `tests/containment.rs`) — the accelerated
 //! path (default settings), brute force, the tight loop a user would write for the box (six
-//! axis planes inline, `pentagrid_cli::baseline::tight`) and the floor.
+//! axis planes inline, `pentagrid_cli::baseline::tight`) and the floor; and the same box as
+//! one container (`containment::container`, an `Inverted<Cuboid>`): its accelerated step
+//! (default settings: `Strategy::Auto`) and its brute force.
 //!
 //! Every timed step starts from a clone of the same seeded state (not timed); the pipeline's
 //! cell table is filled by an untimed step first.
@@ -56,6 +58,34 @@ fn bench(c: &mut Criterion) {
     );
     bench_step(&mut group, "tight_loop", &state, |s| {
         black_box(tight.step(&mut s.position, &mut s.velocity, DT, MAX_BOUNCES));
+    });
+    let container = leak(containment::container());
+    let tables = Box::leak(Box::new(Tables::new(
+        ContainmentGrid::POSITION_CELLS,
+        1 << 18,
+        1 << 20,
+    )));
+    let mut pipeline = Pipeline::new(
+        containment::grid(Conversion::Fast),
+        container,
+        Settings::default(),
+        tables.as_storage(),
+    )
+    .expect("valid pipeline");
+    let stats = pipeline
+        .step(&mut state.clone().particles(), DT)
+        .expect("valid step");
+    eprintln!(
+        "containment/container_accelerated ({:?}): {stats:?}",
+        pipeline.strategy()
+    );
+    bench_step(&mut group, "container_accelerated", &state, |s| {
+        black_box(pipeline.step(&mut s.particles(), DT).expect("valid step"));
+    });
+    bench_step(&mut group, "container_brute_force", &state, |s| {
+        black_box(
+            reference::step(container, &mut s.particles(), DT, MAX_BOUNCES).expect("valid step"),
+        );
     });
     bench_step(&mut group, "floor", &state, |s| {
         integrate(&mut s.particles(), DT).expect("valid step");

@@ -24,8 +24,7 @@ use pentagrid::{
 };
 use pentagrid_std::parallel::ParallelStepper;
 use pentagrid_tests::{
-    assert_accounted, first_difference, log_uniform, random_rotation, unit_vector, HeapStorage,
-    Rng,
+    assert_accounted, first_difference, log_uniform, random_rotation, unit_vector, HeapStorage, Rng,
 };
 use std::time::Instant;
 
@@ -61,11 +60,7 @@ fn segment(rng: &mut Rng, b: &Aabb) -> (Vec3, Vec3) {
     let h = b.half_extents();
     let o = match rng.next_u64() % 3 {
         // Anywhere in the box and a tenth around it.
-        0 => c + Vec3::new(
-            rng.symmetric(1.1),
-            rng.symmetric(1.1),
-            rng.symmetric(1.1),
-        ) * h,
+        0 => c + Vec3::new(rng.symmetric(1.1), rng.symmetric(1.1), rng.symmetric(1.1)) * h,
         // Close to a face of the box (on one axis within 1e-3 of its size).
         1 => {
             let mut u = Vec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(1.0));
@@ -108,7 +103,11 @@ fn screen_cases<S: Shape>(
         }
         match hit {
             None => {
-                assert!(holds(o, r) && holds(o + d, r), "no hit, ends outside: {}", ctx());
+                assert!(
+                    holds(o, r) && holds(o + d, r),
+                    "no hit, ends outside: {}",
+                    ctx()
+                );
             }
             Some(RayHit { toi, normal }) => {
                 hits += 1;
@@ -139,10 +138,24 @@ fn the_screen_never_clears_a_segment_the_cast_hits() {
             let hi = at + Vec3::new(1.0, 2.0, 3.0) * scale;
             let boxed = Inverted::new(Cuboid::from_corners(lo, hi).unwrap());
             let b = Aabb::new(lo, hi);
-            let r = screen_cases("box", &boxed, |p, r| boxed.holds(p, r), &b, 40_000, &mut rng);
+            let r = screen_cases(
+                "box",
+                &boxed,
+                |p, r| boxed.holds(p, r),
+                &b,
+                40_000,
+                &mut rng,
+            );
             let ball = Inverted::new(Sphere::new(at, 2.0 * scale).unwrap());
             let bb = Aabb::new(at - Vec3::splat(2.0 * scale), at + Vec3::splat(2.0 * scale));
-            let s = screen_cases("sphere", &ball, |p, r| ball.holds(p, r), &bb, 40_000, &mut rng);
+            let s = screen_cases(
+                "sphere",
+                &ball,
+                |p, r| ball.holds(p, r),
+                &bb,
+                40_000,
+                &mut rng,
+            );
             let rot = random_rotation(&mut rng);
             let obb =
                 Inverted::new(Obb::oriented(at, Vec3::new(2.0, 1.0, 1.5) * scale, rot).unwrap());
@@ -187,7 +200,11 @@ fn rays_from_inside_exit_where_parry_says() {
         let q = obb.shape().rotation();
         let turned = Pose::from_parts(pv(c), PRot::from_xyzw(q.x, q.y, q.z, q.w));
         for _ in 0..100 {
-            let u = Vec3::new(rng.symmetric(0.95), rng.symmetric(0.95), rng.symmetric(0.95));
+            let u = Vec3::new(
+                rng.symmetric(0.95),
+                rng.symmetric(0.95),
+                rng.symmetric(0.95),
+            );
             let d = unit_vector(&mut rng) * log_uniform(&mut rng, 0.1, 10.0);
             let cases: [(&dyn Shape, Vec3, Option<(f32, Vec3)>); 3] = [
                 {
@@ -273,20 +290,28 @@ fn agrees<S: Shape + Copy>(name: &str, shape: S, strategy: Strategy, radius: f32
     let mut pipeline = Pipeline::new(grid(), &scene, settings, storage.as_storage()).unwrap();
     assert_eq!(pipeline.strategy(), strategy);
     let (mut p, mut v) = particles(20_000, 5, |p| {
-        shape.cast_local_sphere(p, Vec3::ZERO, 0.0, radius).is_none()
+        shape
+            .cast_local_sphere(p, Vec3::ZERO, 0.0, radius)
+            .is_none()
     });
     let (mut rp, mut rv) = (p.clone(), v.clone());
     let mut hits = 0;
     for step in 0..steps {
         let s = pipeline
             .step(
-                &mut Particles::new(&mut p, &mut v).unwrap().with_radius(radius).unwrap(),
+                &mut Particles::new(&mut p, &mut v)
+                    .unwrap()
+                    .with_radius(radius)
+                    .unwrap(),
                 DT,
             )
             .unwrap();
         let r = reference::step(
             &scene,
-            &mut Particles::new(&mut rp, &mut rv).unwrap().with_radius(radius).unwrap(),
+            &mut Particles::new(&mut rp, &mut rv)
+                .unwrap()
+                .with_radius(radius)
+                .unwrap(),
             DT,
             4,
         )
@@ -350,9 +375,7 @@ fn escapes<S: Shape + Copy + Sync>(
         .build()
         .unwrap();
     let scene = [Collider::new(shape, elastic())];
-    let settings = Settings::conservative(4)
-        .unwrap()
-        .with_strategy(strategy);
+    let settings = Settings::conservative(4).unwrap().with_strategy(strategy);
     let mut storage = HeapStorage::new(G::POSITION_CELLS, 1 << 18, 1 << 20);
     let mut pipeline = Pipeline::new(grid(), &scene, settings, storage.as_storage()).unwrap();
     assert_eq!(pipeline.strategy(), strategy);
@@ -364,7 +387,11 @@ fn escapes<S: Shape + Copy + Sync>(
         let report = pool
             .install(|| stepper.step(&mut pipeline, &mut Particles::new(&mut pos, &mut vel)?, DT))
             .unwrap();
-        assert_accounted(&format!("{strategy:?}, step {step}"), pos.len(), &report.stats);
+        assert_accounted(
+            &format!("{strategy:?}, step {step}"),
+            pos.len(),
+            &report.stats,
+        );
         hits += report.stats.hits;
         outside += pos.iter().filter(|p| !holds(**p)).count() as u64;
     }
@@ -417,7 +444,10 @@ fn a_particle_outside_is_turned_back_in() {
     let t = tank();
     let scene = [Collider::new(t, elastic())];
     // Outside the +x wall, moving away from the box: the t = 0 hit turns it around.
-    let (mut p, mut v) = (vec![Vec3::new(11.0, 5.0, 5.0)], vec![Vec3::new(3.0, 0.5, 0.0)]);
+    let (mut p, mut v) = (
+        vec![Vec3::new(11.0, 5.0, 5.0)],
+        vec![Vec3::new(3.0, 0.5, 0.0)],
+    );
     let mut fates = Fates::default();
     reference::step_with_events(
         &scene,
@@ -435,13 +465,19 @@ fn a_particle_outside_is_turned_back_in() {
     }
     assert!(t.holds(p[0], 0.0), "{p:?}");
     // Outside and moving towards the box: no hit at all.
-    let (mut p, mut v) = (vec![Vec3::new(-2.0, 5.0, 5.0)], vec![Vec3::new(1.0, 0.0, 0.0)]);
+    let (mut p, mut v) = (
+        vec![Vec3::new(-2.0, 5.0, 5.0)],
+        vec![Vec3::new(1.0, 0.0, 0.0)],
+    );
     let s = reference::step(&scene, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, 4).unwrap();
     assert_eq!(s.hits, 0);
     assert_eq!(p[0], Vec3::new(-1.9, 5.0, 5.0));
     // A sticky container stops an outside particle that moves away, where it is.
     let sticky = [Collider::new(vessel(), Response::stick())];
-    let (mut p, mut v) = (vec![Vec3::new(5.0, 12.0, 5.0)], vec![Vec3::new(0.0, 1.0, 0.0)]);
+    let (mut p, mut v) = (
+        vec![Vec3::new(5.0, 12.0, 5.0)],
+        vec![Vec3::new(0.0, 1.0, 0.0)],
+    );
     let mut fates = Fates::default();
     reference::step_with_events(
         &sticky,

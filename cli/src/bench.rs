@@ -2,7 +2,8 @@
 //! scene by scene, timed in one process.
 //!
 //! Five scenes: the **paper**'s (frame 40 of the plume: a sphere and a ground plane),
-//! **containment** (particles in a box of six inward walls), the **game** (1,000,000
+//! **containment** (particles in a box of six inward walls, and the same box as one
+//! container: its accelerated step and brute force), the **game** (1,000,000
 //! particles among 64 objects), **dense** (the game's objects, every particle close to one)
 //! and **mesh** (rain on a 10,082-triangle terrain and the ground). Each is timed with the
 //! accelerated step (the core's default settings) and the baselines of
@@ -33,6 +34,7 @@ use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::{
     integrate, reference, Conversion, PaperStorage, Particles, Pipeline, Settings, StepStats,
+    Strategy,
 };
 use pentagrid_scenarios::game::{self, GameState, Rock, Tables};
 use pentagrid_scenarios::scenario::paper;
@@ -104,6 +106,10 @@ pub enum Kind {
     Floor,
     /// Forces and the Euler step in one pass (the game).
     FusedFloor,
+    /// The accelerated step over the scene as one container (containment's inverted box).
+    Container,
+    /// The reference brute force over the container.
+    ContainerBrute,
 }
 
 /// One variant's figures.
@@ -163,7 +169,8 @@ impl SceneTimes {
     }
 
     /// The scene's ratios line: `KEY_vs_brute=X.XX` and, where timed, `KEY_vs_tight`,
-    /// `KEY_vs_bvh`, then `KEY_vs_floor`.
+    /// `KEY_vs_bvh`, then `KEY_vs_floor`, then (containment) `container_vs_tight`: the tight
+    /// loop's time over the container's accelerated step.
     #[must_use]
     pub fn ratios(&self) -> String {
         let key = self.key;
@@ -174,6 +181,9 @@ impl SceneTimes {
             }
         }
         line.push_str(&format!(" {key}_vs_floor={:.2}", self.vs_floor()));
+        if let (Some(c), Some(t)) = (self.ns(Kind::Container), self.ns(Kind::Tight)) {
+            line.push_str(&format!(" container_vs_tight={:.2}", t / c));
+        }
         line
     }
 }
@@ -564,12 +574,47 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
             Vec3::splat(containment::SIZE),
             scene[0].response,
         );
-        let extra = vec![chunked_variant(
-            Kind::Tight,
-            "tight loop (six axis planes)",
-            parallel,
-            move |p, v, _| tight.step(p, v, containment::DT, MAX_BOUNCES),
-        )];
+        // The same box as one container, the same particles.
+        let container = containment::container();
+        let mut container_tables = Tables::new(
+            containment::ContainmentGrid::POSITION_CELLS,
+            1 << 18,
+            1 << 20,
+        );
+        let mut container_pipeline = Pipeline::new(
+            containment::grid(Conversion::Fast),
+            &container,
+            Settings::default(),
+            container_tables.as_storage(),
+        )
+        .map_err(|e| e.to_string())?;
+        let container_label = match container_pipeline.strategy() {
+            Strategy::Direct => "container, accelerated (Auto: direct)",
+            _ => "container, accelerated (Auto: grid)",
+        };
+        let mut container_stepper = ParallelStepper::new();
+        let container_ref = &container;
+        let extra = vec![
+            chunked_variant(
+                Kind::Tight,
+                "tight loop (six axis planes)",
+                parallel,
+                move |p, v, _| tight.step(p, v, containment::DT, MAX_BOUNCES),
+            ),
+            Variant::new(Kind::Container, container_label, |p| {
+                accelerated(
+                    &mut container_pipeline,
+                    &mut container_stepper,
+                    p,
+                    containment::DT,
+                    parallel,
+                )
+                .collisions
+            }),
+            Variant::new(Kind::ContainerBrute, "container, brute force", move |p| {
+                brute(container_ref, p, containment::DT, parallel)
+            }),
+        ];
         let containment_times = time_scene(
             "containment",
             &scene,
@@ -579,7 +624,11 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
             containment::DT,
             options,
         );
-        scene_lines("containment (six inward planes)", &containment_times, say);
+        scene_lines(
+            "containment (six inward planes; the same box as one container)",
+            &containment_times,
+            say,
+        );
 
         // The game: a frame (forces, then the step) and the step alone.
         let mut rock = Rock::new();
@@ -799,6 +848,13 @@ mod tests {
         assert_eq!(
             s.containment.ratios(),
             "containment_vs_brute=2.50 containment_vs_tight=1.50 containment_vs_floor=2.00"
+        );
+        let mut with_container = plain.to_vec();
+        with_container.push((Kind::Container, 1.5));
+        assert_eq!(
+            scene("containment", &with_container).ratios(),
+            "containment_vs_brute=2.50 containment_vs_tight=1.50 containment_vs_floor=2.00 \
+             container_vs_tight=2.00"
         );
         assert_eq!(
             s.game.ratios(),

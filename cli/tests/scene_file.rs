@@ -571,9 +571,9 @@ fn features_toml_uses_every_table_and_hits_every_object() {
             AnyShape::Obb(_) => "obb",
             AnyShape::Capsule(_) => "capsule",
             AnyShape::Cylinder(_) => "cylinder",
-            AnyShape::InvertedCuboid(_) | AnyShape::InvertedSphere(_) | AnyShape::InvertedObb(_) => {
-                "container"
-            }
+            AnyShape::InvertedCuboid(_)
+            | AnyShape::InvertedSphere(_)
+            | AnyShape::InvertedObb(_) => "container",
         })
         .collect();
     for kind in ["sphere", "plane", "box", "obb", "capsule", "cylinder"] {
@@ -635,6 +635,41 @@ fn features_toml_runs_without_misses() {
         assert_eq!(r.missed, 0, "frame {}", r.frame);
     }
     assert!(reports.iter().map(|r| r.collisions).sum::<u64>() > 0);
+}
+
+#[test]
+fn tank_toml_keeps_its_drops_in_the_tank() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/tank.toml");
+    let c = scene_file::load(path).unwrap();
+    assert!(matches!(c.colliders[0].shape, AnyShape::Sphere(_)));
+    assert!(matches!(c.colliders[1].shape, AnyShape::InvertedSphere(_)));
+    assert!(matches!(c.colliders[2].shape, AnyShape::InvertedCuboid(_)));
+    let (reports, _) = run_config::<16, 16, 16, 32, 16>(&c, 30);
+    for r in &reports {
+        assert_eq!(r.missed, 0, "frame {}", r.frame);
+    }
+    assert!(reports.iter().map(|r| r.collisions).sum::<u64>() > 0);
+    let hit = objects_hit(&c, c.frames);
+    assert!(hit.iter().all(|h| *h), "objects hit: {hit:?}");
+}
+
+#[test]
+fn a_container_is_not_a_csg_operand_or_a_kinematic_shape() {
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/tank.toml"))
+        .unwrap();
+    let csg = format!(
+        "{base}[[csg]]\nop = \"union\"\n\
+         a = {{ box = {{ min = [0, 0, 0], max = [1, 1, 1], inverted = true }} }}\n\
+         b = {{ sphere = {{ center = [0, 0, 0], radius = 1 }} }}\n"
+    );
+    let e = scene_file::parse("c.toml", &csg).unwrap_err();
+    assert!(e.to_string().contains("inverted"), "{e}");
+    let kin = format!(
+        "{base}[[kinematic]]\nshape = {{ sphere = {{ center = [0, 0, 0], radius = 1, \
+         inverted = true }} }}\nposition = [0, 0, 0]\n"
+    );
+    let e = scene_file::parse("k.toml", &kin).unwrap_err();
+    assert!(e.to_string().contains("inverted"), "{e}");
 }
 
 /// Emitters with different masks keep their particles in blocks, each exactly what the

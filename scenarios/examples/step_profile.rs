@@ -2,7 +2,8 @@
 //! (callgrind counts instructions repeatably; `perf record -e cpu-clock` samples time).
 //!
 //! `cargo run --release -p pentagrid-scenarios --example step_profile -- SCENE VARIANT [STEPS]`
-//! with SCENE `paper` (200,000 particles), `containment` (200,000) or `game` (1,000,000), VARIANT `accelerated` (the
+//! with SCENE `paper` (200,000 particles), `containment` (200,000), `container` (the same
+//! particles in the same box as one `Inverted<Cuboid>`) or `game` (1,000,000), VARIANT `accelerated` (the
 //! strategy `Pipeline::new` picks), `grid` or `direct` (that strategy forced), `brute` or
 //! `floor`. Every step starts from the same state; the last line gives the
 //! median time of a step.
@@ -98,6 +99,32 @@ fn main() {
             match variant {
                 "brute" => run(
                     |ps| ignore(reference::step(&walls, ps, containment::DT, 4)),
+                    &state,
+                    steps,
+                ),
+                "floor" => run(|ps| ignore(integrate(ps, containment::DT)), &state, steps),
+                _ => run(
+                    |ps| ignore(pipeline.step(ps, containment::DT)),
+                    &state,
+                    steps,
+                ),
+            }
+        }
+        "container" => {
+            let tank = containment::container();
+            let mut tables = Box::new(FixedStorage::<4096, 16384, 65536, 4096>::new());
+            let mut pipeline = Pipeline::new(
+                containment::grid(Conversion::Fast),
+                &tank,
+                settings,
+                tables.as_storage(),
+            )
+            .expect("valid pipeline");
+            println!("strategy: {:?}", pipeline.strategy());
+            let state = containment::particles(200_000, containment::SEED);
+            match variant {
+                "brute" => run(
+                    |ps| ignore(reference::step(&tank, ps, containment::DT, 4)),
                     &state,
                     steps,
                 ),

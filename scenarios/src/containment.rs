@@ -5,10 +5,16 @@
 //! half a unit to spare; speeds are log-uniform in 1 to 120 units/s with [`DT`] = 1/60 (up to
 //! 2 units, about three position cells, a step); the walls are elastic (restitution 1, no
 //! friction) so the particles stay fast. Seeded: the same particles, bit for bit, on every run.
+//!
+//! [`container`] is the same box as one container ([`Inverted`]`<`[`Cuboid`]`>`: its outside
+//! is the solid), with the same response, for the same particles: what a user with a
+//! box-shaped tank writes. Its walls are where the six planes are, its normals the same; the
+//! two scenes differ in the wall a corner hit resolves to first and in the rounding of a
+//! point exactly on a wall (a plane's solid includes it, as the container's does).
 
 use crate::scenario::Rng;
 use glam::Vec3;
-use pentagrid::shape::HalfSpace;
+use pentagrid::shape::{Cuboid, HalfSpace, Inverted};
 use pentagrid::{Aabb, Collider, Conversion, DirectionWindow, Grid, Response};
 
 /// Width of the box `[0, SIZE]³`.
@@ -48,6 +54,20 @@ pub fn walls() -> ContainmentScene {
         wall(Vec3::ZERO, Vec3::Z),
         wall(far, Vec3::NEG_Z),
     ]
+}
+
+/// The box scene as one container.
+pub type ContainerScene = [Collider<Inverted<Cuboid>>; 1];
+
+/// The box `[0, SIZE]³` as one container, elastic as [`walls`].
+///
+/// # Panics
+/// Never (the box is valid by construction).
+#[must_use]
+pub fn container() -> ContainerScene {
+    let elastic = Response::new(1.0, 0.0).expect("valid response");
+    let tank = Cuboid::from_corners(Vec3::ZERO, Vec3::splat(SIZE)).expect("valid box");
+    [Collider::new(Inverted::new(tank), elastic)]
 }
 
 /// The grid over the box and half a unit around it, every direction.

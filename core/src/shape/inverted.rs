@@ -7,7 +7,7 @@
 //!
 //! ```
 //! use pentagrid::shape::{Cuboid, Inverted, Shape};
-//! use glam::Vec3;
+//! use glam::{BVec3, Vec3};
 //! let tank = Inverted::new(Cuboid::from_corners(Vec3::ZERO, Vec3::splat(10.0))?);
 //! // From the middle towards +x: the wall at x = 10, with its normal facing back inside.
 //! let hit = tank.cast_local_ray(Vec3::splat(5.0), Vec3::X, 100.0).unwrap();
@@ -109,10 +109,16 @@ impl<S> Inverted<S> {
 /// in the magnitude of the coordinates).
 const MARGIN: f32 = 1.0e-5;
 
+/// Per axis, whether `x` is strictly between `lo` and `hi` (`false` for NaN).
+#[inline(always)]
+fn within(x: Vec3, lo: Vec3, hi: Vec3) -> BVec3 {
+    x.cmpgt(lo) & x.cmplt(hi)
+}
+
 /// Whether `x` is strictly between `lo` and `hi` on every axis (`false` for NaN).
 #[inline(always)]
-fn between(x: Vec3, lo: Vec3, hi: Vec3) -> BVec3 {
-    x.cmpgt(lo) & x.cmplt(hi)
+fn between(x: Vec3, lo: Vec3, hi: Vec3) -> bool {
+    within(x, lo, hi).all()
 }
 
 /// The inward unit normal of the wall of the box `[lo, hi]` that `x` is closest to or
@@ -137,30 +143,33 @@ fn box_wall_normal(x: Vec3, lo: Vec3, hi: Vec3) -> Vec3 {
 
 /// Where `o + t dir`, `o` strictly inside the box `[lo, hi]`, leaves it: the least per-axis
 /// exit time (ties to the lower axis), if it is at most `max_toi` and finite, with the inward
-/// normal of that wall.
-#[inline]
+/// normal of that wall. The three times are taken side by side (an axis the ray does not
+/// move along, or moves along by NaN, never exits) and compared in axis order.
+#[inline(always)]
 fn box_exit(o: Vec3, dir: Vec3, max_toi: f32, lo: Vec3, hi: Vec3) -> Option<RayHit> {
-    let mut t_exit = f32::INFINITY;
-    let mut axis = usize::MAX;
-    for i in 0..3 {
-        let di = dir[i];
-        let t = if di > 0.0 {
-            (hi[i] - o[i]) / di
-        } else if di < 0.0 {
-            (lo[i] - o[i]) / di
-        } else {
-            continue;
-        };
-        if t < t_exit {
-            t_exit = t;
-            axis = i;
-        }
+    let up = dir.cmpgt(Vec3::ZERO);
+    let t = Vec3::select(
+        up,
+        (hi - o) / dir,
+        Vec3::select(dir.cmplt(Vec3::ZERO), (lo - o) / dir, Vec3::INFINITY),
+    );
+    let (mut axis, mut t_exit) = (0, t.x);
+    if t.y < t_exit {
+        (axis, t_exit) = (1, t.y);
     }
-    if axis == usize::MAX || !(t_exit <= max_toi) || !t_exit.is_finite() {
+    if t.z < t_exit {
+        (axis, t_exit) = (2, t.z);
+    }
+    if !(t_exit <= max_toi) || !t_exit.is_finite() {
         return None;
     }
-    let mut normal = Vec3::ZERO;
-    normal[axis] = if dir[axis] > 0.0 { -1.0 } else { 1.0 };
+    // The wall the ray leaves through faces back along it.
+    const INWARD: [[Vec3; 2]; 3] = [
+        [Vec3::X, Vec3::NEG_X],
+        [Vec3::Y, Vec3::NEG_Y],
+        [Vec3::Z, Vec3::NEG_Z],
+    ];
+    let normal = INWARD[axis][usize::from(up.bitmask() >> axis & 1 == 1)];
     Some(RayHit {
         toi: t_exit.max(0.0),
         normal,
@@ -171,9 +180,16 @@ fn box_exit(o: Vec3, dir: Vec3, max_toi: f32, lo: Vec3, hi: Vec3) -> Option<RayH
 /// ray semantics of the [module docs](self); `end` is the point the end-point rule decides
 /// on (`origin + dir * max_toi`, or its image in a box's frame), used only for a finite
 /// `max_toi`.
-#[inline]
-fn box_cast(origin: Vec3, dir: Vec3, max_toi: f32, end: Vec3, lo: Vec3, hi: Vec3) -> Option<RayHit> {
-    if !between(origin, lo, hi).all() {
+#[inline(always)]
+fn box_cast(
+    origin: Vec3,
+    dir: Vec3,
+    max_toi: f32,
+    end: Vec3,
+    lo: Vec3,
+    hi: Vec3,
+) -> Option<RayHit> {
+    if !between(origin, lo, hi) {
         // In the wall or beyond it (or NaN): the t = 0 hit of a start inside the solid.
         return Some(RayHit {
             toi: 0.0,
@@ -183,13 +199,15 @@ fn box_cast(origin: Vec3, dir: Vec3, max_toi: f32, end: Vec3, lo: Vec3, hi: Vec3
     if !max_toi.is_finite() {
         return box_exit(origin, dir, max_toi, lo, hi);
     }
-    if between(end, lo, hi).all() {
+    if between(end, lo, hi) {
         return None; // both ends inside a convex set: the common case
     }
-    box_exit(origin, dir, max_toi, lo, hi).or(Some(RayHit {
-        toi: max_toi,
-        normal: box_wall_normal(end, lo, hi),
-    }))
+    box_exit(origin, dir, max_toi, lo, hi).or_else(|| {
+        Some(RayHit {
+            toi: max_toi,
+            normal: box_wall_normal(end, lo, hi),
+        })
+    })
 }
 
 impl Inverted<Cuboid> {
@@ -206,7 +224,7 @@ impl Inverted<Cuboid> {
     #[must_use]
     pub fn holds(&self, p: Vec3, radius: f32) -> bool {
         let (lo, hi) = self.walls(cast_radius(radius));
-        between(p, lo, hi).all()
+        between(p, lo, hi)
     }
 
     /// The six walls as half-spaces whose solid sides face out (`None` if one cannot be
@@ -273,7 +291,7 @@ impl Shape for Inverted<Cuboid> {
     #[inline(always)]
     fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
         let (lo, hi) = self.walls(cast_radius(radius));
-        (between(origin, lo, hi) & between(origin + d, lo, hi)).all()
+        (within(origin, lo, hi) & within(origin + d, lo, hi)).all()
     }
 
     #[inline]
@@ -291,8 +309,8 @@ impl Shape for Inverted<Cuboid> {
     #[inline]
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
         let b = self.shape.local_aabb();
-        let gap = (region.min - b.min).min(b.max - region.max).min_element()
-            - self.magnitude() * MARGIN;
+        let gap =
+            (region.min - b.min).min(b.max - region.max).min_element() - self.magnitude() * MARGIN;
         if gap > 0.0 {
             gap
         } else {
@@ -550,7 +568,7 @@ impl Shape for Inverted<Obb> {
         let (lo, hi) = self.local().walls(cast_radius(radius));
         let o = self.shape.to_local(origin);
         let e = self.shape.to_local(origin + d);
-        (between(o, lo, hi) & between(e, lo, hi)).all()
+        (within(o, lo, hi) & within(e, lo, hi)).all()
     }
 
     #[inline]
