@@ -172,6 +172,9 @@ fn the_screen_never_clears_a_segment_the_cast_hits() {
     }
 }
 
+/// A container, a ray origin and parry's exit (time, normal).
+type Case<'a> = (&'a dyn Shape, Vec3, Option<(f32, Vec3)>);
+
 #[test]
 fn rays_from_inside_exit_where_parry_says() {
     let mut rng = Rng::new(43);
@@ -206,7 +209,7 @@ fn rays_from_inside_exit_where_parry_says() {
                 rng.symmetric(0.95),
             );
             let d = unit_vector(&mut rng) * log_uniform(&mut rng, 0.1, 10.0);
-            let cases: [(&dyn Shape, Vec3, Option<(f32, Vec3)>); 3] = [
+            let cases: [Case<'_>; 3] = [
                 {
                     let o = c + u * h;
                     let p = p_box.cast_ray_and_get_normal(&at, &Ray::new(pv(o), pv(d)), 1e9, false);

@@ -1,78 +1,4 @@
-//! Containers: a closed convex shape turned inside out.
-//!
-//! [`Inverted`] makes the *outside* of a shape the solid: particles live inside and the walls
-//! keep them there. A box-shaped tank is one `Inverted<Cuboid>` instead of six inward
-//! [`HalfSpace`]s, a spherical vessel one `Inverted<Sphere>`, a tilted crate one
-//! `Inverted<Obb>`:
-//!
-//! ```
-//! use pentagrid::shape::{Cuboid, Inverted, Shape};
-//! use glam::{BVec3, Vec3};
-//! let tank = Inverted::new(Cuboid::from_corners(Vec3::ZERO, Vec3::splat(10.0))?);
-//! // From the middle towards +x: the wall at x = 10, with its normal facing back inside.
-//! let hit = tank.cast_local_ray(Vec3::splat(5.0), Vec3::X, 100.0).unwrap();
-//! assert_eq!((hit.toi, hit.normal), (5.0, Vec3::NEG_X));
-//! // A step that stays inside touches nothing.
-//! assert!(tank.cast_local_ray(Vec3::splat(5.0), Vec3::X, 1.0).is_none());
-//! assert!(tank.holds(Vec3::splat(9.5), 0.25) && !tank.holds(Vec3::splat(9.5), 0.5));
-//! # Ok::<(), pentagrid::ShapeError>(())
-//! ```
-//!
-//! # The solid and the interior
-//! The *interior* of a container for a particle of radius `r` is the open shape shrunk by `r`
-//! (the wall moves inward by the radius: the solid grown by a ball is the shape eroded by
-//! it, which for a box is the box with every face moved in by `r`, for a sphere the sphere of
-//! radius `R - r`, for an oriented box the same in its frame), decided on these `f32`
-//! expressions, which [`Inverted::holds`] exposes:
-//! - box: `lo + r < x < hi + (-r)` on every axis, `lo`, `hi` the box's corners;
-//! - sphere: `R - r > 0` and `|x - c|² < (R - r)²`;
-//! - oriented box: the box's test on the point brought into the box's frame
-//!   ([`Transformed::to_local`](super::Transformed::to_local)).
-//!
-//! Everything else, the wall itself included, is solid. The queries follow the
-//! [ray semantics](super#ray-semantics-solid-shapes) of every shape with that solid:
-//! - an origin in the interior hits where the ray *leaves* it (the exit time, per axis for a
-//!   box, the far root for a sphere), with the unit normal pointing back into the interior;
-//! - **the end-point rule**: a segment whose rounded end point `origin + dir * max_toi` is not
-//!   in the interior hits, at the exit if one is found within `max_toi`, else at `max_toi`
-//!   with the inward normal there;
-//! - and the first rejection, which [`Shape::misses_segment`] repeats branch-free: both end
-//!   points in the interior. The interior is convex, so the whole exact segment is inside;
-//!   and the particle's end point is the tested expression, so **nothing ends outside** —
-//!   the guarantee of `tests/containers.rs` (0 escapes from a box and a sphere, 100,000
-//!   particles, 1,000 steps, grid and direct strategies, conservative culling).
-//!
-//! # A particle that starts outside
-//! A particle outside the interior is *in the solid*, as a particle inside a solid sphere is,
-//! and is treated the same way: its ray hits at `t = 0` with the inward normal of the wall it
-//! is furthest behind (for a box; towards the centre for a sphere). The exact test resolves
-//! `t = 0` hits only for motion into the solid ([`crate::scene::resolves`]), so a particle
-//! outside that moves away from the container is turned back by its response (a bounce
-//! reflects it towards the container, a stick or a kill stops it where it is, reported as
-//! [`Fate::Stuck`](crate::Fate) or [`Fate::Killed`](crate::Fate)), and one that moves towards
-//! the container flies freely until it is inside: outside particles are herded in, never
-//! trapped in the wall.
-//!
-//! # Culling
-//! The solid is unbounded ([`Shape::local_aabb`] is [`Aabb::EVERYTHING`], as a half-space's),
-//! so the bounds are the shapes' own: the distance from a region to the solid is its gap to
-//! the nearest wall (0 if it pokes out of the interior), from a point the same, lowered by a
-//! rounding margin. A box's cone bound is the least of its six walls' half-space bounds (the
-//! box's outside is the union of six half-spaces), and its approach rate the largest of
-//! theirs; a sphere's and an oriented box's cone bounds fall back to the apex's distance to
-//! the solid (correct: every solid point in the cone is at least that far) and their rate to
-//! 1. No plane has the whole solid behind it (the solid surrounds the interior), so
-//! [`Shape::separating_plane`] is `None`.
-//!
-//! # What cannot be inverted
-//! Only shapes whose inside is convex: the no-miss argument above is "both end points inside
-//! a convex set, so the segment is". A non-convex shape — a [`TriMesh`](super::TriMesh), a
-//! [`HeightField`](super::HeightField), a CSG [`Difference`](super::Difference) — lets a
-//! segment leave and come back between two inside end points, so its screen would have to be
-//! its full exact test; a [`HalfSpace`] is its own inverse (the plane with the normal
-//! flipped); and an [`Sdf`](super::Sdf) has no analytic exit. [`Inverted`] implements
-//! [`Shape`] for [`Cuboid`], [`Sphere`] and [`Obb`]; capsules and cylinders are convex too
-//! and erode to capsules and cylinders, but are not containers yet.
+//! Containers: a closed convex shape turned inside out (see [`Inverted`]).
 
 use super::geom::{ball_roots_near, cast_radius, unit_or, unit_scale};
 use super::{Cuboid, HalfSpace, Obb, RayHit, Shape, Sphere};
@@ -80,9 +6,81 @@ use crate::aabb::Aabb;
 use crate::cone::Cone;
 use glam::{BVec3, Vec3};
 
-/// A container: the outside of `S` is the solid, particles live inside (see the
-/// [module docs](self)). `Inverted<S>` is a [`Shape`] for `S` = [`Cuboid`], [`Sphere`] and
-/// [`Obb`].
+/// A container: a closed convex shape turned inside out.
+///
+/// [`Inverted`] makes the *outside* of a shape the solid: particles live inside and the walls
+/// keep them there. A box-shaped tank is one `Inverted<Cuboid>` instead of six inward
+/// [`HalfSpace`]s, a spherical vessel one `Inverted<Sphere>`, a tilted crate one
+/// `Inverted<Obb>`:
+///
+/// ```
+/// use pentagrid::shape::{Cuboid, Inverted, Shape};
+/// use glam::{BVec3, Vec3};
+/// let tank = Inverted::new(Cuboid::from_corners(Vec3::ZERO, Vec3::splat(10.0))?);
+/// // From the middle towards +x: the wall at x = 10, with its normal facing back inside.
+/// let hit = tank.cast_local_ray(Vec3::splat(5.0), Vec3::X, 100.0).unwrap();
+/// assert_eq!((hit.toi, hit.normal), (5.0, Vec3::NEG_X));
+/// // A step that stays inside touches nothing.
+/// assert!(tank.cast_local_ray(Vec3::splat(5.0), Vec3::X, 1.0).is_none());
+/// assert!(tank.holds(Vec3::splat(9.5), 0.25) && !tank.holds(Vec3::splat(9.5), 0.5));
+/// # Ok::<(), pentagrid::ShapeError>(())
+/// ```
+///
+/// # The solid and the interior
+/// The *interior* of a container for a particle of radius `r` is the open shape shrunk by `r`
+/// (the wall moves inward by the radius: the solid grown by a ball is the shape eroded by
+/// it, which for a box is the box with every face moved in by `r`, for a sphere the sphere of
+/// radius `R - r`, for an oriented box the same in its frame), decided on these `f32`
+/// expressions, which [`Inverted::holds`] exposes:
+/// - box: `lo + r < x < hi + (-r)` on every axis, `lo`, `hi` the box's corners;
+/// - sphere: `R - r > 0` and `|x - c|² < (R - r)²`;
+/// - oriented box: the box's test on the point brought into the box's frame
+///   ([`Transformed::to_local`](super::Transformed::to_local)).
+///
+/// Everything else, the wall itself included, is solid. The queries follow the
+/// [ray semantics](super#ray-semantics-solid-shapes) of every shape with that solid:
+/// - an origin in the interior hits where the ray *leaves* it (the exit time, per axis for a
+///   box, the far root for a sphere), with the unit normal pointing back into the interior;
+/// - **the end-point rule**: a segment whose rounded end point `origin + dir * max_toi` is not
+///   in the interior hits, at the exit if one is found within `max_toi`, else at `max_toi`
+///   with the inward normal there;
+/// - and the first rejection, which [`Shape::misses_segment`] repeats branch-free: both end
+///   points in the interior. The interior is convex, so the whole exact segment is inside;
+///   and the particle's end point is the tested expression, so **nothing ends outside** —
+///   the guarantee of `tests/containers.rs` (0 escapes from a box and a sphere, 100,000
+///   particles, 1,000 steps, grid and direct strategies, conservative culling).
+///
+/// # A particle that starts outside
+/// A particle outside the interior is *in the solid*, as a particle inside a solid sphere is,
+/// and is treated the same way: its ray hits at `t = 0` with the inward normal of the wall it
+/// is furthest behind (for a box; towards the centre for a sphere). The exact test resolves
+/// `t = 0` hits only for motion into the solid ([`crate::scene::resolves`]), so a particle
+/// outside that moves away from the container is turned back by its response (a bounce
+/// reflects it towards the container, a stick or a kill stops it where it is, reported as
+/// [`Fate::Stuck`](crate::Fate) or [`Fate::Killed`](crate::Fate)), and one that moves towards
+/// the container flies freely until it is inside: outside particles are herded in, never
+/// trapped in the wall.
+///
+/// # Culling
+/// The solid is unbounded ([`Shape::local_aabb`] is [`Aabb::EVERYTHING`], as a half-space's),
+/// so the bounds are the shapes' own: the distance from a region to the solid is its gap to
+/// the nearest wall (0 if it pokes out of the interior), from a point the same, lowered by a
+/// rounding margin. A box's cone bound is the least of its six walls' half-space bounds (the
+/// box's outside is the union of six half-spaces), and its approach rate the largest of
+/// theirs; a sphere's and an oriented box's cone bounds fall back to the apex's distance to
+/// the solid (correct: every solid point in the cone is at least that far) and their rates
+/// to one. No plane has the whole solid behind it (the solid surrounds the interior), so
+/// [`Shape::separating_plane`] is `None`.
+///
+/// # What cannot be inverted
+/// Only shapes whose inside is convex: the no-miss argument above is "both end points inside
+/// a convex set, so the segment is". A non-convex shape — a [`TriMesh`](super::TriMesh), a
+/// [`HeightField`](super::HeightField), a CSG [`Difference`](super::Difference) — lets a
+/// segment leave and come back between two inside end points, so its screen would have to be
+/// its full exact test; a [`HalfSpace`] is its own inverse (the plane with the normal
+/// flipped); and an [`Sdf`](super::Sdf) has no analytic exit. [`Inverted`] implements
+/// [`Shape`] for [`Cuboid`], [`Sphere`] and [`Obb`]; capsules and cylinders are convex too
+/// and erode to capsules and cylinders, but are not containers yet.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inverted<S> {
     shape: S,
@@ -177,7 +175,7 @@ fn box_exit(o: Vec3, dir: Vec3, max_toi: f32, lo: Vec3, hi: Vec3) -> Option<RayH
 }
 
 /// The ray query of the box container `[lo, hi]` (already shrunk by the radius), with the
-/// ray semantics of the [module docs](self); `end` is the point the end-point rule decides
+/// ray semantics of the [type docs](Inverted); `end` is the point the end-point rule decides
 /// on (`origin + dir * max_toi`, or its image in a box's frame), used only for a finite
 /// `max_toi`.
 #[inline(always)]
@@ -211,7 +209,7 @@ fn box_cast(
 }
 
 impl Inverted<Cuboid> {
-    /// The interior's corners for a particle of radius `r` (see the [module docs](self)).
+    /// The interior's corners for a particle of radius `r` (see the [type docs](Inverted)).
     #[inline(always)]
     fn walls(&self, r: f32) -> (Vec3, Vec3) {
         let b = self.shape.local_aabb();
