@@ -12,7 +12,9 @@
 //! - exit points and normals of rays from inside a box, a sphere and an oriented box agree
 //!   with parry3d's `cast_ray_and_get_normal` with `solid = false`;
 //! - a particle that starts outside a container is turned back towards it (or stopped by a
-//!   stick), and reaches the interior.
+//!   stick), and reaches the interior;
+//! - the culling bounds (point, region, cone, approach rate) never exceed the true
+//!   distances, in f64, at offsets up to 1e4.
 
 use glam::{Quat, Vec3};
 use parry3d::math::{Pose, Rotation as PRot, Vector as PVec};
@@ -495,4 +497,114 @@ fn a_particle_outside_is_turned_back_in() {
     assert!((fates.0[0].1 - Vec3::NEG_Y).length() < 1e-6);
     assert_eq!(v[0], Vec3::ZERO);
     assert!((p[0] - Vec3::new(5.0, 12.0, 5.0)).length() < 1e-4);
+}
+
+// ---------------------------------------------------------------------------------------
+// Culling bounds
+
+/// The distance from `p` to the solid (the outside of the interior), in f64: 0 outside.
+fn solid_distance(
+    kind: usize,
+    shape: (&Inverted<Cuboid>, &Inverted<Sphere>, &Inverted<Obb>),
+    p: Vec3,
+) -> f64 {
+    let p = p.as_dvec3();
+    let to_box = |q: glam::DVec3, lo: glam::DVec3, hi: glam::DVec3| {
+        (q - lo).min(hi - q).min_element().max(0.0)
+    };
+    match kind {
+        0 => {
+            let b = shape.0.shape().local_aabb();
+            to_box(p, b.min.as_dvec3(), b.max.as_dvec3())
+        }
+        1 => {
+            let s = shape.1.shape();
+            (f64::from(s.radius()) - (p - s.center().as_dvec3()).length()).max(0.0)
+        }
+        _ => {
+            let o = shape.2.shape();
+            let q = o.rotation().as_dquat();
+            let local = q.inverse() * (p - o.translation().as_dvec3());
+            let h = o.shape().half_extents().as_dvec3();
+            to_box(local, -h, h)
+        }
+    }
+}
+
+/// Point, region, cone and approach-rate bounds never exceed the true distances (f64), at
+/// offsets up to 1e4: the point bound at random points, the region bound at the region's
+/// corners (the distance to the outside of a convex set is concave inside it, so its
+/// minimum over a box is at a corner), the cone bound and the approach rate along sampled
+/// rays from the apex and the region, whose resolved hits (motion into the solid, the exact
+/// test's rule) are solid points.
+#[test]
+fn culling_bounds_are_below_the_distances() {
+    let mut rng = Rng::new(47);
+    let mut checked = 0u64;
+    for offset in [0.0f32, 100.0, 1.0e4] {
+        let at = Vec3::new(offset, offset * 0.5, -offset);
+        let tank = Inverted::new(Cuboid::new(at, Vec3::new(5.0, 3.0, 4.0)).unwrap());
+        let ball = Inverted::new(Sphere::new(at, 4.0).unwrap());
+        let rot = random_rotation(&mut rng);
+        let obb = Inverted::new(Obb::oriented(at, Vec3::new(5.0, 3.0, 4.0), rot).unwrap());
+        let shapes: [&dyn Shape; 3] = [&tank, &ball, &obb];
+        for (kind, s) in shapes.iter().enumerate() {
+            let truth = |p: Vec3| solid_distance(kind, (&tank, &ball, &obb), p);
+            let slack = 1e-5 * f64::from(offset.max(1.0));
+            for _ in 0..20_000 {
+                let p = at + Vec3::new(rng.symmetric(6.0), rng.symmetric(6.0), rng.symmetric(6.0));
+                let b = s.point_distance_bound(p);
+                assert!(f64::from(b) <= truth(p) + slack * 0.01, "{kind}: {p:?} {b}");
+                let h = Vec3::new(rng.unit(), rng.unit(), rng.unit()) * 1.5;
+                let region = Aabb::new(p - h, p + h);
+                let rb = s.distance_lower_bound(&region);
+                let corners = (0..8)
+                    .map(|i| truth(region.corner(i)))
+                    .fold(f64::MAX, f64::min);
+                assert!(
+                    f64::from(rb) <= corners + slack * 0.01,
+                    "{kind}: {region:?} {rb}"
+                );
+                // A cone from the region and a ray in it: its exit is a solid point.
+                let axis = unit_vector(&mut rng);
+                let half = rng.unit() * 1.5;
+                let cone = pentagrid::cone::Cone::enclosing(&region, axis, half);
+                let u = cone.sample_direction((rng.next_u64() % 16) as u32, 16);
+                // Only hits the exact test resolves (moving into the solid) count.
+                let resolved = |h: &RayHit, u: Vec3| h.normal.dot(u) < 0.0;
+                if let Some(hit) = s
+                    .cast_local_ray(cone.apex, u, f32::INFINITY)
+                    .filter(|h| resolved(h, u))
+                {
+                    let bound = s.cone_distance_bound(&cone);
+                    assert!(
+                        bound.is_some_and(|c| f64::from(c) <= f64::from(hit.toi) + slack),
+                        "{kind}: cone {cone:?} along {u:?} exits at {} but bound {bound:?}",
+                        hit.toi
+                    );
+                }
+                let w = s.approach_rate(&region, axis, cone.half_angle);
+                let q = region.center()
+                    + (h * Vec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(1.0)));
+                let v = cone.sample_direction((rng.next_u64() % 16) as u32, 16);
+                if let Some(hit) = s
+                    .cast_local_ray(q, v, f32::INFINITY)
+                    .filter(|h| resolved(h, v))
+                {
+                    let travel = f64::from(hit.toi) * f64::from(w);
+                    let pb = f64::from(s.point_distance_bound(q));
+                    assert!(
+                        travel >= pb.min(f64::from(rb)) - slack,
+                        "{kind}: rate {w} from {q:?} along {v:?}"
+                    );
+                    assert!(
+                        travel >= pb - slack,
+                        "{kind}: rate {w} from {q:?} along {v:?}: {travel} < {pb}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+    }
+    println!("{checked} points, regions, cones and rates checked");
 }
