@@ -624,11 +624,7 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
             containment::DT,
             options,
         );
-        scene_lines(
-            "containment (six inward planes; the same box as one container)",
-            &containment_times,
-            say,
-        );
+        scene_lines("containment (six inward planes)", &containment_times, say);
 
         // The game: a frame (forces, then the step) and the step alone.
         let mut rock = Rock::new();

@@ -45,6 +45,8 @@ fn tiny_bench_prints_every_scene_and_the_summary() {
         ("parry3d Bvh cast", 2),
         ("accelerated frame (forces, then step)", 1),
         ("fused floor (forces + Euler, one pass)", 1),
+        ("container, accelerated (Auto: direct)", 1),
+        ("container, brute force", 1),
     ] {
         let rows = text
             .lines()
@@ -60,6 +62,7 @@ fn tiny_bench_prints_every_scene_and_the_summary() {
         "  mesh_vs_brute=",
         " paper_vs_tight=",
         " containment_vs_tight=",
+        " container_vs_tight=",
         " game_vs_tight=",
         " dense_vs_tight=",
         " mesh_vs_tight=",
