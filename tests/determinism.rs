@@ -58,6 +58,8 @@ const PAPER_DIRECT: u64 = 0x0CD96FD9096DF687;
 const MIXED_PRECISE: u64 = 0x5AE2B4B5F7860075;
 /// The mixed scene with small tables, `Conversion::Fast`.
 const MIXED_FAST: u64 = 0x7021925EB9733F4A;
+/// The mixed scene with small tables and no 5-D cells, `Conversion::Fast`.
+const MIXED_LISTS: u64 = 0x761F833B26B42D11;
 /// The mixed scene stepped by brute force (`reference::step`; no grid, so no conversion).
 const MIXED_REFERENCE: u64 = 0xA9D5CBBF2F4A1168;
 
@@ -452,6 +454,7 @@ fn paper_scene(
     let settings = Settings::new(culling, 4)
         .expect("valid settings")
         .with_nearest_shortcut(false)
+        .with_cells(true)
         .with_strategy(strategy);
     // The paper's storage (`PaperStorage`'s capacities).
     let tables = (16_384, 32_768);
@@ -719,7 +722,13 @@ impl Emitter for Spray {
 /// Seeds of the mixed scene's objects and particles.
 const MIXED_SEEDS: (u64, u64) = (7, 11);
 
-fn mixed_scene(name: &str, golden: u64, conversion: Conversion, adapter: AdapterCheck) {
+fn mixed_scene(
+    name: &str,
+    golden: u64,
+    conversion: Conversion,
+    adapter: AdapterCheck,
+    cells: bool,
+) {
     let mixed = Mixed::new(MIXED_SEEDS.0);
     let window =
         DirectionWindow::around(Vec3::new(0.3, -1.0, 0.2), 2.6, 1.3).expect("valid window");
@@ -727,6 +736,7 @@ fn mixed_scene(name: &str, golden: u64, conversion: Conversion, adapter: Adapter
     // that cells are refused and lists overflow the pool: the insertion order matters.
     let settings = Settings::conservative(3)
         .expect("valid settings")
+        .with_cells(cells)
         .with_strategy(Strategy::Grid);
     let tables = (1024, 2048);
     check(name, golden, adapter, |driver| {
@@ -753,6 +763,7 @@ fn mixed_precise() {
         MIXED_PRECISE,
         Conversion::Precise,
         ADAPTER_COUNTER_GAP,
+        true,
     );
 }
 
@@ -763,6 +774,20 @@ fn mixed_fast() {
         MIXED_FAST,
         Conversion::Fast,
         ADAPTER_COUNTER_GAP,
+        true,
+    );
+}
+
+/// The mixed scene without the 5-D cells (the default in conservative mode: position-cell
+/// lists in the cell table), `Conversion::Fast`.
+#[test]
+fn mixed_lists() {
+    mixed_scene(
+        "MIXED_LISTS",
+        MIXED_LISTS,
+        Conversion::Fast,
+        AdapterCheck::Full,
+        false,
     );
 }
 
@@ -774,12 +799,14 @@ fn mixed_adapter_counters() {
         MIXED_PRECISE,
         Conversion::Precise,
         AdapterCheck::Full,
+        true,
     );
     mixed_scene(
         "MIXED_FAST",
         MIXED_FAST,
         Conversion::Fast,
         AdapterCheck::Full,
+        true,
     );
 }
 

@@ -167,13 +167,14 @@ pub struct Settings {
 }
 
 impl Default for Settings {
-    /// Conservative culling, at most 4 bounces per step.
+    /// Conservative culling, at most 4 bounces per step, the 5-D cells off (see
+    /// [`Settings::with_cells`]).
     fn default() -> Self {
         Settings {
             culling: Culling::Conservative,
             max_bounces: 4,
             nearest_shortcut: true,
-            cells: true,
+            cells: false,
             max_radius: 0.0,
             strategy: Strategy::Auto,
         }
@@ -219,7 +220,9 @@ impl Settings {
             culling,
             max_bounces,
             nearest_shortcut: true,
-            cells: true,
+            // The cones are what sampled culling samples; conservative culling does better
+            // without them (see `with_cells`).
+            cells: matches!(culling, Culling::Sampled { .. }),
             max_radius: 0.0,
             strategy: Strategy::Auto,
         })
@@ -274,18 +277,25 @@ impl Settings {
         self.nearest_shortcut
     }
 
-    /// With `on` (the default), a particle the position table and the nearest-object
-    /// shortcut do not decide goes through its 5-D cell (its cone and per-particle test,
-    /// steps 4 and 5 of the module docs). With `off`, the grid is a classic uniform grid: such
-    /// a particle is tested exactly against every object within reach of its *position* cell,
-    /// whatever its direction (see "Without the 5-D cells" in the module docs). Exact either
-    /// way in conservative mode (the reference's bits); it changes cost, and what sampled
-    /// culling may miss.
+    /// With `on`, a particle the position table and the nearest-object shortcut do not
+    /// decide goes through its 5-D cell (its cone and per-particle test, steps 4 and 5 of
+    /// the module docs). With `off`, the grid is a classic uniform grid: such a particle is
+    /// tested exactly against every object within reach of its *position* cell, whatever its
+    /// direction (see "Without the 5-D cells" in the module docs). Exact either way in
+    /// conservative mode (the reference's bits); it changes cost, and what sampled culling
+    /// may miss.
+    ///
+    /// Default: off with conservative culling, on with sampled culling (the paper's method,
+    /// whose cones the sampling needs). `pentagrid ablate` measured the grid with and without
+    /// the cells on seven scenes in conservative mode, and the cells made no scene faster
+    /// (the time without them over the time with them was 0.50 to 1.03, README's "What each
+    /// layer buys"), so the conservative default leaves them off.
     ///
     /// ```
     /// use pentagrid::Settings;
-    /// assert!(Settings::default().cells());
-    /// assert!(!Settings::default().with_cells(false).cells());
+    /// assert!(!Settings::default().cells());
+    /// assert!(Settings::default().with_cells(true).cells());
+    /// assert!(Settings::sampled(16, 0.1, 4).unwrap().cells());
     /// ```
     #[must_use]
     pub fn with_cells(mut self, on: bool) -> Settings {
