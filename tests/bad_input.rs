@@ -358,21 +358,26 @@ fn obb_normalises_long_quaternions() {
 
 #[test]
 fn response_rejects_invalid_material() {
-    for (e, mu) in [
-        (-0.1, 0.0),
-        (1.1, 0.0),
-        (f32::NAN, 0.0),
-        (f32::INFINITY, 0.0),
-        (0.5, -0.1),
-        (0.5, f32::NAN),
-        (0.5, f32::INFINITY),
-        (-0.0 - 1e-30, 0.0),
+    for (e, mu, err) in [
+        (-0.1, 0.0, ShapeError::InvalidRestitution),
+        (1.1, 0.0, ShapeError::InvalidRestitution),
+        (f32::NAN, 0.0, ShapeError::InvalidRestitution),
+        (f32::INFINITY, 0.0, ShapeError::InvalidRestitution),
+        (-0.0 - 1e-30, 0.0, ShapeError::InvalidRestitution),
+        // Both bad: restitution is checked first.
+        (2.0, -1.0, ShapeError::InvalidRestitution),
+        (0.5, -0.1, ShapeError::InvalidFriction),
+        (0.5, f32::NAN, ShapeError::InvalidFriction),
+        (0.5, f32::INFINITY, ShapeError::InvalidFriction),
     ] {
         assert_eq!(
             Response::new(e, mu),
-            Err(ShapeError::InvalidMaterial),
+            Err(err),
             "restitution {e}, friction {mu}"
         );
+    }
+    for mu in [-1.0, f32::NAN, f32::NEG_INFINITY] {
+        assert_eq!(Response::slide(mu), Err(ShapeError::InvalidFriction));
     }
     for (e, mu) in [(0.0, 0.0), (1.0, 0.0), (-0.0, 0.0), (0.3, 1e30)] {
         assert!(
@@ -380,6 +385,219 @@ fn response_rejects_invalid_material() {
             "restitution {e}, friction {mu}"
         );
     }
+}
+
+/// Each builder of a response names the parameter it refuses, and the message says which
+/// call and which range.
+#[test]
+fn response_builders_name_their_parameter() {
+    let r = Response::default();
+    for d in [-0.1, 1.1, f32::NAN, f32::INFINITY] {
+        assert_eq!(
+            r.with_dampen(d),
+            Err(ShapeError::InvalidDampen),
+            "dampen {d}"
+        );
+    }
+    assert!(r.with_dampen(0.0).is_ok() && r.with_dampen(1.0).is_ok());
+    for s in [-1.0, f32::NAN, f32::INFINITY] {
+        assert_eq!(
+            r.with_lifetime_loss(s),
+            Err(ShapeError::InvalidLifetimeLoss),
+            "lifetime loss {s}"
+        );
+    }
+    assert!(r.with_lifetime_loss(0.0).is_ok());
+    for (min, max) in [
+        (-1.0, 1.0),
+        (2.0, 1.0),
+        (f32::NAN, 1.0),
+        (0.0, f32::NAN),
+        (f32::INFINITY, f32::INFINITY),
+    ] {
+        assert_eq!(
+            r.with_kill_speeds(min, max),
+            Err(ShapeError::InvalidKillSpeeds),
+            "kill speeds {min}..{max}"
+        );
+    }
+    assert!(r.with_kill_speeds(0.0, f32::INFINITY).is_ok());
+    for (e, words) in [
+        (
+            ShapeError::InvalidRestitution,
+            ["Response::new", "restitution", "[0, 1]"],
+        ),
+        (
+            ShapeError::InvalidFriction,
+            ["Response::slide", "friction", ">= 0"],
+        ),
+        (
+            ShapeError::InvalidDampen,
+            ["Response::with_dampen", "dampen", "[0, 1]"],
+        ),
+        (
+            ShapeError::InvalidLifetimeLoss,
+            ["Response::with_lifetime_loss", "seconds", ">= 0"],
+        ),
+        (
+            ShapeError::InvalidKillSpeeds,
+            ["Response::with_kill_speeds", "min", "max"],
+        ),
+    ] {
+        let text = e.to_string();
+        for w in words {
+            assert!(text.contains(w), "{e:?}: {text:?} does not say {w:?}");
+        }
+    }
+}
+
+/// The settings' errors name their parameter and call; `max_bounces = 0` is no error
+/// anywhere: `Settings`, the reference and the direct step all take it as 1.
+#[test]
+fn settings_errors_name_their_parameter_and_zero_bounces_is_one() {
+    for (e, words) in [
+        (
+            ConfigError::InvalidRays,
+            ["Settings::sampled", "rays", "1024"],
+        ),
+        (
+            ConfigError::InvalidErrorFactor,
+            ["Settings::sampled", "error_factor", "[0, 1)"],
+        ),
+        (
+            ConfigError::InvalidMaxRadius,
+            ["Settings::with_max_radius", "radius", ">= 0"],
+        ),
+        (
+            ConfigError::InvalidBounds,
+            ["Grid::new", "bounds", "min < max"],
+        ),
+        (
+            ConfigError::InvalidWindow,
+            ["DirectionWindow::around", "half-angles", "pi"],
+        ),
+    ] {
+        let text = e.to_string();
+        for w in words {
+            assert!(text.contains(w), "{e:?}: {text:?} does not say {w:?}");
+        }
+    }
+    for r in [-1.0, f32::NAN, f32::INFINITY] {
+        assert_eq!(
+            Settings::default().with_max_radius(r),
+            Err(ConfigError::InvalidMaxRadius),
+            "max radius {r}"
+        );
+    }
+    assert_eq!(Settings::conservative(0).unwrap().max_bounces(), 1);
+    assert_eq!(Settings::sampled(16, 0.1, 0).unwrap().max_bounces(), 1);
+    assert_eq!(Settings::conservative(0), Settings::conservative(1));
+    // The reference and the direct step: 0 gives the bits of 1.
+    let scene = scene();
+    let (p0, v0) = particles(7, 200);
+    let run = |bounces: u32, direct: bool| {
+        let (mut p, mut v) = (p0.clone(), v0.clone());
+        let mut parts = Particles::new(&mut p, &mut v).unwrap();
+        let s = if direct {
+            pentagrid::direct::step_with(
+                &scene,
+                &mut parts,
+                DT,
+                bounces,
+                &(),
+                &mut pentagrid::NoEvents,
+            )
+        } else {
+            reference::step(&scene, &mut parts, DT, bounces)
+        }
+        .unwrap();
+        (
+            p.iter().map(|x| bits(*x)).collect::<Vec<_>>(),
+            v.iter().map(|x| bits(*x)).collect::<Vec<_>>(),
+            s,
+        )
+    };
+    for direct in [false, true] {
+        assert_eq!(run(0, direct), run(1, direct), "direct: {direct}");
+    }
+    // And the pipeline built with 0 steps as the reference with 1.
+    let mut st = storage();
+    let mut pipe = Pipeline::new(
+        grid(),
+        &scene,
+        Settings::conservative(0).unwrap(),
+        st.as_storage(),
+    )
+    .unwrap();
+    let (mut p, mut v) = (p0.clone(), v0.clone());
+    pipe.step(&mut Particles::new(&mut p, &mut v).unwrap(), DT)
+        .unwrap();
+    let (mut rp, mut rv) = (p0.clone(), v0.clone());
+    reference::step(
+        &scene,
+        &mut Particles::new(&mut rp, &mut rv).unwrap(),
+        DT,
+        1,
+    )
+    .unwrap();
+    assert_eq!(first_difference(&p, &v, &rp, &rv), None);
+}
+
+/// A particle radius: negative or non-finite is `InvalidRadius` at the view; above the
+/// pipeline's maximum is `RadiusAboveMax` at the step; a radius above 0 with a shape that
+/// cannot grow is `RadiusUnsupported` everywhere (the pipeline when built, the reference and
+/// the direct step when stepping), with one message.
+#[test]
+fn radius_errors_name_the_condition() {
+    let (mut p, mut v) = (vec![Vec3::new(2.0, 0.0, 0.0)], vec![Vec3::X]);
+    for r in [-0.1, f32::NAN, f32::INFINITY] {
+        assert_eq!(
+            Particles::new(&mut p, &mut v).unwrap().with_radius(r).err(),
+            Some(StepError::InvalidRadius),
+            "radius {r}"
+        );
+        assert_eq!(
+            Particles::new(&mut p, &mut v)
+                .unwrap()
+                .with_radii(&[r])
+                .err(),
+            Some(StepError::InvalidRadius),
+            "radii [{r}]"
+        );
+    }
+    let scene = scene();
+    let mut st = storage();
+    let mut pipe = Pipeline::new(grid(), &scene, Settings::default(), st.as_storage()).unwrap();
+    let mut parts = Particles::new(&mut p, &mut v)
+        .unwrap()
+        .with_radius(0.1)
+        .unwrap();
+    assert_eq!(pipe.step(&mut parts, DT), Err(StepError::RadiusAboveMax));
+    let text = StepError::RadiusAboveMax.to_string();
+    assert!(text.contains("max_radius"), "{text}");
+    let cyl = [Collider::new(
+        pentagrid::shape::Cylinder::new(Vec3::ZERO, Vec3::Y, 1.0).unwrap(),
+        Response::default(),
+    )];
+    let radius = Settings::default().with_max_radius(0.1).unwrap();
+    let mut st = storage();
+    assert_eq!(
+        Pipeline::new(grid(), &cyl, radius, st.as_storage()).err(),
+        Some(ConfigError::RadiusUnsupported)
+    );
+    assert_eq!(
+        reference::step(&cyl, &mut parts, DT, BOUNCES),
+        Err(StepError::RadiusUnsupported)
+    );
+    assert_eq!(
+        pentagrid::direct::step_with(&cyl, &mut parts, DT, BOUNCES, &(), &mut pentagrid::NoEvents),
+        Err(StepError::RadiusUnsupported)
+    );
+    assert_eq!(
+        ConfigError::RadiusUnsupported.to_string(),
+        StepError::RadiusUnsupported.to_string()
+    );
+    assert_eq!(p[0], Vec3::new(2.0, 0.0, 0.0));
 }
 
 #[test]
@@ -398,11 +616,6 @@ fn settings_reject_invalid_values() {
         );
     }
     assert!(Settings::sampled(16, 0.0, 4).is_ok());
-    assert_eq!(
-        Settings::sampled(16, 0.1, 0),
-        Err(ConfigError::InvalidBounces)
-    );
-    assert_eq!(Settings::conservative(0), Err(ConfigError::InvalidBounces));
 }
 
 #[test]

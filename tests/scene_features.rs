@@ -392,7 +392,7 @@ fn radius_errors() {
         .unwrap()
         .with_radius(0.2)
         .unwrap();
-    assert_eq!(pipe.step(&mut parts, 0.1), Err(StepError::InvalidRadius));
+    assert_eq!(pipe.step(&mut parts, 0.1), Err(StepError::RadiusAboveMax));
     assert_eq!(p[0], Vec3::new(2.0, 0.0, 0.0));
     let cyl = [Collider::new(
         Cylinder::new(Vec3::ZERO, Vec3::Y, 1.0).unwrap(),
@@ -409,7 +409,7 @@ fn radius_errors() {
         .unwrap();
     assert_eq!(
         reference::step(&cyl, &mut parts, 0.1, 4),
-        Err(StepError::InvalidRadius)
+        Err(StepError::RadiusUnsupported)
     );
     assert!(Settings::default().with_max_radius(f32::NAN).is_err());
 }

@@ -201,7 +201,8 @@ impl ParticleBuffer {
     }
 
     /// The core's view of the buffer. Errors: [`StepError::LengthMismatch`] and
-    /// [`StepError::InvalidRadius`] as [`Particles`] reports them.
+    /// [`StepError::InvalidRadius`] (a negative or non-finite radius) as [`Particles`] reports
+    /// them.
     pub fn particles(&mut self) -> Result<Particles<'_>, StepError> {
         let p = Particles::new(&mut self.position, &mut self.velocity)?;
         match &self.radius {
@@ -410,7 +411,8 @@ impl TaskPoolStepper {
     /// `pool`; the hits are appended to `events`, sorted by particle and bounce.
     ///
     /// Errors (nothing is changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`],
-    /// [`StepError::InvalidRadius`].
+    /// [`StepError::InvalidRadius`], [`StepError::RadiusAboveMax`] (above the pipeline's
+    /// `max_radius`).
     #[allow(clippy::too_many_arguments)]
     pub fn step<
         S,

@@ -289,7 +289,8 @@ impl<'a> Particles<'a> {
     }
 
     /// Check the view against a pipeline built for `max_radius`: slices of equal length, every
-    /// radius at most `max_radius`.
+    /// radius at most `max_radius`
+    /// ([`StepError::RadiusAboveMax`] otherwise).
     pub(crate) fn check(&self, max_radius: f32) -> Result<(), StepError> {
         let n = self.position.len();
         if self.velocity.len() != n {
@@ -301,7 +302,7 @@ impl<'a> Particles<'a> {
         match self.radius {
             Radius::Uniform(r) => {
                 if !(r <= max_radius) {
-                    return Err(StepError::InvalidRadius);
+                    return Err(StepError::RadiusAboveMax);
                 }
             }
             Radius::PerParticle(r) => {
@@ -309,7 +310,7 @@ impl<'a> Particles<'a> {
                     return Err(StepError::LengthMismatch);
                 }
                 if !r.iter().all(|x| *x <= max_radius) {
-                    return Err(StepError::InvalidRadius);
+                    return Err(StepError::RadiusAboveMax);
                 }
             }
         }

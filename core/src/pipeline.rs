@@ -163,7 +163,8 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Conservative culling with `max_bounces` (>= 1).
+    /// Conservative culling with at most `max_bounces` hits per particle per step (0 is taken
+    /// as 1, as the reference and the direct step do).
     pub fn conservative(max_bounces: u32) -> Result<Settings, ConfigError> {
         Settings::new(Culling::Conservative, max_bounces)
     }
@@ -184,7 +185,15 @@ impl Settings {
         Settings::new(Culling::Sampled { rays, error_factor }, max_bounces)
     }
 
-    /// Settings from their parts, validated.
+    /// Settings from their parts, validated: sampled culling's `rays`
+    /// ([`ConfigError::InvalidRays`]) and `error_factor` ([`ConfigError::InvalidErrorFactor`]).
+    /// `max_bounces` is the most hits resolved per particle per step; 0 is taken as 1, as in
+    /// [`crate::reference::step`] and [`crate::direct::step_with`].
+    ///
+    /// ```
+    /// use pentagrid::{Culling, Settings};
+    /// assert_eq!(Settings::new(Culling::Conservative, 0).unwrap().max_bounces(), 1);
+    /// ```
     pub fn new(culling: Culling, max_bounces: u32) -> Result<Settings, ConfigError> {
         if let Culling::Sampled { rays, error_factor } = culling {
             if rays == 0 || rays > MAX_RAYS {
@@ -194,12 +203,9 @@ impl Settings {
                 return Err(ConfigError::InvalidErrorFactor);
             }
         }
-        if max_bounces == 0 {
-            return Err(ConfigError::InvalidBounces);
-        }
         Ok(Settings {
             culling,
-            max_bounces,
+            max_bounces: max_bounces.max(1),
             nearest_shortcut: true,
             max_radius: 0.0,
             strategy: Strategy::Auto,
@@ -218,7 +224,7 @@ impl Settings {
     /// ```
     pub fn with_max_radius(mut self, radius: f32) -> Result<Settings, ConfigError> {
         if !(radius.is_finite() && radius >= 0.0) {
-            return Err(ConfigError::InvalidRadius);
+            return Err(ConfigError::InvalidMaxRadius);
         }
         self.max_radius = radius;
         Ok(self)
@@ -255,7 +261,7 @@ impl Settings {
         self.nearest_shortcut
     }
 
-    /// Most hits resolved per particle per step.
+    /// Most hits resolved per particle per step (at least 1: 0 was taken as 1).
     #[inline]
     #[must_use]
     pub fn max_bounces(&self) -> u32 {
@@ -683,7 +689,7 @@ impl<
     /// O(position cells × kinematic objects).
     ///
     /// Errors (nothing is changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`]
-    /// if the (public) slices differ in length, [`StepError::InvalidRadius`] if a particle's
+    /// if the (public) slices differ in length, [`StepError::RadiusAboveMax`] if a particle's
     /// radius is above [`Settings::max_radius`].
     pub fn step(&mut self, particles: &mut Particles<'_>, dt: f32) -> Result<StepStats, StepError> {
         self.step_with_events(particles, dt, &mut NoEvents)

@@ -20,6 +20,11 @@ use crate::{Fate, StepError};
 /// counted in `invalid`; every other particle is counted in `out_of_bounds` — the category
 /// of "exact test against every object" — so that [`StepStats::accounted`] holds.
 ///
+/// At most `max_bounces` hits are resolved per particle; 0 is taken as 1, as
+/// [`crate::Settings`] and [`crate::direct::step_with`] take it. Errors (nothing is changed):
+/// [`StepError::InvalidDt`], [`StepError::LengthMismatch`], [`StepError::RadiusUnsupported`]
+/// if a particle has a radius above 0 and an object cannot grow by it.
+///
 /// ```
 /// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response};
 /// use glam::Vec3;
@@ -63,7 +68,7 @@ pub fn step_with<S: Scene + ?Sized, F: Forces, E: EventSink>(
 }
 
 /// [`step_with_events`] with [kinematic](crate::kinematic) objects too (numbered after the
-/// static ones). [`StepError::InvalidRadius`] if a particle has a radius above 0 and an
+/// static ones). [`StepError::RadiusUnsupported`] if a particle has a radius above 0 and an
 /// object cannot grow by it.
 pub fn step_with_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
     scene: &S,
@@ -140,8 +145,8 @@ fn step_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink
 }
 
 /// Check a particle view for the reference step: slice lengths, and
-/// [`StepError::InvalidRadius`] if a particle has a radius above 0 and an object cannot grow
-/// by it. O(objects), plus O(particles) for per-particle radii.
+/// [`StepError::RadiusUnsupported`] if a particle has a radius above 0 and an object cannot
+/// grow by it (the condition a pipeline refuses when built, [`crate::ConfigError::RadiusUnsupported`]). O(objects), plus O(particles) for per-particle radii.
 pub fn check<S: Scene + ?Sized, K: KinematicSet + ?Sized>(
     scene: &S,
     movers: &K,
@@ -152,7 +157,7 @@ pub fn check<S: Scene + ?Sized, K: KinematicSet + ?Sized>(
         && !((0..scene.len()).all(|k| scene.supports_radius(k))
             && (0..movers.len()).all(|k| movers.supports_radius(k)))
     {
-        return Err(StepError::InvalidRadius);
+        return Err(StepError::RadiusUnsupported);
     }
     Ok(())
 }

@@ -118,30 +118,31 @@ impl Default for Response {
 }
 
 impl Response {
-    /// Bounce with restitution in `[0, 1]` (0: no bounce, 1: elastic) and friction `>= 0`.
+    /// Bounce with restitution in `[0, 1]` (0: no bounce, 1: elastic) and friction `>= 0`,
+    /// or [`ShapeError::InvalidRestitution`] / [`ShapeError::InvalidFriction`] (NaN and
+    /// infinities included).
     ///
     /// ```
-    /// use pentagrid::Response;
+    /// use pentagrid::{Response, ShapeError};
     /// assert!(Response::new(0.8, 0.1).is_ok());
-    /// assert!(Response::new(1.5, 0.0).is_err());
+    /// assert_eq!(Response::new(1.5, 0.0), Err(ShapeError::InvalidRestitution));
+    /// assert_eq!(Response::new(0.8, -0.1), Err(ShapeError::InvalidFriction));
     /// ```
     pub fn new(restitution: f32, friction: f32) -> Result<Response, ShapeError> {
-        let ok = restitution.is_finite()
-            && friction.is_finite()
-            && (0.0..=1.0).contains(&restitution)
-            && friction >= 0.0;
-        if ok {
-            Ok(Response {
-                restitution,
-                friction,
-                ..Response::default()
-            })
-        } else {
-            Err(ShapeError::InvalidMaterial)
+        if !(restitution.is_finite() && (0.0..=1.0).contains(&restitution)) {
+            return Err(ShapeError::InvalidRestitution);
         }
+        if !(friction.is_finite() && friction >= 0.0) {
+            return Err(ShapeError::InvalidFriction);
+        }
+        Ok(Response {
+            restitution,
+            friction,
+            ..Response::default()
+        })
     }
 
-    /// Slide along the surface with friction `>= 0`.
+    /// Slide along the surface with friction `>= 0`, or [`ShapeError::InvalidFriction`].
     pub fn slide(friction: f32) -> Result<Response, ShapeError> {
         let mut r = Response::new(0.0, friction)?;
         r.contact = Contact::Slide;
@@ -180,29 +181,30 @@ impl Response {
     }
 
     /// The response with its speed reduced by `dampen` (in `[0, 1]`) after each bounce or
-    /// slide.
+    /// slide, or [`ShapeError::InvalidDampen`].
     pub fn with_dampen(mut self, dampen: f32) -> Result<Response, ShapeError> {
         if !(dampen.is_finite() && (0.0..=1.0).contains(&dampen)) {
-            return Err(ShapeError::InvalidMaterial);
+            return Err(ShapeError::InvalidDampen);
         }
         self.dampen = dampen;
         Ok(self)
     }
 
-    /// The response removing `seconds` (finite, `>= 0`) of lifetime at each contact.
+    /// The response removing `seconds` (finite, `>= 0`) of lifetime at each contact, or
+    /// [`ShapeError::InvalidLifetimeLoss`].
     pub fn with_lifetime_loss(mut self, seconds: f32) -> Result<Response, ShapeError> {
         if !(seconds.is_finite() && seconds >= 0.0) {
-            return Err(ShapeError::InvalidMaterial);
+            return Err(ShapeError::InvalidLifetimeLoss);
         }
         self.lifetime_loss = seconds;
         Ok(self)
     }
 
     /// The response killing particles that hit slower than `min` or faster than `max`
-    /// (relative speed, units per second; `0 <= min <= max`, `max` may be infinite).
+    /// (relative speed, units per second; `0 <= min <= max`, `max` may be infinite), or [`ShapeError::InvalidKillSpeeds`].
     pub fn with_kill_speeds(mut self, min: f32, max: f32) -> Result<Response, ShapeError> {
         if !(min.is_finite() && min >= 0.0 && max >= min) {
-            return Err(ShapeError::InvalidMaterial);
+            return Err(ShapeError::InvalidKillSpeeds);
         }
         self.min_kill_speed = min;
         self.max_kill_speed = max;

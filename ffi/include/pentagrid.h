@@ -86,7 +86,7 @@ typedef struct PgPipelineConfig {
     uint32_t rays;
     // Sampled culling: fraction each sampled distance is lowered by, in `[0, 1)`.
     float error_factor;
-    // Most hits resolved per particle per step (`>= 1`).
+    // Most hits resolved per particle per step (0 is taken as 1, as in the core).
     uint32_t max_bounces;
     // Non-zero: a particle that can reach only its cell's nearest object is tested against
     // it directly (exact either way; the core's default). Zero: as in the paper.
@@ -300,10 +300,6 @@ typedef struct PgQuat {
 // A box has `min >= max` on some axis.
 #define PG_ERR_SHAPE_INVERTED_BOX 23
 
-// A material is invalid: restitution outside `[0, 1]`, negative friction, dampen outside
-// `[0, 1]`, negative lifetime loss, or kill speeds not `0 <= min <= max` (NaN included).
-#define PG_ERR_INVALID_MATERIAL 24
-
 // A shape's data does not match its stated dimensions.
 #define PG_ERR_SHAPE_SIZE_MISMATCH 25
 
@@ -312,6 +308,23 @@ typedef struct PgQuat {
 
 // A shape's storage is too small.
 #define PG_ERR_SHAPE_STORAGE_TOO_SMALL 27
+
+// A material's `restitution` is NaN, infinite or outside `[0, 1]`. (Code 24, one code for
+// every material field, is no longer returned.)
+#define PG_ERR_INVALID_RESTITUTION 28
+
+// A material's `friction` is NaN, infinite or negative.
+#define PG_ERR_INVALID_FRICTION 29
+
+// A material's `dampen` is NaN, infinite or outside `[0, 1]`.
+#define PG_ERR_INVALID_DAMPEN 30
+
+// A material's `lifetime_loss` is NaN, infinite or negative.
+#define PG_ERR_INVALID_LIFETIME_LOSS 31
+
+// A material's kill speeds are not `0 <= min_kill_speed <= max_kill_speed` with
+// `min_kill_speed` finite (NaN included).
+#define PG_ERR_INVALID_KILL_SPEEDS 32
 
 // The grid bounds are not finite, or not `min < max` on every axis.
 #define PG_ERR_INVALID_BOUNDS 40
@@ -325,9 +338,6 @@ typedef struct PgQuat {
 
 // Sampled culling's error factor is not finite or not in `[0, 1)`.
 #define PG_ERR_INVALID_ERROR_FACTOR 43
-
-// `max_bounces` is 0.
-#define PG_ERR_INVALID_BOUNCES 44
 
 // The position table is too small for the grid.
 #define PG_ERR_STORAGE_TOO_SMALL 45
@@ -347,8 +357,11 @@ typedef struct PgQuat {
 // The particle arrays differ in length.
 #define PG_ERR_LENGTH_MISMATCH 61
 
-// The particles' radius is negative, not finite, or above the pipeline's `max_radius`.
+// The particles' radius is negative or not finite.
 #define PG_ERR_INVALID_RADIUS 62
+
+// The particles' radius is above the pipeline's `max_radius`.
+#define PG_ERR_RADIUS_ABOVE_MAX 63
 
 // `libm`'s `atan2f`, `sinf` and `cosf`.
 #define PG_CONVERSION_PRECISE 0

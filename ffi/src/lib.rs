@@ -169,15 +169,24 @@ pub const PG_ERR_SHAPE_ZERO_NORMAL: PgStatus = 21;
 pub const PG_ERR_SHAPE_NON_POSITIVE_SIZE: PgStatus = 22;
 /// A box has `min >= max` on some axis.
 pub const PG_ERR_SHAPE_INVERTED_BOX: PgStatus = 23;
-/// A material is invalid: restitution outside `[0, 1]`, negative friction, dampen outside
-/// `[0, 1]`, negative lifetime loss, or kill speeds not `0 <= min <= max` (NaN included).
-pub const PG_ERR_INVALID_MATERIAL: PgStatus = 24;
 /// A shape's data does not match its stated dimensions.
 pub const PG_ERR_SHAPE_SIZE_MISMATCH: PgStatus = 25;
 /// A shape refers to an element beyond its data.
 pub const PG_ERR_SHAPE_INDEX_OUT_OF_RANGE: PgStatus = 26;
 /// A shape's storage is too small.
 pub const PG_ERR_SHAPE_STORAGE_TOO_SMALL: PgStatus = 27;
+/// A material's `restitution` is NaN, infinite or outside `[0, 1]`. (Code 24, one code for
+/// every material field, is no longer returned.)
+pub const PG_ERR_INVALID_RESTITUTION: PgStatus = 28;
+/// A material's `friction` is NaN, infinite or negative.
+pub const PG_ERR_INVALID_FRICTION: PgStatus = 29;
+/// A material's `dampen` is NaN, infinite or outside `[0, 1]`.
+pub const PG_ERR_INVALID_DAMPEN: PgStatus = 30;
+/// A material's `lifetime_loss` is NaN, infinite or negative.
+pub const PG_ERR_INVALID_LIFETIME_LOSS: PgStatus = 31;
+/// A material's kill speeds are not `0 <= min_kill_speed <= max_kill_speed` with
+/// `min_kill_speed` finite (NaN included).
+pub const PG_ERR_INVALID_KILL_SPEEDS: PgStatus = 32;
 
 /// The grid bounds are not finite, or not `min < max` on every axis.
 pub const PG_ERR_INVALID_BOUNDS: PgStatus = 40;
@@ -188,8 +197,6 @@ pub const PG_ERR_INVALID_WINDOW: PgStatus = 41;
 pub const PG_ERR_INVALID_RAYS: PgStatus = 42;
 /// Sampled culling's error factor is not finite or not in `[0, 1)`.
 pub const PG_ERR_INVALID_ERROR_FACTOR: PgStatus = 43;
-/// `max_bounces` is 0.
-pub const PG_ERR_INVALID_BOUNCES: PgStatus = 44;
 /// The position table is too small for the grid.
 pub const PG_ERR_STORAGE_TOO_SMALL: PgStatus = 45;
 /// The largest particle radius is negative or not finite.
@@ -203,8 +210,10 @@ pub const PG_ERR_KINEMATIC_STORAGE_TOO_SMALL: PgStatus = 48;
 pub const PG_ERR_INVALID_DT: PgStatus = 60;
 /// The particle arrays differ in length.
 pub const PG_ERR_LENGTH_MISMATCH: PgStatus = 61;
-/// The particles' radius is negative, not finite, or above the pipeline's `max_radius`.
+/// The particles' radius is negative or not finite.
 pub const PG_ERR_INVALID_RADIUS: PgStatus = 62;
+/// The particles' radius is above the pipeline's `max_radius`.
+pub const PG_ERR_RADIUS_ABOVE_MAX: PgStatus = 63;
 
 /// Most entries a configured table may have (cell slots, pool entries): 2^26.
 pub const PG_MAX_TABLE_ENTRIES: u32 = 1 << 26;
@@ -293,22 +302,26 @@ pub fn message(code: PgStatus) -> &'static CStr {
         PG_ERR_SHAPE_ZERO_NORMAL => c"a normal or axis has zero length",
         PG_ERR_SHAPE_NON_POSITIVE_SIZE => c"a radius or extent is not strictly positive",
         PG_ERR_SHAPE_INVERTED_BOX => c"a box has min >= max on some axis",
-        PG_ERR_INVALID_MATERIAL => c"invalid material: restitution and dampen must lie in [0, 1], friction and lifetime loss must be >= 0, kill speeds 0 <= min <= max",
         PG_ERR_SHAPE_SIZE_MISMATCH => c"a shape's data does not match its stated dimensions",
         PG_ERR_SHAPE_INDEX_OUT_OF_RANGE => c"a shape refers to an element beyond its data",
         PG_ERR_SHAPE_STORAGE_TOO_SMALL => c"a shape's storage is too small",
+        PG_ERR_INVALID_RESTITUTION => c"material: restitution must be finite and in [0, 1]",
+        PG_ERR_INVALID_FRICTION => c"material: friction must be finite and >= 0",
+        PG_ERR_INVALID_DAMPEN => c"material: dampen must be finite and in [0, 1]",
+        PG_ERR_INVALID_LIFETIME_LOSS => c"material: lifetime_loss must be finite and >= 0",
+        PG_ERR_INVALID_KILL_SPEEDS => c"material: kill speeds must satisfy 0 <= min_kill_speed <= max_kill_speed, min_kill_speed finite",
         PG_ERR_INVALID_BOUNDS => c"grid bounds must be finite with min < max on every axis",
         PG_ERR_INVALID_WINDOW => c"direction window must have a finite non-zero base and half-angles in (0, pi] x (0, pi/2]",
         PG_ERR_INVALID_RAYS => c"rays per cone must be between 1 and 1024",
         PG_ERR_INVALID_ERROR_FACTOR => c"error factor must be finite and in [0, 1)",
-        PG_ERR_INVALID_BOUNCES => c"max_bounces must be at least 1",
         PG_ERR_STORAGE_TOO_SMALL => c"the position table is shorter than the grid's number of position cells",
         PG_ERR_INVALID_MAX_RADIUS => c"the largest particle radius must be finite and >= 0",
-        PG_ERR_RADIUS_UNSUPPORTED => c"a particle radius needs shapes that support it",
+        PG_ERR_RADIUS_UNSUPPORTED => c"a particle radius above 0 needs every shape of the scene to support it",
         PG_ERR_KINEMATIC_STORAGE_TOO_SMALL => c"the kinematic table is shorter than the grid's number of position cells",
         PG_ERR_INVALID_DT => c"dt must be finite and strictly positive",
         PG_ERR_LENGTH_MISMATCH => c"the particle arrays differ in length",
-        PG_ERR_INVALID_RADIUS => c"the particle radius is negative, not finite, or above the pipeline's max_radius",
+        PG_ERR_INVALID_RADIUS => c"the particle radius must be finite and >= 0",
+        PG_ERR_RADIUS_ABOVE_MAX => c"the particle radius is above the pipeline's max_radius",
         _ => c"unknown status code",
     }
 }
@@ -320,7 +333,11 @@ fn shape_status(e: ShapeError) -> PgStatus {
         ShapeError::ZeroNormal => PG_ERR_SHAPE_ZERO_NORMAL,
         ShapeError::NonPositiveSize => PG_ERR_SHAPE_NON_POSITIVE_SIZE,
         ShapeError::InvertedBox => PG_ERR_SHAPE_INVERTED_BOX,
-        ShapeError::InvalidMaterial => PG_ERR_INVALID_MATERIAL,
+        ShapeError::InvalidRestitution => PG_ERR_INVALID_RESTITUTION,
+        ShapeError::InvalidFriction => PG_ERR_INVALID_FRICTION,
+        ShapeError::InvalidDampen => PG_ERR_INVALID_DAMPEN,
+        ShapeError::InvalidLifetimeLoss => PG_ERR_INVALID_LIFETIME_LOSS,
+        ShapeError::InvalidKillSpeeds => PG_ERR_INVALID_KILL_SPEEDS,
         ShapeError::SizeMismatch => PG_ERR_SHAPE_SIZE_MISMATCH,
         ShapeError::IndexOutOfRange => PG_ERR_SHAPE_INDEX_OUT_OF_RANGE,
         ShapeError::StorageTooSmall => PG_ERR_SHAPE_STORAGE_TOO_SMALL,
@@ -334,10 +351,9 @@ fn config_status(e: ConfigError) -> PgStatus {
         ConfigError::InvalidWindow => PG_ERR_INVALID_WINDOW,
         ConfigError::InvalidRays => PG_ERR_INVALID_RAYS,
         ConfigError::InvalidErrorFactor => PG_ERR_INVALID_ERROR_FACTOR,
-        ConfigError::InvalidBounces => PG_ERR_INVALID_BOUNCES,
         ConfigError::TooManyObjects => PG_ERR_TOO_MANY_OBJECTS,
         ConfigError::StorageTooSmall => PG_ERR_STORAGE_TOO_SMALL,
-        ConfigError::InvalidRadius => PG_ERR_INVALID_MAX_RADIUS,
+        ConfigError::InvalidMaxRadius => PG_ERR_INVALID_MAX_RADIUS,
         ConfigError::RadiusUnsupported => PG_ERR_RADIUS_UNSUPPORTED,
         ConfigError::KinematicStorageTooSmall => PG_ERR_KINEMATIC_STORAGE_TOO_SMALL,
     }
@@ -349,6 +365,8 @@ fn step_status(e: StepError) -> PgStatus {
         StepError::InvalidDt => PG_ERR_INVALID_DT,
         StepError::LengthMismatch => PG_ERR_LENGTH_MISMATCH,
         StepError::InvalidRadius => PG_ERR_INVALID_RADIUS,
+        StepError::RadiusAboveMax => PG_ERR_RADIUS_ABOVE_MAX,
+        StepError::RadiusUnsupported => PG_ERR_RADIUS_UNSUPPORTED,
     }
 }
 

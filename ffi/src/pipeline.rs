@@ -139,7 +139,7 @@ pub struct PgPipelineConfig {
     pub rays: u32,
     /// Sampled culling: fraction each sampled distance is lowered by, in `[0, 1)`.
     pub error_factor: f32,
-    /// Most hits resolved per particle per step (`>= 1`).
+    /// Most hits resolved per particle per step (0 is taken as 1, as in the core).
     pub max_bounces: u32,
     /// Non-zero: a particle that can reach only its cell's nearest object is tested against
     /// it directly (exact either way; the core's default). Zero: as in the paper.

@@ -216,7 +216,11 @@ fn version_and_messages() {
         PG_ERR_SHAPE_ZERO_NORMAL,
         PG_ERR_SHAPE_NON_POSITIVE_SIZE,
         PG_ERR_SHAPE_INVERTED_BOX,
-        PG_ERR_INVALID_MATERIAL,
+        PG_ERR_INVALID_RESTITUTION,
+        PG_ERR_INVALID_FRICTION,
+        PG_ERR_INVALID_DAMPEN,
+        PG_ERR_INVALID_LIFETIME_LOSS,
+        PG_ERR_INVALID_KILL_SPEEDS,
         PG_ERR_SHAPE_SIZE_MISMATCH,
         PG_ERR_SHAPE_INDEX_OUT_OF_RANGE,
         PG_ERR_SHAPE_STORAGE_TOO_SMALL,
@@ -224,7 +228,6 @@ fn version_and_messages() {
         PG_ERR_INVALID_WINDOW,
         PG_ERR_INVALID_RAYS,
         PG_ERR_INVALID_ERROR_FACTOR,
-        PG_ERR_INVALID_BOUNCES,
         PG_ERR_STORAGE_TOO_SMALL,
         PG_ERR_INVALID_MAX_RADIUS,
         PG_ERR_RADIUS_UNSUPPORTED,
@@ -232,6 +235,7 @@ fn version_and_messages() {
         PG_ERR_INVALID_DT,
         PG_ERR_LENGTH_MISMATCH,
         PG_ERR_INVALID_RADIUS,
+        PG_ERR_RADIUS_ABOVE_MAX,
     ];
     let mut texts = std::collections::HashSet::new();
     for c in codes {
@@ -507,7 +511,7 @@ fn nan_and_invalid_configurations_are_errors() {
     type Change = fn(&mut PgPipelineConfig);
     let scene = mixed_scene();
     let nan = f32::NAN;
-    let cases: [(Change, i32); 13] = [
+    let cases: [(Change, i32); 12] = [
         (|c| c.bounds_min.x = f32::NAN, PG_ERR_INVALID_BOUNDS),
         (|c| c.bounds_max.y = f32::INFINITY, PG_ERR_INVALID_BOUNDS),
         (|c| c.bounds_max = c.bounds_min, PG_ERR_INVALID_BOUNDS),
@@ -529,7 +533,6 @@ fn nan_and_invalid_configurations_are_errors() {
             },
             PG_ERR_INVALID_RAYS,
         ),
-        (|c| c.max_bounces = 0, PG_ERR_INVALID_BOUNCES),
         (|c| c.max_radius = f32::NAN, PG_ERR_INVALID_MAX_RADIUS),
         (|c| c.conversion = 7, PG_ERR_INVALID_ENUM),
         (|c| c.culling = 2, PG_ERR_INVALID_ENUM),
@@ -605,14 +608,32 @@ fn nan_and_invalid_configurations_are_errors() {
         m.restitution = nan;
         assert_eq!(
             pg_scene_add_sphere(scene, o, 1.0, &m, &mut object),
-            PG_ERR_INVALID_MATERIAL
+            PG_ERR_INVALID_RESTITUTION
+        );
+        m = pg_material_default();
+        m.friction = -1.0;
+        assert_eq!(
+            pg_scene_add_sphere(scene, o, 1.0, &m, &mut object),
+            PG_ERR_INVALID_FRICTION
+        );
+        m = pg_material_default();
+        m.dampen = 2.0;
+        assert_eq!(
+            pg_scene_add_sphere(scene, o, 1.0, &m, &mut object),
+            PG_ERR_INVALID_DAMPEN
+        );
+        m = pg_material_default();
+        m.lifetime_loss = -1.0;
+        assert_eq!(
+            pg_scene_add_sphere(scene, o, 1.0, &m, &mut object),
+            PG_ERR_INVALID_LIFETIME_LOSS
         );
         m = pg_material_default();
         m.min_kill_speed = 2.0;
         m.max_kill_speed = 1.0;
         assert_eq!(
             pg_scene_add_sphere(scene, o, 1.0, &m, &mut object),
-            PG_ERR_INVALID_MATERIAL
+            PG_ERR_INVALID_KILL_SPEEDS
         );
         m = pg_material_default();
         m.contact = 4;
@@ -646,7 +667,7 @@ fn nan_and_invalid_configurations_are_errors() {
         bad_radius.radius = 0.5; // above the pipeline's max_radius of 0
         assert_eq!(
             pg_pipeline_step(p, &bad_radius, 0.1, null_mut()),
-            PG_ERR_INVALID_RADIUS
+            PG_ERR_RADIUS_ABOVE_MAX
         );
         pg_pipeline_free(p);
         pg_scene_free(scene);

@@ -482,7 +482,7 @@ fn ms(t: Instant) -> f64 {
 /// [`DEFAULT_CHUNK`] particles: the same bits and counters as the single-threaded call.
 ///
 /// Errors (nothing is changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`],
-/// [`StepError::InvalidRadius`].
+/// [`StepError::RadiusUnsupported`] (a radius above 0 with a shape that cannot grow by it).
 pub fn reference_step<S: Scene + Sync + ?Sized>(
     scene: &S,
     particles: &mut Particles<'_>,
