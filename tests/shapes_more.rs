@@ -45,124 +45,21 @@ use pentagrid::shape::{
     RayHit, RaySpans, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
 };
 use pentagrid::Aabb;
-use pentagrid_scenarios::scenario::Rng;
+use pentagrid_tests::differential::{
+    ball64, band, compare, d3, excused, gv, pick_kind, pv, seg_closest64, slab64, BallSdf, Band,
+    BoxSdf, Exact, Kind, Verdict, INSIDE,
+};
+use pentagrid_tests::{axis_direction, log_uniform, point_in, random_rotation, unit_vector, Rng};
 use std::time::Instant;
 
-/// Relative toi tolerance (of the hit distance).
-const TOI_REL: f64 = 1e-4;
-/// Absolute toi tolerance, as a fraction of the ray's coordinate scale.
-const TOI_ABS: f64 = 1e-5;
-/// Per-component normal tolerance.
-const NORMAL_TOL: f64 = 1e-3;
-/// Relative size of the perturbations that define the near-grazing band.
-const PERTURB: f64 = 1e-5;
 /// Largest fraction of excused disagreements with the f64 model (a quarter of the rays are
 /// deliberately grazing or aimed exactly at edges and vertices).
 const MAX_EXCUSED_F64: f64 = 2e-2;
 /// Largest fraction of excused disagreements with parry (but see `Case::parry_excused`).
 const MAX_EXCUSED_PARRY: f64 = 3e-2;
 
-fn pv(v: Vec3) -> PVec {
-    PVec::from_array(v.to_array())
-}
-
-fn gv(v: PVec) -> Vec3 {
-    Vec3::from_array(v.to_array())
-}
-
-fn d3(v: Vec3) -> DVec3 {
-    v.as_dvec3()
-}
-
 // ---------------------------------------------------------------------------------------
-// Seeded random geometry
-
-/// Uniform in `[lo, hi)` on a logarithmic scale (`0 < lo < hi`).
-fn log_uniform(rng: &mut Rng, lo: f32, hi: f32) -> f32 {
-    let (a, b) = (lo.ln(), hi.ln());
-    (a + (b - a) * rng.unit()).exp().clamp(lo, hi)
-}
-
-/// A uniformly distributed unit vector.
-fn unit_vector(rng: &mut Rng) -> Vec3 {
-    let z = rng.range(-1.0, 1.0);
-    let phi = rng.range(0.0, core::f32::consts::TAU);
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    Vec3::new(r * phi.cos(), r * phi.sin(), z).normalize()
-}
-
-/// A uniformly distributed rotation (Shoemake's method).
-fn random_rotation(rng: &mut Rng) -> Quat {
-    let (u1, u2, u3) = (rng.unit(), rng.unit(), rng.unit());
-    let tau = core::f32::consts::TAU;
-    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    Quat::from_xyzw(
-        a * (tau * u2).sin(),
-        a * (tau * u2).cos(),
-        b * (tau * u3).sin(),
-        b * (tau * u3).cos(),
-    )
-    .normalize()
-}
-
-/// One of the six axis directions.
-fn axis_direction(rng: &mut Rng) -> Vec3 {
-    [
-        Vec3::X,
-        Vec3::NEG_X,
-        Vec3::Y,
-        Vec3::NEG_Y,
-        Vec3::Z,
-        Vec3::NEG_Z,
-    ][(rng.next_u64() % 6) as usize]
-}
-
-// ---------------------------------------------------------------------------------------
-// The harness
-
-/// The f64 answer for one ray.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Exact {
-    toi: f64,
-    /// Outward normal (zero for an inside origin).
-    normal: DVec3,
-    /// Which face was entered; `INSIDE` for an inside origin.
-    face: u64,
-    /// The ray passes within `1e-5` (relative) of an edge of the entered triangle.
-    edge: bool,
-}
-
-const INSIDE: u64 = u64::MAX;
-
-impl Exact {
-    fn inside() -> Exact {
-        Exact {
-            toi: 0.0,
-            normal: DVec3::ZERO,
-            face: INSIDE,
-            edge: false,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    Aimed,
-    Grazing,
-    Inside,
-    Axis,
-    Random,
-}
-
-fn pick_kind(rng: &mut Rng) -> Kind {
-    match rng.next_u64() % 100 {
-        0..=34 => Kind::Aimed,
-        35..=59 => Kind::Grazing,
-        60..=74 => Kind::Inside,
-        75..=87 => Kind::Axis,
-        _ => Kind::Random,
-    }
-}
+// The run loop (the shared harness is `pentagrid_tests::differential`)
 
 /// A shape under test.
 trait Case {
@@ -194,128 +91,6 @@ trait Case {
     fn parry_excused(&self) -> f64 {
         MAX_EXCUSED_PARRY
     }
-}
-
-#[derive(Debug, Clone, Copy, Default)]
-struct Band {
-    flips: bool,
-    face: bool,
-    toi_spread: f64,
-    normal_spread: f64,
-}
-
-fn class(h: &Option<Exact>) -> u8 {
-    match h {
-        None => 0,
-        Some(h) if h.face == INSIDE => 1,
-        Some(_) => 2,
-    }
-}
-
-fn band<C: Case + ?Sized>(
-    c: &C,
-    base: &Option<Exact>,
-    o: DVec3,
-    d: DVec3,
-    max: f64,
-    scale: f64,
-) -> Band {
-    let mut b = Band::default();
-    let dl = d.length();
-    let mut probe = |h: Option<Exact>| {
-        if class(&h) != class(base) {
-            b.flips = true;
-        }
-        if let (Some(x), Some(y)) = (h, *base) {
-            b.toi_spread = b.toi_spread.max((x.toi - y.toi).abs() * dl);
-            if x.face != INSIDE && y.face != INSIDE {
-                b.face |= x.face != y.face;
-                b.normal_spread = b
-                    .normal_spread
-                    .max((x.normal - y.normal).abs().max_element());
-            }
-        }
-    };
-    for k in 0..3 {
-        for sgn in [-1.0, 1.0] {
-            let mut e = DVec3::ZERO;
-            e[k] = sgn;
-            probe(c.exact(o + e * (PERTURB * scale), d, max));
-            probe(c.exact(o, d + e * (PERTURB * dl), max));
-        }
-    }
-    if max.is_finite() {
-        probe(c.exact(o, d, max * (1.0 - PERTURB)));
-        probe(c.exact(o, d, max * (1.0 + PERTURB)));
-    }
-    b
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Verdict {
-    Agree,
-    /// Differs beyond the tolerance: look at the band.
-    Differs(&'static str),
-}
-
-fn compare(
-    a: Option<(f64, DVec3)>,
-    b: Option<(f64, DVec3)>,
-    dl: f64,
-    scale: f64,
-    slack: f64,
-) -> Verdict {
-    compare_with(a, b, dl, scale, slack, slack)
-}
-
-fn compare_with(
-    a: Option<(f64, DVec3)>,
-    b: Option<(f64, DVec3)>,
-    dl: f64,
-    scale: f64,
-    slack: f64,
-    normal_slack: f64,
-) -> Verdict {
-    match (a, b) {
-        (None, None) => Verdict::Agree,
-        (Some(_), None) | (None, Some(_)) => Verdict::Differs("hit/miss"),
-        (Some((ta, na)), Some((tb, nb))) => {
-            if (ta == 0.0) != (tb == 0.0) && (ta.max(tb) * dl > TOI_ABS * scale) {
-                return Verdict::Differs("inside/outside");
-            }
-            let tol = TOI_REL * ta.max(tb) * dl + TOI_ABS * scale + slack;
-            if (ta - tb).abs() * dl > tol {
-                return Verdict::Differs("time of impact");
-            }
-            if ta > 0.0 && tb > 0.0 && (na - nb).abs().max_element() > NORMAL_TOL + normal_slack {
-                return Verdict::Differs("normal");
-            }
-            Verdict::Agree
-        }
-    }
-}
-
-/// Whether the band explains a difference between `a` and `b`.
-fn excused(
-    a: Option<(f64, DVec3)>,
-    b: Option<(f64, DVec3)>,
-    dl: f64,
-    scale: f64,
-    band: &Band,
-) -> bool {
-    if band.flips {
-        return true;
-    }
-    let spread = band.toi_spread.max(band.normal_spread);
-    if compare(a, b, dl, scale, 2.0 * spread) == Verdict::Agree {
-        return true;
-    }
-    // A changed face leaves the normal ambiguous; the toi must still agree.
-    band.face
-        && matches!(
-            compare(a, b, dl, scale, 2.0 * spread),
-            Verdict::Differs("normal")
-        )
 }
 
 #[derive(Debug, Default)]
@@ -377,9 +152,17 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
                  parry={pp:?} f64={exact:?}"
             )
         };
-        if let Verdict::Differs(what) = compare(a, e, dl, scale, 0.0) {
-            let bb = *b.get_or_insert_with(|| band(c, &exact, o64, d64, max64, scale));
-            if excused(a, e, dl, scale, &bb) {
+        if let Verdict::Differs(what) = compare(a, e, dl, scale, 0.0, 0.0) {
+            let bb = *b.get_or_insert_with(|| {
+                band(
+                    |o, d, m, _| c.exact(o, d, m),
+                    &exact,
+                    (o64, d64, max64),
+                    None,
+                    scale,
+                )
+            });
+            if excused(a, e, dl, scale, &bb, (0.0, 0.0)) {
                 t.excused_f64 += 1;
             } else {
                 t.failures
@@ -390,13 +173,21 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
             t.parry_compared += 1;
             let p = p.map(|(t, n)| (t as f64, d3(n)));
             let (st, sn) = c.parry_slack();
-            if let Verdict::Differs(what) = compare_with(a, p, dl, scale, st * scale, sn) {
-                let bb = *b.get_or_insert_with(|| band(c, &exact, o64, d64, max64, scale));
-                let pentagrid_exact = compare(a, e, dl, scale, 0.0) == Verdict::Agree;
-                let pentagrid_ok = pentagrid_exact || excused(a, e, dl, scale, &bb);
-                if excused(a, p, dl, scale, &bb) {
+            if let Verdict::Differs(what) = compare(a, p, dl, scale, st * scale, sn) {
+                let bb = *b.get_or_insert_with(|| {
+                    band(
+                        |o, d, m, _| c.exact(o, d, m),
+                        &exact,
+                        (o64, d64, max64),
+                        None,
+                        scale,
+                    )
+                });
+                let pentagrid_exact = compare(a, e, dl, scale, 0.0, 0.0) == Verdict::Agree;
+                let pentagrid_ok = pentagrid_exact || excused(a, e, dl, scale, &bb, (0.0, 0.0));
+                if excused(a, p, dl, scale, &bb, (0.0, 0.0)) {
                     t.excused_parry += 1;
-                } else if (exact.is_some_and(|x| x.edge) || bb.face) && pentagrid_ok {
+                } else if (exact.is_some_and(|x| x.edge) || bb.piece) && pentagrid_ok {
                     // Through (or within rounding of) an edge, where parry is not watertight.
                     t.excused_edge += 1;
                 } else if !pentagrid_exact && pentagrid_ok {
@@ -475,14 +266,6 @@ fn graze(rng: &mut Rng) -> f32 {
     s * log_uniform(rng, 1e-6, 1e-1)
 }
 
-fn random_point(rng: &mut Rng, b: &Aabb) -> Vec3 {
-    Vec3::new(
-        rng.range(b.min.x, b.max.x),
-        rng.range(b.min.y, b.max.y),
-        rng.range(b.min.z, b.max.z),
-    )
-}
-
 /// A ray from outside towards `target`, with a unit direction.
 fn toward(rng: &mut Rng, target: Vec3, reach: f32) -> (Vec3, Vec3, f32) {
     let u = unit_vector(rng);
@@ -505,7 +288,7 @@ fn generic_ray(
             let target = p - n * (size * 0.05 * rng.range(-0.2, 1.0));
             toward(rng, target, size)
         }
-        Kind::Grazing => {
+        Kind::Grazing | Kind::Extreme => {
             // Tangent to the surface at a sampled point, moved in or out by a tiny amount.
             let (p, n) = surface(rng);
             let u = (unit_vector(rng) - n * unit_vector(rng).dot(n))
@@ -517,7 +300,7 @@ fn generic_ray(
         }
         Kind::Inside => {
             for _ in 0..200 {
-                let p = random_point(rng, bbox);
+                let p = point_in(rng, bbox);
                 if inside(p) {
                     return (p, unit_vector(rng), size);
                 }
@@ -526,12 +309,12 @@ fn generic_ray(
         }
         Kind::Axis => {
             let u = axis_direction(rng);
-            let target = random_point(rng, &bbox.padded(size * 0.1));
+            let target = point_in(rng, &bbox.padded(size * 0.1));
             let dist = size * log_uniform(rng, 0.05, 3.0);
             (target - u * dist, u, dist)
         }
         Kind::Random => {
-            let o = random_point(rng, &bbox.padded(size));
+            let o = point_in(rng, &bbox.padded(size));
             (o, unit_vector(rng), size)
         }
     }
@@ -566,29 +349,6 @@ impl CapsuleCase {
     }
 }
 
-/// Closest point of segment `a b` to `p`, f64.
-fn seg_closest(a: DVec3, b: DVec3, p: DVec3) -> DVec3 {
-    let ab = b - a;
-    let l2 = ab.length_squared();
-    let s = if l2 > 0.0 {
-        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    a + ab * s
-}
-
-/// Roots of `|w + t d|² = r²`, f64.
-fn ball64(w: DVec3, d: DVec3, r: f64) -> Option<(f64, f64)> {
-    let (a, b, c) = (d.length_squared(), w.dot(d), w.length_squared() - r * r);
-    let disc = b * b - a * c;
-    if disc < 0.0 {
-        return None;
-    }
-    let s = disc.sqrt();
-    Some(((-b - s) / a, (-b + s) / a))
-}
-
 /// The interval of a line in an infinite cylinder of radius `r` around axis `a + s e`.
 fn side64(a: DVec3, e: DVec3, r: f64, o: DVec3, d: DVec3) -> Option<(f64, f64)> {
     let w = o - a;
@@ -610,18 +370,6 @@ fn side64(a: DVec3, e: DVec3, r: f64, o: DVec3, d: DVec3) -> Option<(f64, f64)> 
     Some(((-qb - s) / qa, (-qb + s) / qa))
 }
 
-fn slab64(oa: f64, da: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
-    if da == 0.0 {
-        return if oa >= lo && oa <= hi {
-            Some((f64::NEG_INFINITY, f64::INFINITY))
-        } else {
-            None
-        };
-    }
-    let (t0, t1) = ((lo - oa) / da, (hi - oa) / da);
-    Some((t0.min(t1), t0.max(t1)))
-}
-
 impl Case for CapsuleCase {
     fn name(&self) -> String {
         "Capsule".into()
@@ -641,7 +389,7 @@ impl Case for CapsuleCase {
             d3(self.shape.b()),
             self.shape.radius() as f64,
         );
-        if (o - seg_closest(a, b, o)).length() <= r {
+        if (o - seg_closest64(a, b, o)).length() <= r {
             return Some(Exact::inside());
         }
         let mut best: Option<(f64, u64)> = None;
@@ -669,8 +417,8 @@ impl Case for CapsuleCase {
         let p = o + d * t;
         Some(Exact {
             toi: t,
-            normal: (p - seg_closest(a, b, p)).normalize(),
-            face,
+            normal: (p - seg_closest64(a, b, p)).normalize(),
+            piece: face,
             edge: false,
         })
     }
@@ -772,7 +520,7 @@ impl Case for CylinderCase {
         Some(Exact {
             toi: t0.max(0.0),
             normal,
-            face,
+            piece: face,
             edge: false,
         })
     }
@@ -982,7 +730,7 @@ impl Case for HeightCase {
     ) -> Option<Option<(f32, Vec3)>> {
         // Parry's field is a surface: compare misses and entries through the top only.
         match exact {
-            Some(e) if e.face >= 1 << 32 => return None,
+            Some(e) if e.piece >= 1 << 32 => return None,
             _ => {}
         }
         let h = self
@@ -1051,7 +799,7 @@ impl Case for HeightCase {
         best.map(|(toi, normal, face, edge)| Exact {
             toi,
             normal,
-            face,
+            piece: face,
             edge,
         })
     }
@@ -1218,7 +966,7 @@ impl Case for MeshCase<'_> {
         max: f32,
         exact: &Option<Exact>,
     ) -> Option<Option<(f32, Vec3)>> {
-        if exact.is_some_and(|e| e.face == INSIDE) {
+        if exact.is_some_and(|e| e.piece == INSIDE) {
             return None; // parry's mesh is a shell
         }
         let h =
@@ -1245,7 +993,7 @@ impl Case for MeshCase<'_> {
         Some(Exact {
             toi,
             normal: n,
-            face: i as u64,
+            piece: i as u64,
             edge: m < 1e-5,
         })
     }
@@ -1269,7 +1017,7 @@ impl Case for MeshCase<'_> {
                 };
                 toward(rng, a + (b - a) * s + (c - a) * t, size)
             }
-            Kind::Grazing => {
+            Kind::Grazing | Kind::Extreme => {
                 // Exactly through a vertex or an edge's midpoint (watertightness), or skimming.
                 let [a, b, c] = pick(rng);
                 let target = match rng.next_u64() % 3 {
@@ -1288,22 +1036,22 @@ impl Case for MeshCase<'_> {
             Kind::Inside => {
                 if self.shape.mode() == MeshMode::Solid {
                     for _ in 0..100 {
-                        let p = random_point(rng, &self.bbox);
+                        let p = point_in(rng, &self.bbox);
                         if self.shape.contains(p) {
                             return (p, unit_vector(rng), size);
                         }
                     }
                 }
-                (random_point(rng, &self.bbox), unit_vector(rng), size)
+                (point_in(rng, &self.bbox), unit_vector(rng), size)
             }
             Kind::Axis => {
                 let u = axis_direction(rng);
-                let target = random_point(rng, &self.bbox);
+                let target = point_in(rng, &self.bbox);
                 let dist = size * log_uniform(rng, 0.05, 2.0);
                 (target - u * dist, u, dist)
             }
             Kind::Random => (
-                random_point(rng, &self.bbox.padded(size)),
+                point_in(rng, &self.bbox.padded(size)),
                 unit_vector(rng),
                 size,
             ),
@@ -1630,11 +1378,11 @@ fn csg_check<S: Member + Shape + RaySpans>(name: &str, make: impl Fn(&mut Rng) -
         let b = s.local_aabb();
         let size = (b.max - b.min).max_element();
         let o = if i % 5 == 0 {
-            random_point(&mut rng, &b) // often inside
+            point_in(&mut rng, &b) // often inside
         } else {
-            random_point(&mut rng, &b.padded(size))
+            point_in(&mut rng, &b.padded(size))
         };
-        let target = random_point(&mut rng, &b);
+        let target = point_in(&mut rng, &b);
         let d = (target - o).normalize_or(Vec3::X) * log_uniform(&mut rng, 0.1, 10.0);
         let t_end = 2.0 * size / d.length();
         let max = if i % 2 == 0 {
@@ -1781,35 +1529,6 @@ fn csg_nested_deeply_and_truncated_span_lists() {
 // ---------------------------------------------------------------------------------------
 // Sphere-traced SDFs against the analytic shapes
 
-struct BallSdf {
-    c: Vec3,
-    r: f32,
-}
-
-impl Sdf for BallSdf {
-    fn distance(&self, p: Vec3) -> f32 {
-        (p - self.c).length() - self.r
-    }
-    fn bounds(&self) -> Aabb {
-        Aabb::new(self.c - Vec3::splat(self.r), self.c + Vec3::splat(self.r))
-    }
-}
-
-struct BoxSdf {
-    c: Vec3,
-    h: Vec3,
-}
-
-impl Sdf for BoxSdf {
-    fn distance(&self, p: Vec3) -> f32 {
-        let q = (p - self.c).abs() - self.h;
-        q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
-    }
-    fn bounds(&self) -> Aabb {
-        Aabb::new(self.c - self.h, self.c + self.h)
-    }
-}
-
 fn sdf_check<F: Sdf, S: Shape>(name: &str, make: impl Fn(&mut Rng) -> (F, S, f32), seed: u64) {
     const RAYS: usize = 12_000;
     const TOL: f32 = 1e-4;
@@ -1821,11 +1540,11 @@ fn sdf_check<F: Sdf, S: Shape>(name: &str, make: impl Fn(&mut Rng) -> (F, S, f32
         let traced = SphereTraced::new(sdf, TOL).unwrap();
         let b = exact.local_aabb();
         let o = if i % 6 == 0 {
-            random_point(&mut rng, &b)
+            point_in(&mut rng, &b)
         } else {
-            random_point(&mut rng, &b.padded(2.0 * size))
+            point_in(&mut rng, &b.padded(2.0 * size))
         };
-        let target = random_point(&mut rng, &b.padded(0.1 * size));
+        let target = point_in(&mut rng, &b.padded(0.1 * size));
         let u = (target - o).normalize_or(Vec3::Y);
         let d = u * log_uniform(&mut rng, 0.1, 10.0);
         let max = if i % 2 == 0 {
@@ -1974,7 +1693,7 @@ fn known_answers_and_bounds() {
             }
             // Points of the region: none closer than the position bound.
             for _ in 0..4 {
-                let p = random_point(&mut rng, &region);
+                let p = point_in(&mut rng, &region);
                 let inside_hit = s.cast_local_ray(p, Vec3::X, 0.0).is_some();
                 if inside_hit {
                     assert_eq!(lb, 0.0, "{name}: region {region:?} reaches inside");

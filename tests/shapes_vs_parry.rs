@@ -27,24 +27,20 @@
 //! (an ill-conditioned ray). Every other disagreement fails the test, and the excused ones
 //! must stay below 0.1% of the rays of each shape. Run with `--nocapture` to see the counts.
 
-use glam::{DQuat, DVec3, Quat, Vec3};
-use parry3d::math::{Pose, Rotation as PRot, Vector as PVec};
+use glam::{DVec3, Quat, Vec3};
+use parry3d::math::{Pose, Vector as PVec};
 use parry3d::query::{Ray, RayCast};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, RayHit, Shape, Sphere};
+use pentagrid_tests::differential::{
+    band, dq, gv, pq, pv, random_half_extents, Band, Exact, Kind, NORMAL_TOL, PERTURB, TOI_ABS,
+    TOI_REL,
+};
 use pentagrid_tests::{axis_direction, log_uniform, random_rotation, unit_vector, Rng};
 
 /// Rays per shape kind.
 const RAYS: usize = 50_000;
 /// Random shape instances per kind (the rays are spread over them).
 const INSTANCES: usize = 50;
-/// Relative toi tolerance (of the hit distance).
-const TOI_REL: f64 = 1e-4;
-/// Absolute toi tolerance, as a fraction of the ray's coordinate scale.
-const TOI_ABS: f64 = 1e-5;
-/// Per-component normal tolerance.
-const NORMAL_TOL: f64 = 1e-3;
-/// Relative size of the perturbations that define the near-grazing band.
-const PERTURB: f64 = 1e-5;
 /// Largest allowed fraction of excused (band) disagreements.
 const MAX_EXCUSED: f64 = 1e-3;
 /// Rounding the tolerance allows for beyond the stated one: the exact answer's sensitivity to
@@ -60,56 +56,6 @@ fn graze(rng: &mut Rng, kind: Kind) -> f32 {
     } else {
         log_uniform(rng, 1e-4, 1e-1)
     }
-}
-
-fn pv(v: Vec3) -> PVec {
-    PVec::from_array(v.to_array())
-}
-
-fn gv(v: PVec) -> Vec3 {
-    Vec3::from_array(v.to_array())
-}
-
-fn pq(q: Quat) -> PRot {
-    PRot::from_array(q.to_array())
-}
-
-fn dq(q: Quat) -> DQuat {
-    DQuat::from_xyzw(q.x as f64, q.y as f64, q.z as f64, q.w as f64).normalize()
-}
-
-/// Exact (f64) answer for one ray.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Hit64 {
-    toi: f64,
-    /// Outward unit normal (zero when the origin is inside).
-    normal: DVec3,
-    /// Which face was entered (boxes), `INSIDE` for an inside origin, 0 otherwise.
-    face: u8,
-}
-
-const INSIDE: u8 = 255;
-
-impl Hit64 {
-    fn inside() -> Hit64 {
-        Hit64 {
-            toi: 0.0,
-            normal: DVec3::ZERO,
-            face: INSIDE,
-        }
-    }
-}
-
-/// The kinds of rays generated for every shape.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    Aimed,
-    Grazing,
-    /// Grazing closer than f32 can resolve.
-    Extreme,
-    Inside,
-    Axis,
-    Random,
 }
 
 const KINDS: [Kind; 6] = [
@@ -136,7 +82,7 @@ fn pick_kind(rng: &mut Rng) -> Kind {
 trait Subject {
     fn pentagrid(&self, o: Vec3, d: Vec3, max: f32) -> Option<RayHit>;
     fn parry(&self, o: Vec3, d: Vec3, max: f32) -> Option<(f32, Vec3)>;
-    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Hit64>;
+    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact>;
     /// Magnitude of the shape's position and size.
     fn scale(&self) -> f64;
     /// A unit-direction ray of the given kind: origin, direction, a typical distance.
@@ -222,13 +168,13 @@ impl Subject for SphereCase {
             .map(|h| (h.time_of_impact, gv(h.normal)))
     }
 
-    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Hit64> {
+    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
         let c = self.shape.center().as_dvec3();
         let r = self.shape.radius() as f64;
         let w = o - c;
         let cc = w.length_squared() - r * r;
         if cc <= 0.0 {
-            return Some(Hit64::inside());
+            return Some(Exact::inside());
         }
         let b = w.dot(d);
         if b >= 0.0 {
@@ -242,10 +188,11 @@ impl Subject for SphereCase {
         if toi > max {
             return None;
         }
-        Some(Hit64 {
+        Some(Exact {
             toi,
             normal: (w + d * toi).normalize(),
-            face: 0,
+            piece: 0,
+            edge: false,
         })
     }
 
@@ -350,11 +297,11 @@ impl Subject for PlaneCase {
             .map(|h| (h.time_of_impact, gv(h.normal)))
     }
 
-    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Hit64> {
+    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
         let n = self.normal.as_dvec3().normalize();
         let s0 = n.dot(o - self.point.as_dvec3());
         if s0 <= 0.0 {
-            return Some(Hit64::inside());
+            return Some(Exact::inside());
         }
         let rate = n.dot(d);
         if rate >= 0.0 {
@@ -364,10 +311,11 @@ impl Subject for PlaneCase {
         if toi > max {
             return None;
         }
-        Some(Hit64 {
+        Some(Exact {
             toi,
             normal: n,
-            face: 0,
+            piece: 0,
+            edge: false,
         })
     }
 
@@ -421,9 +369,9 @@ impl Subject for PlaneCase {
 // Boxes (axis-aligned and oriented share the local-frame ray generator and f64 model)
 
 /// Exact slab test of a box `[-h, h]` in its own frame.
-fn exact_box(h: DVec3, o: DVec3, d: DVec3, max: f64) -> Option<Hit64> {
+fn exact_box(h: DVec3, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
     if (0..3).all(|i| o[i].abs() <= h[i]) {
-        return Some(Hit64::inside());
+        return Some(Exact::inside());
     }
     let (mut t0, mut t1) = (0.0_f64, max);
     let mut face = None;
@@ -453,10 +401,11 @@ fn exact_box(h: DVec3, o: DVec3, d: DVec3, max: f64) -> Option<Hit64> {
     }
     let mut normal = DVec3::ZERO;
     normal[i] = if d[i] > 0.0 { -1.0 } else { 1.0 };
-    Some(Hit64 {
+    Some(Exact {
         toi: t0,
         normal,
-        face: (2 * i + usize::from(d[i] > 0.0)) as u8,
+        piece: (2 * i + usize::from(d[i] > 0.0)) as u64,
+        edge: false,
     })
 }
 
@@ -541,18 +490,6 @@ fn box_ray(h: Vec3, rng: &mut Rng, kind: Kind) -> (Vec3, Vec3, f32) {
     }
 }
 
-fn random_half_extents(rng: &mut Rng) -> Vec3 {
-    let mut h = Vec3::new(
-        log_uniform(rng, 0.05, 5.0),
-        log_uniform(rng, 0.05, 5.0),
-        log_uniform(rng, 0.05, 5.0),
-    );
-    if rng.unit() < 0.2 {
-        h[(rng.next_u64() % 3) as usize] = 0.01; // a thin plate
-    }
-    h
-}
-
 struct CuboidCase {
     shape: Cuboid,
     parry: parry3d::shape::Cuboid,
@@ -590,7 +527,7 @@ impl Subject for CuboidCase {
             .map(|h| (h.time_of_impact, gv(h.normal)))
     }
 
-    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Hit64> {
+    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
         let c = self.shape.center().as_dvec3();
         exact_box(self.shape.half_extents().as_dvec3(), o - c, d, max)
     }
@@ -662,12 +599,12 @@ impl Subject for ObbCase {
             .map(|h| (h.time_of_impact, gv(h.normal)))
     }
 
-    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Hit64> {
+    fn exact(&self, o: DVec3, d: DVec3, max: f64) -> Option<Exact> {
         let q = dq(self.rotation);
         let inv = q.inverse();
         let lo = inv * (o - self.center.as_dvec3());
         let ld = inv * d;
-        exact_box(self.half.as_dvec3(), lo, ld, max).map(|h| Hit64 {
+        exact_box(self.half.as_dvec3(), lo, ld, max).map(|h| Exact {
             normal: q * h.normal,
             ..h
         })
@@ -697,74 +634,7 @@ impl Subject for ObbCase {
 }
 
 // ---------------------------------------------------------------------------------------
-// The comparison
-
-/// How the exact answer of a ray reacts to perturbations.
-#[derive(Debug, Clone, Copy)]
-struct Band {
-    /// Hit/miss or inside/outside changes: rounding may legitimately flip the answer.
-    flips: bool,
-    /// The entered face changes: the normal is ambiguous.
-    face: bool,
-    /// Largest change of the travelled length `toi |dir|` among perturbed hits.
-    toi_spread: f64,
-    /// Largest change of a normal component among perturbed entering hits.
-    normal_spread: f64,
-}
-
-impl Band {
-    fn near_grazing(&self) -> bool {
-        self.flips || self.face
-    }
-}
-
-fn class(h: &Option<Hit64>) -> u8 {
-    match h {
-        None => 0,
-        Some(h) if h.face == INSIDE => 1,
-        Some(_) => 2,
-    }
-}
-
-fn band<S: Subject>(s: &S, o: DVec3, d: DVec3, max: f64, scale: f64) -> (Option<Hit64>, Band) {
-    let base = s.exact(o, d, max);
-    let mut b = Band {
-        flips: false,
-        face: false,
-        toi_spread: 0.0,
-        normal_spread: 0.0,
-    };
-    let dl = d.length();
-    let mut probe = |h: Option<Hit64>| {
-        if class(&h) != class(&base) {
-            b.flips = true;
-        }
-        if let (Some(x), Some(y)) = (h, base) {
-            b.toi_spread = b.toi_spread.max((x.toi - y.toi).abs() * dl);
-            if x.face != INSIDE && y.face != INSIDE {
-                if x.face != y.face {
-                    b.face = true;
-                }
-                b.normal_spread = b
-                    .normal_spread
-                    .max((x.normal - y.normal).abs().max_element());
-            }
-        }
-    };
-    for k in 0..3 {
-        for sgn in [-1.0, 1.0] {
-            let mut e = DVec3::ZERO;
-            e[k] = sgn;
-            probe(s.exact(o + e * (PERTURB * scale), d, max));
-            probe(s.exact(o, d + e * (PERTURB * dl), max));
-        }
-    }
-    if max.is_finite() {
-        probe(s.exact(o, d, max * (1.0 - PERTURB)));
-        probe(s.exact(o, d, max * (1.0 + PERTURB)));
-    }
-    (base, b)
-}
+// The comparison (the band is `pentagrid_tests::differential::band`)
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Verdict {
@@ -878,7 +748,14 @@ fn run<S: Subject>(
 
         let scale = s.scale().max(o.abs().max_element() as f64).max(1.0);
         let (o64, d64, max64) = (o.as_dvec3(), d.as_dvec3(), max as f64);
-        let (exact, b) = band(s, o64, d64, max64, scale);
+        let exact = s.exact(o64, d64, max64);
+        let b = band(
+            |o, d, m, _| s.exact(o, d, m),
+            &exact,
+            (o64, d64, max64),
+            None,
+            scale,
+        );
         t.band += usize::from(b.near_grazing());
 
         let pg = s.pentagrid(o, d, max);

@@ -42,28 +42,24 @@
 //! zero radius (and a negative or NaN one) gives the ray cast's bits for every shape.
 #![allow(clippy::neg_cmp_op_on_partial_ord)] // NaN-aware comparisons
 
-use glam::{DQuat, DVec3, Quat, Vec2, Vec3};
-use parry3d::math::{Pose, Rotation as PRot, Vector as PVec};
+use glam::{DVec3, Quat, Vec2, Vec3};
+use parry3d::math::{Pose, Vector as PVec};
 use parry3d::query::{cast_shapes, ShapeCastOptions};
 use pentagrid::shape::{
     AnyShape, BvhNode, Capsule, Cuboid, Cylinder, Difference, HalfSpace, HeightField, Intersection,
     MeshMode, Obb, RayHit, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
 };
 use pentagrid::Aabb;
+use pentagrid_tests::differential::{
+    ball64, band, compare, dq, excused, gv, intersect, pick_kind, pq, pv, random_half_extents,
+    seg_closest64, slab64, BallSdf, Band, BoxSdf, Exact, Kind, Verdict,
+};
 use pentagrid_tests::{axis_direction, log_uniform, point_in, random_rotation, unit_vector, Rng};
 
 /// Cases per shape kind against parry and the f64 model.
 const CASES: usize = 20_000;
 /// Random shape instances per kind (the cases are spread over them).
 const INSTANCES: usize = 50;
-/// Relative toi tolerance (of the hit distance).
-const TOI_REL: f64 = 1e-4;
-/// Absolute toi tolerance, as a fraction of the coordinate scale.
-const TOI_ABS: f64 = 1e-5;
-/// Per-component normal tolerance.
-const NORMAL_TOL: f64 = 1e-3;
-/// Relative size of the perturbations that define the near-grazing band.
-const PERTURB: f64 = 1e-5;
 /// Largest allowed fraction of excused disagreements, per comparison.
 const MAX_EXCUSED: f64 = 2e-2;
 /// Largest allowed fraction of excused disagreements with parry's GJK shape casts.
@@ -76,78 +72,17 @@ const PARRY_NORMAL_SLACK: f64 = 3e-2;
 /// f64 model.
 const MAX_PARRY_OFF: f64 = 5e-2;
 
-fn pv(v: Vec3) -> PVec {
-    PVec::from_array(v.to_array())
-}
-
-fn gv(v: PVec) -> Vec3 {
-    Vec3::from_array(v.to_array())
-}
-
-fn pq(q: Quat) -> PRot {
-    PRot::from_array(q.to_array())
-}
-
-fn dq(q: Quat) -> DQuat {
-    DQuat::from_xyzw(q.x as f64, q.y as f64, q.z as f64, q.w as f64).normalize()
-}
-
-// ---------------------------------------------------------------------------------------
-// The harness
-
-/// The f64 answer for one case.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Exact {
-    toi: f64,
-    /// Outward normal of the grown solid (zero for an overlapping start).
-    normal: DVec3,
-    /// Which piece of the grown solid was entered; `INSIDE` for an overlapping start.
-    piece: u32,
-}
-
-const INSIDE: u32 = u32::MAX;
-
-impl Exact {
-    fn inside() -> Exact {
-        Exact {
-            toi: 0.0,
-            normal: DVec3::ZERO,
-            piece: INSIDE,
-        }
-    }
-}
-
-/// The earliest of several `(enter, exit, piece)` intervals of a line in convex pieces,
 /// within `[0, max]`: an overlapping start if one contains 0.
-fn earliest(pieces: &[Option<(f64, f64)>], max: f64) -> Option<(f64, u32)> {
-    let mut best: Option<(f64, u32)> = None;
+fn earliest(pieces: &[Option<(f64, f64)>], max: f64) -> Option<(f64, u64)> {
+    let mut best: Option<(f64, u64)> = None;
     for (k, iv) in pieces.iter().enumerate() {
         if let Some((t0, t1)) = *iv {
             if t0 <= t1 && t1 >= 0.0 && best.is_none_or(|(bt, _)| t0.max(0.0) < bt) {
-                best = Some((t0.max(0.0), k as u32));
+                best = Some((t0.max(0.0), k as u64));
             }
         }
     }
     best.filter(|&(t, _)| t <= max)
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    Aimed,
-    Grazing,
-    Overlapping,
-    Axis,
-    Random,
-}
-
-fn pick_kind(rng: &mut Rng) -> Kind {
-    match rng.next_u64() % 100 {
-        0..=34 => Kind::Aimed,
-        35..=59 => Kind::Grazing,
-        60..=74 => Kind::Overlapping,
-        75..=87 => Kind::Axis,
-        _ => Kind::Random,
-    }
 }
 
 /// A shape under test, with its parry counterpart and an f64 model of the grown solid.
@@ -221,7 +156,7 @@ fn case_ray<C: Case + ?Sized>(c: &C, rng: &mut Rng, kind: Kind, r: f32) -> (Vec3
             let dist = log_uniform(rng, 0.01, 3.0) * size;
             (target - u * dist, u, dist)
         }
-        Kind::Grazing => {
+        Kind::Grazing | Kind::Extreme => {
             // Tangent to the grown surface, moved in or out by a tiny relative amount.
             let (p, n) = grown_surface(c, rng, r);
             let mut u = unit_vector(rng)
@@ -238,7 +173,7 @@ fn case_ray<C: Case + ?Sized>(c: &C, rng: &mut Rng, kind: Kind, r: f32) -> (Vec3
             let dist = log_uniform(rng, 0.05, 3.0) * size;
             (target - u * dist, u, dist)
         }
-        Kind::Overlapping => {
+        Kind::Inside => {
             let o = if rng.unit() < 0.5 {
                 // In the shell within r of the solid.
                 let (p, n) = grown_surface(c, rng, r);
@@ -259,126 +194,6 @@ fn case_ray<C: Case + ?Sized>(c: &C, rng: &mut Rng, kind: Kind, r: f32) -> (Vec3
             let o = point_in(rng, &b.padded(size));
             (o, unit_vector(rng), size)
         }
-    }
-}
-
-#[derive(Debug, Clone, Copy, Default)]
-struct Band {
-    flips: bool,
-    piece: bool,
-    toi_spread: f64,
-    normal_spread: f64,
-}
-
-fn class(h: &Option<Exact>) -> u8 {
-    match h {
-        None => 0,
-        Some(h) if h.piece == INSIDE => 1,
-        Some(_) => 2,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn band<C: Case + ?Sized>(
-    c: &C,
-    base: &Option<Exact>,
-    o: DVec3,
-    d: DVec3,
-    max: f64,
-    r: f64,
-    scale: f64,
-) -> Band {
-    let mut b = Band::default();
-    let dl = d.length();
-    let mut probe = |h: Option<Exact>| {
-        if class(&h) != class(base) {
-            b.flips = true;
-        }
-        if let (Some(x), Some(y)) = (h, *base) {
-            b.toi_spread = b.toi_spread.max((x.toi - y.toi).abs() * dl);
-            if x.piece != INSIDE && y.piece != INSIDE {
-                b.piece |= x.piece != y.piece;
-                b.normal_spread = b
-                    .normal_spread
-                    .max((x.normal - y.normal).abs().max_element());
-            }
-        }
-    };
-    for k in 0..3 {
-        for sgn in [-1.0, 1.0] {
-            let mut e = DVec3::ZERO;
-            e[k] = sgn;
-            probe(c.exact(o + e * (PERTURB * scale), d, max, r));
-            probe(c.exact(o, d + e * (PERTURB * dl), max, r));
-        }
-    }
-    probe(c.exact(o, d, max, r * (1.0 - PERTURB)));
-    probe(c.exact(o, d, max, r * (1.0 + PERTURB)));
-    if max.is_finite() {
-        probe(c.exact(o, d, max * (1.0 - PERTURB), r));
-        probe(c.exact(o, d, max * (1.0 + PERTURB), r));
-    }
-    b
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Verdict {
-    Agree,
-    Differs(&'static str),
-}
-
-fn compare(
-    a: Option<(f64, DVec3)>,
-    b: Option<(f64, DVec3)>,
-    dl: f64,
-    scale: f64,
-    slack: f64,
-    normal_slack: f64,
-) -> Verdict {
-    match (a, b) {
-        (None, None) => Verdict::Agree,
-        (Some(_), None) | (None, Some(_)) => Verdict::Differs("hit/miss"),
-        (Some((ta, na)), Some((tb, nb))) => {
-            if (ta == 0.0) != (tb == 0.0) && (ta.max(tb) * dl > TOI_ABS * scale + slack) {
-                return Verdict::Differs("overlapping/outside");
-            }
-            let tol = TOI_REL * ta.max(tb) * dl + TOI_ABS * scale + slack;
-            if (ta - tb).abs() * dl > tol {
-                return Verdict::Differs("time of impact");
-            }
-            if ta > 0.0 && tb > 0.0 && (na - nb).abs().max_element() > NORMAL_TOL + normal_slack {
-                return Verdict::Differs("normal");
-            }
-            Verdict::Agree
-        }
-    }
-}
-
-/// Whether the band explains a difference between `a` and `b` (with the comparison's own
-/// slack).
-fn excused(
-    a: Option<(f64, DVec3)>,
-    b: Option<(f64, DVec3)>,
-    dl: f64,
-    scale: f64,
-    band: &Band,
-    slack: (f64, f64),
-) -> bool {
-    if band.flips {
-        return true;
-    }
-    let spread = band.toi_spread.max(band.normal_spread);
-    match compare(
-        a,
-        b,
-        dl,
-        scale,
-        slack.0 + 2.0 * spread,
-        slack.1 + 2.0 * spread,
-    ) {
-        Verdict::Agree => true,
-        // A changed piece leaves the normal ambiguous; the toi must still agree.
-        Verdict::Differs(what) => band.piece && what == "normal",
     }
 }
 
@@ -460,7 +275,15 @@ fn run<C: Case>(cases: &[C], seed: u64) -> Tally {
             )
         };
         if let Verdict::Differs(what) = compare(a, e, dl, scale, 0.0, 0.0) {
-            let bb = *b.get_or_insert_with(|| band(c, &exact, o64, d64, max64, r64, scale));
+            let bb = *b.get_or_insert_with(|| {
+                band(
+                    |o, d, m, r| c.exact(o, d, m, r),
+                    &exact,
+                    (o64, d64, max64),
+                    Some(r64),
+                    scale,
+                )
+            });
             if excused(a, e, dl, scale, &bb, (0.0, 0.0)) {
                 t.excused_f64 += 1;
                 if show_excused {
@@ -473,14 +296,30 @@ fn run<C: Case>(cases: &[C], seed: u64) -> Tally {
         if let (Some((ta, na)), Some((tp, np))) = (a, p) {
             if ta > 0.0 && tp > 0.0 {
                 t.worst_parry_toi = t.worst_parry_toi.max((ta - tp).abs() * dl / scale);
-                let bb = b.get_or_insert_with(|| band(c, &exact, o64, d64, max64, r64, scale));
+                let bb = b.get_or_insert_with(|| {
+                    band(
+                        |o, d, m, r| c.exact(o, d, m, r),
+                        &exact,
+                        (o64, d64, max64),
+                        Some(r64),
+                        scale,
+                    )
+                });
                 if !bb.piece && !bb.flips {
                     t.worst_parry_normal = t.worst_parry_normal.max((na - np).abs().max_element());
                 }
             }
         }
         if let Verdict::Differs(what) = compare(a, p, dl, scale, parry_slack.0, parry_slack.1) {
-            let bb = *b.get_or_insert_with(|| band(c, &exact, o64, d64, max64, r64, scale));
+            let bb = *b.get_or_insert_with(|| {
+                band(
+                    |o, d, m, r| c.exact(o, d, m, r),
+                    &exact,
+                    (o64, d64, max64),
+                    Some(r64),
+                    scale,
+                )
+            });
             let pentagrid_exact = compare(a, e, dl, scale, 0.0, 0.0) == Verdict::Agree;
             let pentagrid_ok = pentagrid_exact || excused(a, e, dl, scale, &bb, (0.0, 0.0));
             if excused(a, p, dl, scale, &bb, parry_slack) {
@@ -558,36 +397,6 @@ fn run<C: Case>(cases: &[C], seed: u64) -> Tally {
 // ---------------------------------------------------------------------------------------
 // f64 pieces
 
-/// Roots of `|w + t d|² = r²`.
-fn ball64(w: DVec3, d: DVec3, r: f64) -> Option<(f64, f64)> {
-    let (a, b, c) = (d.length_squared(), w.dot(d), w.length_squared() - r * r);
-    let disc = b * b - a * c;
-    if disc < 0.0 || a == 0.0 {
-        return if c <= 0.0 {
-            Some((f64::NEG_INFINITY, f64::INFINITY))
-        } else {
-            None
-        };
-    }
-    let s = disc.sqrt();
-    Some(((-b - s) / a, (-b + s) / a))
-}
-
-/// The `t` interval of the line `oa + t da` in `[lo, hi]`.
-fn slab64(oa: f64, da: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
-    if da == 0.0 {
-        return (oa >= lo && oa <= hi).then_some((f64::NEG_INFINITY, f64::INFINITY));
-    }
-    let (t0, t1) = ((lo - oa) / da, (hi - oa) / da);
-    Some((t0.min(t1), t0.max(t1)))
-}
-
-fn intersect(a: Option<(f64, f64)>, b: Option<(f64, f64)>) -> Option<(f64, f64)> {
-    let (a, b) = (a?, b?);
-    let iv = (a.0.max(b.0), a.1.min(b.1));
-    (iv.0 <= iv.1).then_some(iv)
-}
-
 /// The interval of a line inside the capsule of radius `r` around segment `a`–`b`: the hull
 /// of the two end balls and the side cylinder within the segment's slab.
 fn capsule64(a: DVec3, b: DVec3, r: f64, o: DVec3, d: DVec3) -> [Option<(f64, f64)>; 3] {
@@ -599,17 +408,6 @@ fn capsule64(a: DVec3, b: DVec3, r: f64, o: DVec3, d: DVec3) -> [Option<(f64, f6
         side = intersect(cyl, slab64(w.dot(e), d.dot(e), 0.0, (b - a).length()));
     }
     [ball64(o - a, d, r), ball64(o - b, d, r), side]
-}
-
-fn seg_closest64(a: DVec3, b: DVec3, p: DVec3) -> DVec3 {
-    let ab = b - a;
-    let l2 = ab.length_squared();
-    let s = if l2 > 0.0 {
-        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    a + ab * s
 }
 
 /// The rounded box `[-h, h]` grown by `r`, in its own frame: three boxes grown along one axis,
@@ -645,16 +443,12 @@ fn rounded_box64(h: DVec3, r: f64, o: DVec3, d: DVec3, max: f64) -> Option<Exact
     // Corner balls are shared by three edges: one piece id per corner.
     let piece = if piece >= 3 && (piece - 3) % 3 != 2 {
         let p = o + d * toi;
-        1000 + (p.x > 0.0) as u32 + 2 * (p.y > 0.0) as u32 + 4 * (p.z > 0.0) as u32
+        1000 + (p.x > 0.0) as u64 + 2 * (p.y > 0.0) as u64 + 4 * (p.z > 0.0) as u64
     } else {
         piece
     };
     let p = o + d * toi;
-    Some(Exact {
-        toi,
-        normal: (p - p.clamp(-h, h)).normalize(),
-        piece,
-    })
+    Some(Exact::hit(toi, (p - p.clamp(-h, h)).normalize(), piece))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -705,11 +499,7 @@ impl Case for SphereCase {
             return Some(Exact::inside());
         }
         let (toi, _) = earliest(&[ball64(w, d, big)], max)?;
-        Some(Exact {
-            toi,
-            normal: (w + d * toi).normalize(),
-            piece: 0,
-        })
+        Some(Exact::hit(toi, (w + d * toi).normalize(), 0))
     }
     fn scale(&self) -> f64 {
         self.shape
@@ -787,11 +577,7 @@ impl Case for PlaneCase {
             return None;
         }
         let toi = s0 / -rate;
-        (toi <= max).then_some(Exact {
-            toi,
-            normal: n,
-            piece: 0,
-        })
+        (toi <= max).then_some(Exact::hit(toi, n, 0))
     }
     fn scale(&self) -> f64 {
         self.point.abs().max_element() as f64
@@ -859,11 +645,11 @@ impl Case for CapsuleCase {
         }
         let (toi, piece) = earliest(&capsule64(a, b, big, o, d), max)?;
         let p = o + d * toi;
-        Some(Exact {
+        Some(Exact::hit(
             toi,
-            normal: (p - seg_closest64(a, b, p)).normalize(),
+            (p - seg_closest64(a, b, p)).normalize(),
             piece,
-        })
+        ))
     }
     fn scale(&self) -> f64 {
         let s = self.shape;
@@ -882,18 +668,6 @@ impl Case for CapsuleCase {
     fn region(&self) -> Aabb {
         self.shape.local_aabb()
     }
-}
-
-fn random_half_extents(rng: &mut Rng) -> Vec3 {
-    let mut h = Vec3::new(
-        log_uniform(rng, 0.05, 5.0),
-        log_uniform(rng, 0.05, 5.0),
-        log_uniform(rng, 0.05, 5.0),
-    );
-    if rng.unit() < 0.2 {
-        h[(rng.next_u64() % 3) as usize] = 0.01; // a thin plate
-    }
-    h
 }
 
 struct CuboidCase {
@@ -1098,37 +872,6 @@ impl<A: Distance + pentagrid::shape::RaySpans, B: Distance + pentagrid::shape::R
 {
     fn distance(&self, p: Vec3) -> f32 {
         self.a().distance(p).min(self.b().distance(p))
-    }
-}
-
-/// A ball as a signed distance function (exact).
-struct BallSdf {
-    c: Vec3,
-    r: f32,
-}
-
-impl Sdf for BallSdf {
-    fn distance(&self, p: Vec3) -> f32 {
-        (p - self.c).length() - self.r
-    }
-    fn bounds(&self) -> Aabb {
-        Aabb::new(self.c - Vec3::splat(self.r), self.c + Vec3::splat(self.r))
-    }
-}
-
-/// A box as a signed distance function (exact).
-struct BoxSdf {
-    c: Vec3,
-    h: Vec3,
-}
-
-impl Sdf for BoxSdf {
-    fn distance(&self, p: Vec3) -> f32 {
-        let q = (p - self.c).abs() - self.h;
-        q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
-    }
-    fn bounds(&self) -> Aabb {
-        Aabb::new(self.c - self.h, self.c + self.h)
     }
 }
 

@@ -1,5 +1,5 @@
-//! Shared helpers for the workspace integration tests: seeded random geometry, heap-backed
-//! pipeline storage, a mixed scene of every built-in shape, bit-level comparisons, and
+//! Shared helpers for the workspace integration tests: seeded random geometry, the shape
+//! tests' differential harness ([`differential`]), heap-backed pipeline storage, a mixed scene of every built-in shape, bit-level comparisons, and
 //! per-particle hit counts for comparing the accelerated step with the reference.
 //!
 //! Everything here is deterministic: the same seed gives the same values on every run.
@@ -12,6 +12,8 @@ use pentagrid::{
 };
 
 pub use pentagrid_scenarios::scenario::Rng;
+
+pub mod differential;
 
 /// The bit patterns of a vector's components.
 #[must_use]
