@@ -12,8 +12,9 @@
 
 use glam::Vec3;
 use pentagrid::{
-    reference, CellEntry, Conversion, EventBuffer, HitEvent, OnMiss, PaperStorage, Particles,
-    Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings, StepStats, Storage, Strategy,
+    reference, CellEntry, Conversion, EventBuffer, HeapStorage, HitEvent, OnMiss, PaperStorage,
+    Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings, StepStats, Storage,
+    Strategy,
 };
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::{reference_step, ParallelStepper};
@@ -129,26 +130,8 @@ fn particles() -> (Vec<Vec3>, Vec<Vec3>) {
 }
 
 /// Heap storage sized like `PaperStorage`, allocated before anything is counted.
-struct Tables {
-    near: Vec<PositionEntry>,
-    cells: Vec<CellEntry>,
-    pool: Vec<PoolEntry>,
-    planes: Vec<PlaneEntry>,
-}
-
-impl Tables {
-    fn paper() -> Tables {
-        Tables {
-            near: vec![PositionEntry::EMPTY; 4096],
-            cells: (0..16_384).map(|_| CellEntry::EMPTY).collect(),
-            pool: vec![PoolEntry::EMPTY; 32_768],
-            planes: vec![PlaneEntry::EMPTY; 4096],
-        }
-    }
-
-    fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
-    }
+fn paper_tables() -> HeapStorage {
+    HeapStorage::new(4096, 16_384, 32_768)
 }
 
 /// `Pipeline::new` and 100 `Pipeline::step`s on the paper scene, in each culling mode and
@@ -174,7 +157,7 @@ fn core_step_allocates_nothing() {
     for (k, (settings, conversion)) in configs.into_iter().enumerate() {
         let (mut pos, mut vel) = particles();
         let mut fixed = Box::new(PaperStorage::new());
-        let mut tables = Tables::paper();
+        let mut tables = paper_tables();
         let storage = if k % 2 == 0 {
             fixed.as_storage()
         } else {

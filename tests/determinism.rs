@@ -34,9 +34,9 @@ use glam::{Quat, Vec3};
 use pentagrid::scene::Scene;
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
 use pentagrid::{
-    reference, Aabb, CellEntry, Collider, Conversion, Culling, DirectionWindow, Grid, OnMiss,
-    Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepStats,
-    Storage, Strategy,
+    reference, Aabb, CellEntry, Collider, Conversion, Culling, DirectionWindow, Grid, HeapStorage,
+    OnMiss, Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings,
+    StepStats, Storage, Strategy,
 };
 use pentagrid_scenarios::scenario::{paper, Plume, Rng};
 use pentagrid_std::parallel::ParallelStepper;
@@ -167,29 +167,6 @@ impl Digest {
             self.vec3(*p);
             self.vec3(*v);
         }
-    }
-}
-
-/// Pipeline tables on the heap.
-struct Tables {
-    near: Vec<PositionEntry>,
-    cells: Vec<CellEntry>,
-    pool: Vec<PoolEntry>,
-    planes: Vec<PlaneEntry>,
-}
-
-impl Tables {
-    fn new(near: usize, cells: usize, pool: usize) -> Tables {
-        Tables {
-            near: vec![PositionEntry::EMPTY; near],
-            cells: (0..cells).map(|_| CellEntry::EMPTY).collect(),
-            pool: vec![PoolEntry::EMPTY; pool],
-            planes: vec![PlaneEntry::EMPTY; near],
-        }
-    }
-
-    fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
     }
 }
 
@@ -327,7 +304,7 @@ where
     S: Scene + Sync + Send,
     E: Emitter,
 {
-    let mut tables = Tables::new(Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS, cells, pool);
+    let mut tables = HeapStorage::new(Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS, cells, pool);
     let mut pipeline =
         Pipeline::new(grid, scene, settings, tables.as_storage()).expect("valid pipeline");
     let threads = match driver {

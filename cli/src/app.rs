@@ -11,8 +11,8 @@ use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::shape::AnyShape;
 use pentagrid::{
-    CellEntry, Conversion, Culling, Grid, Kinematic, KinematicSet, PaperStorage, Pipeline,
-    PlaneEntry, PoolEntry, Settings, Storage, Strategy,
+    Conversion, Culling, Grid, HeapStorage, Kinematic, KinematicSet, PaperStorage, Pipeline,
+    Settings, Strategy,
 };
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::StepMode;
@@ -595,11 +595,12 @@ fn run_config<
         .shapes(&mut bvh)
         .map_err(|e| AppError::Failed(e.to_string()))?;
     let scene = shapes.scene();
-    let mut near = vec![Default::default(); Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
-    let mut cells: Vec<CellEntry> = (0..config.cell_slots).map(|_| CellEntry::EMPTY).collect();
-    let mut pool_entries = vec![PoolEntry::EMPTY; config.pool_entries];
-    let mut planes = vec![PlaneEntry::EMPTY; Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS];
-    let storage = Storage::new(&mut near, &mut cells, &mut pool_entries).with_planes(&mut planes);
+    let mut tables = HeapStorage::new(
+        Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS,
+        config.cell_slots,
+        config.pool_entries,
+    );
+    let storage = tables.as_storage();
     let mut movers = config.kinematic_objects();
     let mut kinematic_table = if movers.is_empty() {
         Vec::new()

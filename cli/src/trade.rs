@@ -64,9 +64,8 @@ use pentagrid::direction::Frame;
 use pentagrid::scene::Scene;
 use pentagrid::shape::{Capsule, Cuboid, HalfSpace, Obb};
 use pentagrid::{
-    Aabb, CellEntry, Collider, ConfigError, Conversion, Culling, DirectionWindow, Grid, Particles,
-    Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings, StepError, StepStats,
-    Storage, Strategy,
+    Aabb, Collider, ConfigError, Conversion, Culling, DirectionWindow, Grid, Particles, Pipeline,
+    Response, Settings, StepError, StepStats, Storage, Strategy,
 };
 use pentagrid_scenarios::scenario::{paper, Plume, Rng};
 use pentagrid_std::parallel::{reference_step, ParallelStepper, StepReport};
@@ -950,22 +949,15 @@ where
 }
 
 /// A setting's tables.
-struct Tables {
-    near: Vec<PositionEntry>,
-    cells: Vec<CellEntry>,
-    pool: Vec<PoolEntry>,
-    planes: Vec<PlaneEntry>,
-}
+type Tables = pentagrid::HeapStorage;
 
-impl Tables {
-    fn new(grid: Resolution) -> Tables {
-        Tables {
-            near: vec![PositionEntry::EMPTY; grid.position_cells()],
-            cells: (0..grid.cell_slots()).map(|_| CellEntry::EMPTY).collect(),
-            pool: vec![PoolEntry::EMPTY; grid.pool_entries()],
-            planes: vec![PlaneEntry::EMPTY; grid.position_cells()],
-        }
-    }
+/// The tables of a setting's grid.
+fn tables(grid: Resolution) -> Tables {
+    Tables::new(
+        grid.position_cells(),
+        grid.cell_slots(),
+        grid.pool_entries(),
+    )
 }
 
 fn accel<
@@ -1004,8 +996,7 @@ fn accelerated<'a, S: Scene + Sync>(
     // The sweep measures the grid's culling modes: the grid, whatever the scene.
     let settings = Settings::new(culling, MAX_BOUNCES)?.with_strategy(Strategy::Grid);
     let window = DirectionWindow::full(spec.base)?;
-    let storage = Storage::new(&mut tables.near, &mut tables.cells, &mut tables.pool)
-        .with_planes(&mut tables.planes);
+    let storage = tables.as_storage();
     let (scene, bounds) = (&spec.scene, spec.bounds);
     match grid {
         Resolution::Coarse => {
@@ -1052,7 +1043,7 @@ fn sweep_scene<S: Scene + Sync>(
         .collect();
     let mut tables: Vec<Tables> = accelerated_settings
         .iter()
-        .map(|&(_, _, g, _)| Tables::new(g))
+        .map(|&(_, _, g, _)| tables(g))
         .collect();
     let mut runners: Vec<Box<dyn Accelerated + '_>> = accelerated_settings
         .iter()

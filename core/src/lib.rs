@@ -7,7 +7,8 @@
 //! object get an exact test and a response.
 //!
 //! The crate is `#![no_std]`, allocation-free (every table is caller storage:
-//! [`Storage`], [`FixedStorage`]), free of `unsafe`, and deterministic: the same inputs give
+//! [`Storage`], [`FixedStorage`]; the `alloc` feature adds `HeapStorage`, boxed tables
+//! sized at run time), free of `unsafe`, and deterministic: the same inputs give
 //! the same bits on every run, thread count and platform (the contract, with what breaks it,
 //! is `docs/determinism.md` in the repository) (scalar `Vec3` math, no fused multiply-add,
 //! `libm` for transcendental functions, stable orderings). No function of the public API
@@ -79,6 +80,9 @@
 #[cfg(test)]
 extern crate std;
 
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
 pub mod aabb;
 pub mod cone;
 pub mod direct;
@@ -113,6 +117,8 @@ pub use pipeline::{
 pub use response::{Contact, Fate, Response};
 pub use scene::{Collider, Probe, Scene};
 pub use stats::StepStats;
+#[cfg(feature = "alloc")]
+pub use storage::HeapStorage;
 pub use storage::{
     CellEntry, FixedStorage, PaperStorage, PlaneEntry, PoolEntry, PositionEntry, Storage,
 };

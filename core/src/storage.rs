@@ -298,3 +298,57 @@ impl<const P: usize, const C: usize, const L: usize, const Q: usize> Default
         Self::new()
     }
 }
+
+/// Storage on the heap, sized at run time (feature `alloc`): `position_cells` position
+/// entries with as many plane entries, `cell_slots` cell-table slots and `pool_entries` pool
+/// entries, each a boxed slice. The one heap-owned form of [`Storage`] for programs and
+/// tests that size their tables from a scene or a command line; [`FixedStorage`] is the
+/// no-alloc form.
+///
+/// ```
+/// use pentagrid::{HeapStorage, PaperGrid};
+/// let mut tables = HeapStorage::new(PaperGrid::POSITION_CELLS, 16_384, 32_768);
+/// assert_eq!(tables.bytes(), tables.as_storage().bytes());
+/// assert_eq!(tables.bytes(), pentagrid::PaperStorage::BYTES);
+/// ```
+#[cfg(feature = "alloc")]
+#[derive(Debug)]
+pub struct HeapStorage {
+    near: alloc::boxed::Box<[PositionEntry]>,
+    cells: alloc::boxed::Box<[CellEntry]>,
+    pool: alloc::boxed::Box<[PoolEntry]>,
+    planes: alloc::boxed::Box<[PlaneEntry]>,
+}
+
+#[cfg(feature = "alloc")]
+impl HeapStorage {
+    /// Empty tables of the given lengths (the plane table as long as the position table).
+    #[must_use]
+    pub fn new(position_cells: usize, cell_slots: usize, pool_entries: usize) -> HeapStorage {
+        HeapStorage {
+            near: (0..position_cells).map(|_| PositionEntry::EMPTY).collect(),
+            cells: (0..cell_slots).map(|_| CellEntry::EMPTY).collect(),
+            pool: (0..pool_entries).map(|_| PoolEntry::EMPTY).collect(),
+            planes: (0..position_cells).map(|_| PlaneEntry::EMPTY).collect(),
+        }
+    }
+
+    /// Borrow as [`Storage`], with the plane table.
+    pub fn as_storage(&mut self) -> Storage<'_> {
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
+    }
+
+    /// Borrow as [`Storage`] without the plane table (the same bits, another cost).
+    pub fn without_planes(&mut self) -> Storage<'_> {
+        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
+    }
+
+    /// Bytes the tables occupy.
+    #[must_use]
+    pub fn bytes(&self) -> usize {
+        core::mem::size_of_val(&*self.near)
+            + core::mem::size_of_val(&*self.cells)
+            + core::mem::size_of_val(&*self.pool)
+            + core::mem::size_of_val(&*self.planes)
+    }
+}

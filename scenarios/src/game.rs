@@ -29,10 +29,7 @@ use crate::scenario::Rng;
 use glam::{EulerRot, Quat, Vec3};
 use pentagrid::scene::Scene;
 use pentagrid::shape::{BvhNode, Cuboid, HalfSpace, MeshMode, Obb, Sphere, TriMesh};
-use pentagrid::{
-    Aabb, CellEntry, Collider, Conversion, DirectionWindow, Grid, Particles, PlaneEntry, PoolEntry,
-    PositionEntry, Response, Storage,
-};
+use pentagrid::{Aabb, Collider, Conversion, DirectionWindow, Grid, Particles, Response};
 use std::ops::Range;
 
 /// Spheres in the game scene (boulders on the ground and floating balls).
@@ -264,28 +261,21 @@ pub fn scene(rock: &mut Rock) -> GameScene<'_> {
     (ground, spheres, boxes, obbs, [Collider::new(mesh, stone)])
 }
 
-/// Heap-allocated pipeline tables (the core's [`Storage`], owned).
+/// Heap-allocated pipeline tables: the core's [`pentagrid::HeapStorage`], with the game's
+/// sizes at hand.
 #[derive(Debug)]
-pub struct Tables {
-    near: Vec<PositionEntry>,
-    cells: Vec<CellEntry>,
-    pool: Vec<PoolEntry>,
-    planes: Vec<PlaneEntry>,
-}
+pub struct Tables(pub pentagrid::HeapStorage);
 
 impl Tables {
-    /// Tables of `position_cells` position entries, `cell_slots` cell slots and
-    /// `pool_entries` object pairs.
+    /// Tables of `position_cells` position entries (and as many plane entries), `cell_slots`
+    /// cell slots and `pool_entries` object pairs.
     #[must_use]
     pub fn new(position_cells: usize, cell_slots: usize, pool_entries: usize) -> Tables {
-        Tables {
-            near: vec![PositionEntry::EMPTY; position_cells],
-            cells: std::iter::repeat_with(CellEntry::default)
-                .take(cell_slots)
-                .collect(),
-            pool: vec![PoolEntry::EMPTY; pool_entries],
-            planes: vec![PlaneEntry::EMPTY; position_cells],
-        }
+        Tables(pentagrid::HeapStorage::new(
+            position_cells,
+            cell_slots,
+            pool_entries,
+        ))
     }
 
     /// The game grid's tables: [`POSITION_CELLS`], [`CELL_SLOTS`], [`POOL_ENTRIES`].
@@ -294,18 +284,15 @@ impl Tables {
         Tables::new(POSITION_CELLS, CELL_SLOTS, POOL_ENTRIES)
     }
 
-    /// Borrow as the core's [`Storage`].
-    pub fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
+    /// Borrow as the core's [`pentagrid::Storage`].
+    pub fn as_storage(&mut self) -> pentagrid::Storage<'_> {
+        self.0.as_storage()
     }
 
     /// Bytes the tables occupy.
     #[must_use]
     pub fn bytes(&self) -> usize {
-        core::mem::size_of_val(self.near.as_slice())
-            + core::mem::size_of_val(self.cells.as_slice())
-            + core::mem::size_of_val(self.pool.as_slice())
-            + core::mem::size_of_val(self.planes.as_slice())
+        self.0.bytes()
     }
 }
 

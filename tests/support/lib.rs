@@ -7,8 +7,8 @@
 use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
 use pentagrid::{
-    reference, Aabb, CellEntry, Collider, EventSink, HitEvent, Particles, Pipeline, PlaneEntry,
-    PoolEntry, PositionEntry, Response, Scene, StepError, StepStats, Storage,
+    reference, Aabb, Collider, EventSink, HitEvent, Particles, Pipeline, Response, Scene,
+    StepError, StepStats,
 };
 
 pub use pentagrid_scenarios::scenario::Rng;
@@ -90,36 +90,8 @@ pub fn random_response(rng: &mut Rng) -> Response {
 }
 
 /// The pipeline tables on the heap, with chosen lengths (the plane table as long as the
-/// position table).
-pub struct HeapStorage {
-    near: Vec<PositionEntry>,
-    cells: Vec<CellEntry>,
-    pool: Vec<PoolEntry>,
-    planes: Vec<PlaneEntry>,
-}
-
-impl HeapStorage {
-    /// Tables of `near` position cells, `cells` cell slots and `pool` pool entries.
-    #[must_use]
-    pub fn new(near: usize, cells: usize, pool: usize) -> HeapStorage {
-        HeapStorage {
-            near: vec![PositionEntry::EMPTY; near],
-            cells: (0..cells).map(|_| CellEntry::EMPTY).collect(),
-            pool: vec![PoolEntry::EMPTY; pool],
-            planes: vec![PlaneEntry::EMPTY; near],
-        }
-    }
-
-    /// Borrow as pipeline storage.
-    pub fn as_storage(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
-    }
-
-    /// Borrow as pipeline storage without the plane table.
-    pub fn without_planes(&mut self) -> Storage<'_> {
-        Storage::new(&mut self.near, &mut self.cells, &mut self.pool)
-    }
-}
+/// position table): the core's `alloc` feature.
+pub use pentagrid::HeapStorage;
 
 /// A scene of every built-in shape kind, as owned vectors.
 #[derive(Debug, Clone, Default)]
