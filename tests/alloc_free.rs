@@ -12,9 +12,8 @@
 
 use glam::Vec3;
 use pentagrid::{
-    reference, CellEntry, Conversion, EventBuffer, HeapStorage, HitEvent, OnMiss, PaperStorage,
-    Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings, StepStats, Storage,
-    Strategy,
+    reference, Conversion, EventBuffer, HeapStorage, HitEvent, OnMiss, PaperStorage, Particles,
+    Pipeline, Settings, StepStats, Strategy,
 };
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::{reference_step, ParallelStepper};

@@ -34,9 +34,8 @@ use glam::{Quat, Vec3};
 use pentagrid::scene::Scene;
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
 use pentagrid::{
-    reference, Aabb, CellEntry, Collider, Conversion, Culling, DirectionWindow, Grid, HeapStorage,
-    OnMiss, Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Response, Settings,
-    StepStats, Storage, Strategy,
+    reference, Aabb, Collider, Conversion, Culling, DirectionWindow, Grid, HeapStorage, OnMiss,
+    Particles, Pipeline, Response, Settings, StepStats, Strategy,
 };
 use pentagrid_scenarios::scenario::{paper, Plume, Rng};
 use pentagrid_std::parallel::ParallelStepper;
