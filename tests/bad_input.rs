@@ -1075,9 +1075,11 @@ fn particles_outside_the_window_are_counted_and_collide_exactly() {
         .filter(|(p, v)| g.position_cell(**p).is_some() && g.direction_cell(**v).is_none())
         .count() as u64;
     assert!(expected > 1000, "{expected}");
+    // Only the 5-D cells bin directions (the default without them has no window to leave).
     let settings = Settings::default()
         .with_strategy(Strategy::Grid)
-        .with_nearest_shortcut(false);
+        .with_nearest_shortcut(false)
+        .with_cells(true);
     let mut st = storage();
     let mut pipeline = Pipeline::new(g, &s, settings, st.as_storage()).unwrap();
     let (stats, r) = step_both(&mut pipeline, &&s, &mut pos.clone(), &mut vel.clone(), DT);

@@ -105,7 +105,8 @@ fn agree<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, con
         HeapStorage::new(cells, 1 << 15, 1 << 17),
     ];
     let [a, b] = &mut st;
-    let settings = Settings::conservative(BOUNCES).unwrap();
+    // The 5-D cells (their direction window, candidates and culls are what is checked).
+    let settings = Settings::conservative(BOUNCES).unwrap().with_cells(true);
     let mut pipelines = [
         Pipeline::new(grid, scene, settings, a.as_storage()).unwrap(),
         Pipeline::new(

@@ -409,7 +409,7 @@ fn mixed_scene_conservative_matches_reference_bits() {
         let (t, _, _) = mixed_run(windowed_grid(), settings, seed);
         assert!(t.out_of_window == 0, "{t:?}");
     }
-    let settings = Settings::conservative(BOUNCES).unwrap();
+    let settings = Settings::conservative(BOUNCES).unwrap().with_cells(true);
     let (t, _, _) = mixed_run(windowed_grid(), settings, 4);
     println!(
         "mixed 4, conservative, windowed grid: {} collisions, {} out of window: identical bits",

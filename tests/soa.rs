@@ -307,7 +307,7 @@ fn separate_arrays_are_checked() {
     let mut wide = arrays.view().with_radius(0.5).unwrap();
     assert_eq!(
         pipeline.step_soa(&mut wide, 0.1).err(),
-        Some(StepError::InvalidRadius)
+        Some(StepError::RadiusAboveMax)
     );
     assert_eq!(
         pipeline.step_soa(&mut arrays.view(), f32::NAN).err(),

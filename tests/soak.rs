@@ -125,8 +125,10 @@ fn run(cell_slots: usize, pool: usize, steps: usize, timed: bool) -> Run {
     let (spheres, plates) = world();
     let scene = (spheres.as_slice(), plates.as_slice());
     let mut storage = HeapStorage::new(SoakGrid::POSITION_CELLS, cell_slots, pool);
-    let mut pipeline = Pipeline::new(grid(), scene, Settings::default(), storage.as_storage())
-        .expect("valid pipeline");
+    // The 5-D cells: their entries are what the table ages.
+    let settings = Settings::default().with_cells(true);
+    let mut pipeline =
+        Pipeline::new(grid(), scene, settings, storage.as_storage()).expect("valid pipeline");
     let mut rng = Rng::new(11);
     let (mut position, mut velocity): (Vec<Vec3>, Vec<Vec3>) =
         (0..PARTICLES).map(|_| spawn(&mut rng, 0)).unzip();

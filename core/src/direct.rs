@@ -45,8 +45,8 @@ use glam::Vec3;
 /// reported to `events`, at most `max_bounces` hits per particle (0 is taken as 1, as the
 /// reference does). The bits are [`crate::reference::step_with`]'s. Errors (nothing is
 /// changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`],
-/// [`StepError::InvalidRadius`] if a particle has a radius above 0 and an object cannot grow
-/// by it.
+/// [`StepError::RadiusUnsupported`] if a particle has a radius above 0 and an object cannot
+/// grow by it.
 ///
 /// ```
 /// use pentagrid::{direct, shape::HalfSpace, Collider, Gravity, NoEvents, Particles, Response};

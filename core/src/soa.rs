@@ -195,10 +195,10 @@ impl<'a> SoaParticles<'a> {
             return Err(StepError::LengthMismatch);
         }
         match self.radius {
-            Radius::Uniform(r) if !(r <= max_radius) => Err(StepError::InvalidRadius),
+            Radius::Uniform(r) if !(r <= max_radius) => Err(StepError::RadiusAboveMax),
             Radius::PerParticle(r) if r.len() != n => Err(StepError::LengthMismatch),
             Radius::PerParticle(r) if !r.iter().all(|x| *x <= max_radius) => {
-                Err(StepError::InvalidRadius)
+                Err(StepError::RadiusAboveMax)
             }
             _ => Ok(()),
         }
