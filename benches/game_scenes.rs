@@ -1,7 +1,7 @@
 //! The benches of the game scenes, shared by `game.rs` and `dense.rs` (included with
 //! `#[path]`): one step of a seeded particle state through the accelerated path (the default
 //! settings, which cull conservatively, and the paper's sampled culling), the accelerated
-//! frame (the game's forces in the step's own pass: `pentagrid bench`'s `game_frame`), brute force,
+//! frame (the game's forces, then the step: `pentagrid bench`'s `game_frame`), brute force,
 //! the parry3d BVH baseline, the bare Euler step (the floor) and the fused floor (the forces
 //! and the Euler step in one pass).
 //!

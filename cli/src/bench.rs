@@ -10,7 +10,7 @@
 //! [`crate::baseline`]: the reference brute force ([`pentagrid::reference`]), the scene's
 //! tight loop (every scene), the parry3d `Bvh` cast (game, dense), the bare
 //! Euler step and, for the game, the fused floor (forces and move in one pass) against the
-//! accelerated *frame* ([`game_frame`]: the forces applied in the step's own pass).
+//! accelerated *frame* ([`game_frame`]: the forces pass, then the step).
 //!
 //! For each scene the particle state is built once; every sample steps a fresh clone of it
 //! (the clone is not timed) with each variant in turn, so that load on the machine falls on
@@ -392,10 +392,13 @@ where
     stats.unwrap_or_default()
 }
 
-/// The accelerated game frame in one pass: the game's forces (gravity on the `fountain`'s
-/// drops, [`GravityOn`]) applied by the step as it moves each particle
-/// ([`Pipeline::step_with`], through [`ParallelStepper::step_with_forces`] on threads): the
-/// bits of the forces as a pass of their own ([`floor::forces`]) and then the step.
+/// The accelerated game frame: the game's forces (gravity on the `fountain`'s drops, a pass
+/// of its own over their run, [`floor::forces`]), then the accelerated step. The step can
+/// take the forces in its own pass ([`Pipeline::step_with`] with [`GravityOn`], the same
+/// bits), but over `Vec3` arrays that pass writes every velocity back, where the separate
+/// pass touches the fountain's fifth: `pentagrid bench` measured the one-pass frame at 17.14
+/// ns a particle against 13.42 for the step alone, so the frame keeps the two passes. Over
+/// separate arrays the one pass wins (the frame over arrays in `pentagrid bench`).
 pub fn game_frame<
     S,
     const NX: usize,
@@ -414,18 +417,11 @@ pub fn game_frame<
 where
     S: Scene + Sync,
 {
-    let forces = GravityOn {
-        gravity: game::GRAVITY,
-        range: fountain.clone(),
-    };
-    let stats = if parallel {
-        stepper
-            .step_with_forces(pipeline, particles, dt, &forces)
-            .map(|r| r.stats)
-    } else {
-        pipeline.step_with(particles, dt, &forces, &mut NoEvents)
-    };
-    stats.unwrap_or_default()
+    baseline::chunked(particles, parallel, |_, v, base| {
+        floor::forces(v, base, fountain, dt);
+        0
+    });
+    accelerated(pipeline, stepper, particles, dt, parallel)
 }
 
 /// Brute force, in parallel chunks when `parallel`; returns the particles that collided.
@@ -559,7 +555,7 @@ fn scene_lines(title: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     } else {
         say(&format!(
             "  one accelerated step (grid strategy): far {:.1}%, nearest object only {:.1}%, \
-             5-D cells {:.1}% ({:.1}% culled there), all objects {:.1}%; {:.2} exact tests per \
+             cell lists {:.1}% ({:.1}% culled there), all objects {:.1}%; {:.2} exact tests per \
              particle",
             pc(s.far),
             pc(s.nearest_only),
@@ -735,7 +731,7 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
         let objects = GameObjects::new(&scene);
         let objects_ref = &objects;
         let mut extra = vec![
-            Variant::new(Kind::Frame, "accelerated frame (forces in the step)", |p| {
+            Variant::new(Kind::Frame, "accelerated frame (forces, then step)", |p| {
                 game_frame(
                     &mut frame_pipeline,
                     &mut frame_stepper,

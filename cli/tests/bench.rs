@@ -43,7 +43,7 @@ fn tiny_bench_prints_every_scene_and_the_summary() {
         ("floor (Euler only)", 5),
         ("tight loop", 5),
         ("parry3d Bvh cast", 2),
-        ("accelerated frame (forces in the step)", 1),
+        ("accelerated frame (forces, then step)", 1),
         ("fused floor (forces + Euler, one pass)", 1),
         ("container, accelerated (Auto: direct)", 1),
         ("container, brute force", 1),
