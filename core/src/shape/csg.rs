@@ -4,7 +4,7 @@
 //! [`Shape::cast_local_ray`] only reports where a ray first enters a solid; a boolean
 //! combination needs every interval. [`RaySpans`] provides them as a [`SpanList`], a sorted
 //! list of disjoint closed intervals `[enter, exit]` with the outward normals at both ends,
-//! held in a fixed-capacity array ([`MAX_SPANS`]; no allocation). It is implemented for the
+//! held in a fixed-capacity [`heapless::Vec`] ([`MAX_SPANS`]; no allocation). It is implemented for the
 //! convex built-ins ([`Sphere`], [`Cuboid`], [`HalfSpace`], [`Capsule`](super::Capsule),
 //! [`Cylinder`](super::Cylinder)), for [`Transformed`] of any of them, and for the CSG nodes
 //! themselves, so that they nest: `Difference<Union<Sphere, Cuboid>, Transformed<Cylinder>>`.
@@ -64,21 +64,11 @@ pub struct Span {
     pub exit_normal: Vec3,
 }
 
-impl Span {
-    const EMPTY: Span = Span {
-        enter: 0.0,
-        exit: 0.0,
-        enter_normal: Vec3::ZERO,
-        exit_normal: Vec3::ZERO,
-    };
-}
-
 /// A sorted list of disjoint spans, at most [`MAX_SPANS`] of them, exact for
 /// `t < complete_until()`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SpanList {
-    items: [Span; MAX_SPANS],
-    len: usize,
+    items: heapless::Vec<Span, MAX_SPANS>,
     complete: f32,
 }
 
@@ -88,54 +78,60 @@ impl SpanList {
     #[must_use]
     pub const fn empty(complete_until: f32) -> SpanList {
         SpanList {
-            items: [Span::EMPTY; MAX_SPANS],
-            len: 0,
+            items: heapless::Vec::new(),
             complete: complete_until,
         }
     }
 
-    /// Append a span after the last one. Spans must be pushed in order, not overlapping the
-    /// previous one (touching is fine), with `enter <= exit`; an out-of-order, inverted or
-    /// NaN span is ignored and `false` returned. When the list is full the span is dropped,
-    /// the list becomes exact only before `span.enter` (see [`SpanList::complete_until`]),
-    /// and `false` is returned.
-    pub fn push(&mut self, span: Span) -> bool {
+    /// Append a span after the last one, with [`heapless::Vec::push`]'s convention: `Ok`
+    /// when it was stored, else the span back in `Err`. Spans must be pushed in order, not
+    /// overlapping the previous one (touching is fine), with `enter <= exit`; an
+    /// out-of-order, inverted or NaN span is ignored (`Err`). When the list is full the span
+    /// is dropped (`Err`) and the list becomes exact only before `span.enter` (see
+    /// [`SpanList::complete_until`]).
+    ///
+    /// ```
+    /// use pentagrid::shape::{Span, SpanList};
+    /// use glam::Vec3;
+    /// let span = |enter, exit| Span { enter, exit, enter_normal: -Vec3::X, exit_normal: Vec3::X };
+    /// let mut list = SpanList::empty(10.0);
+    /// assert_eq!(list.push(span(1.0, 2.0)), Ok(()));
+    /// assert_eq!(list.push(span(1.5, 3.0)), Err(span(1.5, 3.0))); // overlaps the last one
+    /// assert_eq!((list.len(), list.complete_until()), (1, 10.0));
+    /// ```
+    pub fn push(&mut self, span: Span) -> Result<(), Span> {
         if !(span.enter <= span.exit) || !(span.enter <= self.complete) {
-            return false;
+            return Err(span);
         }
         if let Some(last) = self.last() {
             if !(span.enter >= last.exit) {
-                return false;
+                return Err(span);
             }
         }
-        if self.len == MAX_SPANS {
-            self.complete = span.enter;
-            return false;
-        }
-        self.items[self.len] = span;
-        self.len += 1;
-        true
+        self.items
+            .push(span)
+            .inspect_err(|s| self.complete = s.enter)
     }
 
     /// Number of spans.
     #[inline]
     #[must_use]
     pub fn len(&self) -> usize {
-        self.len
+        self.items.len()
     }
 
     /// Whether there is no span.
     #[inline]
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.items.is_empty()
     }
 
     /// The spans, in increasing `t`.
     #[inline]
     #[must_use]
     pub fn as_slice(&self) -> &[Span] {
-        &self.items[..self.len]
+        &self.items
     }
 
     /// The first span.
@@ -207,7 +203,9 @@ pub(crate) fn convex_spans<S: Shape + ?Sized>(
         let n = shape.cast_local_ray(p, dir, 0.0).map_or(n0, |h| h.normal);
         (t_min, n)
     };
-    list.push(Span {
+    // The first push into an empty list: refused only for an inverted or NaN span, which
+    // leaves the list empty (no span), as it should.
+    let _ = list.push(Span {
         enter,
         exit: t1.min(t_max),
         enter_normal,
@@ -289,7 +287,7 @@ fn combine(a: &SpanList, b: &SpanList, op: Op, t_min: f32, t_max: f32) -> SpanLi
                         enter_normal: n0,
                         exit_normal: normal,
                     };
-                    if !out.push(span) && out.complete < complete {
+                    if out.push(span).is_err() && out.complete < complete {
                         return out;
                     }
                 }
@@ -299,7 +297,9 @@ fn combine(a: &SpanList, b: &SpanList, op: Op, t_min: f32, t_max: f32) -> SpanLi
     }
     if let Some((t0, n0)) = open {
         // Still inside where the operands stop being exact: the span runs to there.
-        out.push(Span {
+        // A span the list cannot take is left out; a full list has moved `complete_until`
+        // to its start, so the list stays exact.
+        let _ = out.push(Span {
             enter: t0,
             exit: complete,
             enter_normal: n0,
@@ -648,8 +648,7 @@ impl<S: RaySpans> RaySpans for Transformed<S> {
         let d = self.rotation().conjugate() * dir;
         let mut l = self.shape().ray_spans(o, d, t_min, t_max);
         let r = self.rotation();
-        let n = l.len;
-        for s in &mut l.items[..n] {
+        for s in &mut l.items {
             s.enter_normal = r * s.enter_normal;
             s.exit_normal = r * s.exit_normal;
         }
