@@ -17,8 +17,20 @@ const LEAF: u32 = u32::MAX;
 /// one, so this never fills.
 const STACK: usize = 64;
 
+/// A traversal stack: node indices (with a key where the traversal orders by one). A push
+/// cannot fail ([`STACK`]); were it to, the node would be left out (its `Err` is ignored),
+/// as the hand-kept stacks of [`TriMesh::distance_lower_bound`] and `closest_point` leave it
+/// out. Those two keep an array and a length because there a `Stack` compiled to about 1 %
+/// more instructions (callgrind, 20,000 queries of a 2,208-triangle mesh); in the other
+/// traversals it compiled to as many or fewer. A one-byte length compiles to fewer
+/// instructions than a `usize` one.
+type Stack<T> = heapless::Vec<T, STACK, u8>;
+
 /// Leaves holding a segment's end point that a ray query keeps for the end-point rule.
 const CANDIDATES: usize = 8;
+
+/// The leaves a ray query keeps for the end-point rule ([`CANDIDATES`] at most).
+type Candidates = heapless::Vec<u32, CANDIDATES>;
 
 /// One node of a [`TriMesh`]'s bounding-volume hierarchy. Callers only allocate them
 /// ([`BvhNode::EMPTY`], [`TriMesh::nodes_needed`]); [`TriMesh::new`] fills them in.
@@ -405,11 +417,10 @@ impl<'a> TriMesh<'a> {
         if !root.aabb().contains(end) {
             return None;
         }
-        let mut stack = [0u32; STACK];
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let n = self.node(stack[sp]);
+        let mut stack = Stack::<u32>::new();
+        let _ = stack.push(0);
+        while let Some(i) = stack.pop() {
+            let n = self.node(i);
             if n.is_leaf() {
                 if let Some(hit) = face_hit(n.left) {
                     return Some(hit);
@@ -418,9 +429,8 @@ impl<'a> TriMesh<'a> {
             }
             // The left child on top, so that it is visited first.
             for child in [n.right, n.left] {
-                if sp < STACK && self.node(child).aabb().contains(end) {
-                    stack[sp] = child;
-                    sp += 1;
+                if self.node(child).aabb().contains(end) {
+                    let _ = stack.push(child);
                 }
             }
         }
@@ -436,26 +446,22 @@ impl<'a> TriMesh<'a> {
 
     /// The nearest crossing with `t ∈ [0, t_max]` (units of `r.u`), and its triangle; and,
     /// for the end-point rule, the first [`CANDIDATES`] visited leaves whose box holds `end`
-    /// (their number, which is above `CANDIDATES` when some were left out).
+    /// in `near_end`, with whether that list is complete (`false` when some were left out).
     fn nearest(
         &self,
         r: &Ray,
         t_max: f32,
         end: Vec3,
-        near_end: &mut [u32; CANDIDATES],
-    ) -> (Option<(f32, u32)>, usize) {
-        let mut found = 0usize;
+        near_end: &mut Candidates,
+    ) -> (Option<(f32, u32)>, bool) {
+        let mut complete = true;
         let mut best: Option<(f32, u32)> = None;
         let mut limit = t_max;
-        let mut stack = [(0u32, 0.0f32); STACK];
-        let mut sp = 0;
+        let mut stack = Stack::<(u32, f32)>::new();
         if let Some(t) = r.enters(&self.node(0), 0.0, limit) {
-            stack[0] = (0, t);
-            sp = 1;
+            let _ = stack.push((0, t));
         }
-        while sp > 0 {
-            sp -= 1;
-            let (i, t_in) = stack[sp];
+        while let Some((i, t_in)) = stack.pop() {
             if t_in > limit {
                 continue;
             }
@@ -468,11 +474,8 @@ impl<'a> TriMesh<'a> {
                         limit = t;
                     }
                 }
-                if best.is_none() && n.aabb().contains(end) {
-                    if let Some(slot) = near_end.get_mut(found) {
-                        *slot = n.left;
-                    }
-                    found += 1;
+                if best.is_none() && n.aabb().contains(end) && near_end.push(n.left).is_err() {
+                    complete = false;
                 }
                 continue;
             }
@@ -481,10 +484,7 @@ impl<'a> TriMesh<'a> {
             // Push the farther child first so that the nearer one is visited first.
             let mut push = |child: u32, t: Option<f32>| {
                 if let Some(t) = t {
-                    if sp < STACK {
-                        stack[sp] = (child, t);
-                        sp += 1;
-                    }
+                    let _ = stack.push((child, t));
                 }
             };
             match (tl, tr) {
@@ -498,20 +498,18 @@ impl<'a> TriMesh<'a> {
                 }
             }
         }
-        (best, found)
+        (best, complete)
     }
 
     /// Crossings of the ray with `t > 0`, and whether one is at `t = 0` (on the surface).
     fn count_crossings(&self, r: &Ray) -> (u32, bool) {
         let (mut count, mut on) = (0u32, false);
-        let mut stack = [0u32; STACK];
-        let mut sp = 0;
+        let mut stack = Stack::<u32>::new();
         if r.enters(&self.node(0), 0.0, f32::INFINITY).is_some() {
-            sp = 1;
+            let _ = stack.push(0);
         }
-        while sp > 0 {
-            sp -= 1;
-            let n = self.node(stack[sp]);
+        while let Some(i) = stack.pop() {
+            let n = self.node(i);
             if n.is_leaf() {
                 match self.crossing(r, n.left) {
                     Some(t) if t > 0.0 => count += 1,
@@ -521,9 +519,8 @@ impl<'a> TriMesh<'a> {
                 continue;
             }
             for child in [n.left, n.right] {
-                if sp < STACK && r.enters(&self.node(child), 0.0, f32::INFINITY).is_some() {
-                    stack[sp] = child;
-                    sp += 1;
+                if r.enters(&self.node(child), 0.0, f32::INFINITY).is_some() {
+                    let _ = stack.push(child);
                 }
             }
         }
@@ -563,6 +560,7 @@ impl<'a> TriMesh<'a> {
     /// The point of the surface nearest to `p`, and its triangle.
     fn closest_point(&self, p: Vec3) -> Option<(Vec3, u32)> {
         let mut best: Option<(f32, Vec3, u32)> = None;
+        // A hand-kept stack ([`Stack`] says why).
         let mut stack = [(0u32, 0.0f32); STACK];
         let mut sp = 1;
         while sp > 0 {
@@ -760,8 +758,8 @@ impl Shape for TriMesh<'_> {
         let (u, m) = unit_scale(dir)?;
         let r = Ray::new(origin, u);
         let end = origin + dir * max_toi;
-        let mut near_end = [0u32; CANDIDATES];
-        let (best, found) = self.nearest(&r, max_toi * m, end, &mut near_end);
+        let mut near_end = Candidates::new();
+        let (best, complete) = self.nearest(&r, max_toi * m, end, &mut near_end);
         if let Some((t, tri)) = best {
             let n = self.face_normal(tri);
             let n = if n.dot(u) > 0.0 { -n } else { n };
@@ -769,7 +767,7 @@ impl Shape for TriMesh<'_> {
                 return Some(hit);
             }
         }
-        let listed = near_end.get(..found);
+        let listed = complete.then_some(near_end.as_slice());
         self.end_hit(origin, dir, max_toi, listed)
     }
 
@@ -780,6 +778,7 @@ impl Shape for TriMesh<'_> {
 
     fn distance_lower_bound(&self, region: &Aabb) -> f32 {
         let mut best = f32::INFINITY;
+        // A hand-kept stack ([`Stack`] says why).
         let mut stack = [0u32; STACK];
         let mut sp = 1;
         while sp > 0 {
@@ -844,15 +843,11 @@ impl Shape for TriMesh<'_> {
             Some(m.max(b.distance_to_point(cone.apex)))
         };
         let mut best = f32::INFINITY;
-        let mut stack = [(0u32, 0.0f32); STACK];
-        let mut sp = 0;
+        let mut stack = Stack::<(u32, f32)>::new();
         if let Some(m) = bound(&self.node(0)) {
-            stack[0] = (0, m);
-            sp = 1;
+            let _ = stack.push((0, m));
         }
-        while sp > 0 {
-            sp -= 1;
-            let (i, m) = stack[sp];
+        while let Some((i, m)) = stack.pop() {
             if !(m < best) {
                 continue;
             }
@@ -869,9 +864,8 @@ impl Shape for TriMesh<'_> {
             };
             for (child, m) in order {
                 if let Some(m) = m {
-                    if m < best && sp < STACK {
-                        stack[sp] = (child, m);
-                        sp += 1;
+                    if m < best {
+                        let _ = stack.push((child, m));
                     }
                 }
             }
