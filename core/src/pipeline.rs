@@ -806,11 +806,11 @@ impl<
         let mut stats = StepStats::default();
         let n = particles.len();
         let mut near = [(0u32, Vec3::ZERO); CHUNK];
-        let mut missing = [(0u32, 0u32); CHUNK];
+        let mut missing = Deferred::new();
         let mut start = 0;
         while start < n {
             let end = (start + CHUNK).min(n);
-            let mut count = 0;
+            missing.clear();
             let mut chunk = particles.range_mut(start, end);
             self.run_chunk(
                 &frame,
@@ -819,15 +819,12 @@ impl<
                 &mut near,
                 &mut stats,
                 &mut |i, key| {
-                    if let Some(m) = missing.get_mut(count) {
-                        *m = (i as u32, key);
-                    }
-                    count += 1;
+                    let _ = missing.push((i as u32, key));
                 },
                 events,
             );
             // Cells first needed in this chunk, in particle order, then their particles.
-            for &(i, key) in &missing[..count.min(CHUNK)] {
+            for &(i, key) in &missing {
                 self.insert_cell(key, &mut stats);
                 self.step_one_with(
                     &frame,
@@ -965,7 +962,9 @@ impl<
                 let (inside, pc) = grid.cell(p);
                 let near_sq = table.get(pc as usize).map_or(-1.0, |c| c.near_sq);
                 let far = inside & (l2 < near_sq);
-                // Move every particle; the listed ones keep their start in `near`.
+                // Move every particle; the listed ones keep their start in `near` (a
+                // branch-free compaction, every particle writing the next slot: an array and
+                // a count, not a push that tests for room).
                 *pos = p + d;
                 near[count & (CHUNK - 1)] = (j as u32, p);
                 count += usize::from(!far);
@@ -2081,6 +2080,11 @@ impl<
 
 /// Particles per chunk of [`Pipeline::step_slice`].
 const CHUNK: usize = 256;
+
+/// The particles of a chunk that the first pass left for a cell not yet in the table (their
+/// index in the chunk and the cell key), in particle order. At most one per particle, so a
+/// push into it cannot fail; were it to, the particle would be left out of the list.
+pub(crate) type Deferred = heapless::Vec<(u32, u32), CHUNK>;
 
 /// Most travel classes of the position cells' lists without the 5-D cells.
 const REACH_CLASSES: usize = 16;

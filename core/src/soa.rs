@@ -316,17 +316,15 @@ impl<
         let frame = self.begin_frame(dt)?;
         let mut stats = StepStats::default();
         let n = particles.len();
-        let mut missing = [(0u32, 0u32); CHUNK];
+        // Deferred particles (index, cell key), one at most per particle of a chunk.
+        let mut missing = heapless::Vec::<(u32, u32), CHUNK>::new();
         let vector = self.soa_first_pass_applies();
         let mut start = 0;
         while start < n {
             let end = (start + CHUNK).min(n);
-            let mut count = 0usize;
+            missing.clear();
             let mut report = |i: usize, key: u32| {
-                if let Some(m) = missing.get_mut(count) {
-                    *m = (i as u32, key);
-                }
-                count += 1;
+                let _ = missing.push((i as u32, key));
             };
             if vector {
                 let mut far = [0u8; CHUNK];
@@ -343,7 +341,7 @@ impl<
                 });
                 stats.particles += moved;
                 stats.far += moved;
-                for &(i, key) in &missing[..count.min(CHUNK)] {
+                for &(i, key) in &missing {
                     self.insert_cell(key, &mut stats);
                     with_one(particles, i as usize, |one| {
                         self.step_one_with(&frame, one, 0, OnMiss::Exact, &mut stats, events);
@@ -374,7 +372,7 @@ impl<
                         &mut report,
                         events,
                     );
-                    for &(i, key) in &missing[..count.min(CHUNK)] {
+                    for &(i, key) in &missing {
                         self.insert_cell(key, &mut stats);
                         self.step_one_with(
                             &frame,
