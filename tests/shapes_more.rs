@@ -45,9 +45,10 @@ use pentagrid::shape::{
     RayHit, RaySpans, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
 };
 use pentagrid::Aabb;
+use pentagrid_tests::cases::CapsuleCase;
 use pentagrid_tests::differential::{
-    ball64, band, compare, d3, excused, gv, pick_kind, pv, seg_closest64, slab64, BallSdf, Band,
-    BoxSdf, Exact, Kind, Verdict, INSIDE,
+    ball64, band, d3, gv, pick_kind, pv, seg_closest64, segment, slab64, valid_hit, BallSdf, Band,
+    BoxSdf, Exact, Judge, Kind, Outcome, INSIDE,
 };
 use pentagrid_tests::{axis_direction, log_uniform, point_in, random_rotation, unit_vector, Rng};
 use std::time::Instant;
@@ -115,16 +116,7 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
         let c = &cases[i % cases.len()];
         let kind = pick_kind(&mut rng);
         let (o, u, dist) = c.ray(&mut rng, kind);
-        let d = u * log_uniform(&mut rng, 1e-2, 1e2);
-        let max = if rng.unit() < 0.5 {
-            f32::INFINITY
-        } else {
-            (dist.max(1e-3) / d.length()) * rng.range(0.0, 2.0)
-        };
-        assert!(
-            o.is_finite() && d.is_finite() && d != Vec3::ZERO,
-            "generator: {o:?} {d:?}"
-        );
+        let (d, max) = segment(&mut rng, o, u, dist, (1e-2, 1e2));
         t.rays += 1;
         t.per_kind[kind as usize] += 1;
         let scale = c.scale().max(o.abs().max_element() as f64).max(1.0);
@@ -135,8 +127,7 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
         if let Some(h) = pg {
             t.hits += 1;
             t.inside_hits += usize::from(h.toi == 0.0);
-            let ok = h.toi.is_finite() && h.toi >= 0.0 && h.toi <= max.max(0.0);
-            if !ok || (h.normal.length() - 1.0).abs() > 1e-5 {
+            if !valid_hit(&h, max) {
                 t.failures.push(format!(
                     "{name}: invalid hit {h:?} o={o:?} d={d:?} max={max}"
                 ));
@@ -145,60 +136,45 @@ fn run<C: Case>(cases: &[C], rays: usize, seed: u64) -> Tally {
         let a = pg.map(|h| (h.toi as f64, d3(h.normal)));
         let e = exact.map(|h| (h.toi, h.normal));
         let pp = c.parry(o, d, max, &exact);
-        let mut b: Option<Band> = None;
-        let detail = |what: &str, against: &str| {
+        let mut judge = Judge::new(a, e, dl, scale, || {
+            band(
+                |o, d, m, _| c.exact(o, d, m),
+                &exact,
+                (o64, d64, max64),
+                None,
+                scale,
+            )
+        });
+        let detail = |what: &str, against: &str, bb: &Band| {
             format!(
                 "{name}: {what} differs from {against}: o={o:?} d={d:?} max={max} ({kind:?}) pentagrid={pg:?} \
-                 parry={pp:?} f64={exact:?}"
+                 parry={pp:?} f64={exact:?} band={bb:?}"
             )
         };
-        if let Verdict::Differs(what) = compare(a, e, dl, scale, 0.0, 0.0) {
-            let bb = *b.get_or_insert_with(|| {
-                band(
-                    |o, d, m, _| c.exact(o, d, m),
-                    &exact,
-                    (o64, d64, max64),
-                    None,
-                    scale,
-                )
-            });
-            if excused(a, e, dl, scale, &bb, (0.0, 0.0)) {
-                t.excused_f64 += 1;
-            } else {
-                t.failures
-                    .push(detail(what, "f64") + &format!(" band={bb:?}"));
-            }
+        match judge.vs_f64() {
+            Outcome::Agree => {}
+            Outcome::Excused(..) => t.excused_f64 += 1,
+            Outcome::Fail(what, bb) => t.failures.push(detail(what, "f64", &bb)),
+            other => unreachable!("{other:?}"),
         }
         if let Some(p) = pp {
             t.parry_compared += 1;
             let p = p.map(|(t, n)| (t as f64, d3(n)));
             let (st, sn) = c.parry_slack();
-            if let Verdict::Differs(what) = compare(a, p, dl, scale, st * scale, sn) {
-                let bb = *b.get_or_insert_with(|| {
-                    band(
-                        |o, d, m, _| c.exact(o, d, m),
-                        &exact,
-                        (o64, d64, max64),
-                        None,
-                        scale,
-                    )
-                });
-                let pentagrid_exact = compare(a, e, dl, scale, 0.0, 0.0) == Verdict::Agree;
-                let pentagrid_ok = pentagrid_exact || excused(a, e, dl, scale, &bb, (0.0, 0.0));
-                if excused(a, p, dl, scale, &bb, (0.0, 0.0)) {
-                    t.excused_parry += 1;
-                } else if (exact.is_some_and(|x| x.edge) || bb.piece) && pentagrid_ok {
-                    // Through (or within rounding of) an edge, where parry is not watertight.
-                    t.excused_edge += 1;
-                } else if !pentagrid_exact && pentagrid_ok {
-                    // Ill-conditioned for the f64 model too: parry's own error adds to it.
-                    t.excused_parry += 1;
-                } else if pentagrid_exact && c.parry_defects() > 0.0 {
-                    t.parry_off += 1;
-                } else {
-                    t.failures
-                        .push(detail(what, "parry") + &format!(" band={bb:?}"));
-                }
+            let edge = Some(exact.is_some_and(|x| x.edge));
+            match judge.vs_parry(
+                p,
+                (st * scale, sn),
+                (0.0, 0.0),
+                edge,
+                c.parry_defects() > 0.0,
+            ) {
+                Outcome::Agree => {}
+                Outcome::Excused(..) => t.excused_parry += 1,
+                // Through (or within rounding of) an edge, where parry is not watertight.
+                Outcome::Edge(_) => t.excused_edge += 1,
+                Outcome::Off(_) => t.parry_off += 1,
+                Outcome::Fail(what, bb) => t.failures.push(detail(what, "parry", &bb)),
             }
         }
     }
@@ -322,32 +298,6 @@ fn generic_ray(
 
 // ---------------------------------------------------------------------------------------
 // Capsule
-
-struct CapsuleCase {
-    shape: Capsule,
-    parry: parry3d::shape::Capsule,
-}
-
-impl CapsuleCase {
-    fn random(rng: &mut Rng) -> CapsuleCase {
-        let a = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let len = if rng.unit() < 0.1 {
-            0.0
-        } else {
-            log_uniform(rng, 0.05, 8.0)
-        };
-        let b = a + unit_vector(rng) * len;
-        let r = log_uniform(rng, 0.05, 3.0);
-        CapsuleCase {
-            shape: Capsule::new(a, b, r).unwrap(),
-            parry: parry3d::shape::Capsule::new(pv(a), pv(b), r),
-        }
-    }
-}
 
 /// The interval of a line in an infinite cylinder of radius `r` around axis `a + s e`.
 fn side64(a: DVec3, e: DVec3, r: f64, o: DVec3, d: DVec3) -> Option<(f64, f64)> {

@@ -31,11 +31,11 @@ use glam::{DVec3, Quat, Vec3};
 use parry3d::math::{Pose, Vector as PVec};
 use parry3d::query::{Ray, RayCast};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, RayHit, Shape, Sphere};
+use pentagrid_tests::cases::{CuboidCase, ObbCase, PlaneCase, SphereCase};
 use pentagrid_tests::differential::{
-    band, dq, gv, pq, pv, random_half_extents, Band, Exact, Kind, NORMAL_TOL, PERTURB, TOI_ABS,
-    TOI_REL,
+    band, dq, gv, pv, segment, valid_hit, Band, Exact, Kind, NORMAL_TOL, PERTURB, TOI_ABS, TOI_REL,
 };
-use pentagrid_tests::{axis_direction, log_uniform, random_rotation, unit_vector, Rng};
+use pentagrid_tests::{axis_direction, log_uniform, unit_vector, Rng};
 
 /// Rays per shape kind.
 const RAYS: usize = 50_000;
@@ -110,28 +110,6 @@ struct AlgorithmError {
 
 // ---------------------------------------------------------------------------------------
 // Sphere
-
-struct SphereCase {
-    shape: Sphere,
-    parry: parry3d::shape::Ball,
-    pose: Pose,
-}
-
-impl SphereCase {
-    fn random(rng: &mut Rng) -> SphereCase {
-        let c = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let r = log_uniform(rng, 0.1, 5.0);
-        SphereCase {
-            shape: Sphere::new(c, r).unwrap(),
-            parry: parry3d::shape::Ball::new(r),
-            pose: Pose::from_translation(pv(c)),
-        }
-    }
-}
 
 impl Subject for SphereCase {
     /// The discriminant `b² − a c` of the ray's quadratic, as parry computes it in f32,
@@ -247,40 +225,6 @@ impl Subject for SphereCase {
 
 // ---------------------------------------------------------------------------------------
 // HalfSpace
-
-struct PlaneCase {
-    shape: HalfSpace,
-    point: Vec3,
-    normal: Vec3,
-    parry: parry3d::shape::HalfSpace,
-    pose: Pose,
-}
-
-impl PlaneCase {
-    fn random(rng: &mut Rng) -> PlaneCase {
-        let point = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let normal = if rng.unit() < 0.25 {
-            axis_direction(rng)
-        } else {
-            unit_vector(rng)
-        };
-        let shape = HalfSpace::new(point, normal).unwrap();
-        // parry's half-space is `n · x <= 0` in its local frame: local normal +Y, rotated onto
-        // the world normal and moved to the point.
-        let rot = glam::Quat::from_rotation_arc(Vec3::Y, shape.normal());
-        PlaneCase {
-            shape,
-            point,
-            normal: shape.normal(),
-            parry: parry3d::shape::HalfSpace::new(PVec::Y),
-            pose: Pose::from_parts(pv(point), pq(rot)),
-        }
-    }
-}
 
 impl Subject for PlaneCase {
     fn describe(&self) -> String {
@@ -490,28 +434,6 @@ fn box_ray(h: Vec3, rng: &mut Rng, kind: Kind) -> (Vec3, Vec3, f32) {
     }
 }
 
-struct CuboidCase {
-    shape: Cuboid,
-    parry: parry3d::shape::Cuboid,
-    pose: Pose,
-}
-
-impl CuboidCase {
-    fn random(rng: &mut Rng) -> CuboidCase {
-        let c = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let h = random_half_extents(rng);
-        CuboidCase {
-            shape: Cuboid::new(c, h).unwrap(),
-            parry: parry3d::shape::Cuboid::new(pv(h)),
-            pose: Pose::from_translation(pv(c)),
-        }
-    }
-}
-
 impl Subject for CuboidCase {
     fn describe(&self) -> String {
         format!("{:?}", self.shape)
@@ -546,41 +468,6 @@ impl Subject for CuboidCase {
             return (o, u, dist);
         }
         (o + self.shape.center(), u, dist)
-    }
-}
-
-struct ObbCase {
-    shape: Obb,
-    center: Vec3,
-    half: Vec3,
-    rotation: Quat,
-    parry: parry3d::shape::Cuboid,
-    pose: Pose,
-}
-
-impl ObbCase {
-    fn random(rng: &mut Rng) -> ObbCase {
-        let center = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let half = random_half_extents(rng);
-        // Some rotations about a single axis, the rest uniform.
-        let rotation = match rng.next_u64() % 4 {
-            0 => Quat::from_rotation_y(rng.symmetric(3.1)),
-            1 => Quat::from_rotation_x(rng.symmetric(3.1)),
-            _ => random_rotation(rng),
-        };
-        let shape = Obb::oriented(center, half, rotation).unwrap();
-        ObbCase {
-            shape,
-            center,
-            half,
-            rotation: shape.rotation(),
-            parry: parry3d::shape::Cuboid::new(pv(half)),
-            pose: Pose::from_parts(pv(center), pq(shape.rotation())),
-        }
     }
 }
 
@@ -732,16 +619,7 @@ fn run<S: Subject>(
         let s = &shapes[i % INSTANCES];
         let kind = pick_kind(&mut rng);
         let (o, u, dist) = s.ray(&mut rng, kind);
-        let d = u * log_uniform(&mut rng, lengths.0, lengths.1);
-        let max = if rng.unit() < 0.5 {
-            f32::INFINITY
-        } else {
-            (dist.max(1e-3) / d.length()) * rng.range(0.0, 2.0)
-        };
-        assert!(
-            o.is_finite() && d.is_finite() && d != Vec3::ZERO,
-            "generator: {o:?} {d:?}"
-        );
+        let (d, max) = segment(&mut rng, o, u, dist, lengths);
         t.rays += 1;
         t.per_kind[KINDS.iter().position(|k| *k == kind).unwrap()] += 1;
         t.finite_max += usize::from(max.is_finite());
@@ -763,9 +641,7 @@ fn run<S: Subject>(
         if let Some(h) = pg {
             t.hits += 1;
             t.inside_hits += usize::from(h.toi == 0.0);
-            let ok = h.toi.is_finite() && h.toi >= 0.0 && h.toi <= max;
-            let unit = (h.normal.length() - 1.0).abs() < 1e-5;
-            if !ok || !unit {
+            if !valid_hit(&h, max) {
                 t.failures.push(format!(
                     "{name}: invalid hit {h:?} for o={o:?} d={d:?} max={max} ({kind:?})"
                 ));

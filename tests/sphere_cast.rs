@@ -50,9 +50,10 @@ use pentagrid::shape::{
     MeshMode, Obb, RayHit, Sdf, Shape, Sphere, SphereTraced, Transformed, TriMesh, Union,
 };
 use pentagrid::Aabb;
+use pentagrid_tests::cases::{CapsuleCase, CuboidCase, ObbCase, PlaneCase, SphereCase};
 use pentagrid_tests::differential::{
-    ball64, band, compare, dq, excused, gv, intersect, pick_kind, pq, pv, random_half_extents,
-    seg_closest64, slab64, BallSdf, Band, BoxSdf, Exact, Kind, Verdict,
+    ball64, band, dq, gv, intersect, pick_kind, pq, pv, seg_closest64, segment, slab64, valid_hit,
+    BallSdf, Band, BoxSdf, Exact, Judge, Kind, Outcome,
 };
 use pentagrid_tests::{axis_direction, log_uniform, point_in, random_rotation, unit_vector, Rng};
 
@@ -225,16 +226,7 @@ fn run<C: Case>(cases: &[C], seed: u64) -> Tally {
             log_uniform(&mut rng, 1e-3, 3.0)
         };
         let (o, u, dist) = case_ray(c, &mut rng, kind, r);
-        let d = u * log_uniform(&mut rng, 1e-2, 1e2);
-        let max = if rng.unit() < 0.5 {
-            f32::INFINITY
-        } else {
-            (dist.max(1e-3) / d.length()) * rng.range(0.0, 2.0)
-        };
-        assert!(
-            o.is_finite() && d.is_finite() && d != Vec3::ZERO,
-            "generator: {o:?} {d:?}"
-        );
+        let (d, max) = segment(&mut rng, o, u, dist, (1e-2, 1e2));
         t.cases += 1;
         t.per_kind[kind as usize] += 1;
         let scale = c
@@ -249,8 +241,7 @@ fn run<C: Case>(cases: &[C], seed: u64) -> Tally {
         if let Some(h) = pg {
             t.hits += 1;
             t.overlapping += usize::from(h.toi == 0.0);
-            let ok = h.toi.is_finite() && h.toi >= 0.0 && h.toi <= max;
-            if !ok || (h.normal.length() - 1.0).abs() > 1e-5 {
+            if !valid_hit(&h, max) {
                 t.failures.push(format!(
                     "{name}: invalid hit {h:?} o={o:?} d={d:?} max={max} r={r}"
                 ));
@@ -266,7 +257,15 @@ fn run<C: Case>(cases: &[C], seed: u64) -> Tally {
         } else {
             (0.0, 0.0)
         };
-        let mut b: Option<Band> = None;
+        let mut judge = Judge::new(a, e, dl, scale, || {
+            band(
+                |o, d, m, r| c.exact(o, d, m, r),
+                &exact,
+                (o64, d64, max64),
+                Some(r64),
+                scale,
+            )
+        });
         let detail = |what: &str, against: &str, bb: &Band| {
             format!(
                 "{name}: {what} differs from {against}: o={o:?} d={d:?} max={max} r={r} ({kind:?}) \
@@ -274,65 +273,35 @@ fn run<C: Case>(cases: &[C], seed: u64) -> Tally {
                 c.describe()
             )
         };
-        if let Verdict::Differs(what) = compare(a, e, dl, scale, 0.0, 0.0) {
-            let bb = *b.get_or_insert_with(|| {
-                band(
-                    |o, d, m, r| c.exact(o, d, m, r),
-                    &exact,
-                    (o64, d64, max64),
-                    Some(r64),
-                    scale,
-                )
-            });
-            if excused(a, e, dl, scale, &bb, (0.0, 0.0)) {
+        match judge.vs_f64() {
+            Outcome::Agree => {}
+            Outcome::Excused(what, bb) => {
                 t.excused_f64 += 1;
                 if show_excused {
                     println!("excused: {}", detail(what, "f64", &bb));
                 }
-            } else {
-                t.failures.push(detail(what, "f64", &bb));
             }
+            Outcome::Fail(what, bb) => t.failures.push(detail(what, "f64", &bb)),
+            other => unreachable!("{other:?}"),
         }
         if let (Some((ta, na)), Some((tp, np))) = (a, p) {
             if ta > 0.0 && tp > 0.0 {
                 t.worst_parry_toi = t.worst_parry_toi.max((ta - tp).abs() * dl / scale);
-                let bb = b.get_or_insert_with(|| {
-                    band(
-                        |o, d, m, r| c.exact(o, d, m, r),
-                        &exact,
-                        (o64, d64, max64),
-                        Some(r64),
-                        scale,
-                    )
-                });
+                let bb = judge.band();
                 if !bb.piece && !bb.flips {
                     t.worst_parry_normal = t.worst_parry_normal.max((na - np).abs().max_element());
                 }
             }
         }
-        if let Verdict::Differs(what) = compare(a, p, dl, scale, parry_slack.0, parry_slack.1) {
-            let bb = *b.get_or_insert_with(|| {
-                band(
-                    |o, d, m, r| c.exact(o, d, m, r),
-                    &exact,
-                    (o64, d64, max64),
-                    Some(r64),
-                    scale,
-                )
-            });
-            let pentagrid_exact = compare(a, e, dl, scale, 0.0, 0.0) == Verdict::Agree;
-            let pentagrid_ok = pentagrid_exact || excused(a, e, dl, scale, &bb, (0.0, 0.0));
-            if excused(a, p, dl, scale, &bb, parry_slack) {
-                t.excused_parry += 1;
-            } else if !pentagrid_exact && pentagrid_ok {
-                // Ill-conditioned for the f64 model too: parry's own error adds to it.
-                t.excused_parry += 1;
-            } else if gjk && pentagrid_exact {
-                // GJK's own error: pentagrid agrees with the f64 model.
-                t.parry_off += 1;
-            } else {
-                t.failures.push(detail(what, "parry", &bb));
-            }
+        match judge.vs_parry(p, parry_slack, parry_slack, None, gjk) {
+            Outcome::Agree => {}
+            // Explained by the band, or ill-conditioned for the f64 model too: parry's own
+            // error adds to it.
+            Outcome::Excused(..) => t.excused_parry += 1,
+            // GJK's own error: pentagrid agrees with the f64 model.
+            Outcome::Off(_) => t.parry_off += 1,
+            Outcome::Fail(what, bb) => t.failures.push(detail(what, "parry", &bb)),
+            other => unreachable!("{other:?}"),
         }
     }
     println!(
@@ -454,26 +423,6 @@ fn rounded_box64(h: DVec3, r: f64, o: DVec3, d: DVec3, max: f64) -> Option<Exact
 // ---------------------------------------------------------------------------------------
 // The shapes
 
-struct SphereCase {
-    shape: Sphere,
-    parry: parry3d::shape::Ball,
-}
-
-impl SphereCase {
-    fn random(rng: &mut Rng) -> SphereCase {
-        let c = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let r = log_uniform(rng, 0.1, 5.0);
-        SphereCase {
-            shape: Sphere::new(c, r).unwrap(),
-            parry: parry3d::shape::Ball::new(r),
-        }
-    }
-}
-
 impl Case for SphereCase {
     fn name(&self) -> &'static str {
         "Sphere"
@@ -522,37 +471,6 @@ impl Case for SphereCase {
     }
 }
 
-struct PlaneCase {
-    shape: HalfSpace,
-    point: Vec3,
-    parry: parry3d::shape::HalfSpace,
-    pose: Pose,
-}
-
-impl PlaneCase {
-    fn random(rng: &mut Rng) -> PlaneCase {
-        let point = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let normal = if rng.unit() < 0.25 {
-            axis_direction(rng)
-        } else {
-            unit_vector(rng)
-        };
-        let shape = HalfSpace::new(point, normal).unwrap();
-        // parry's half-space is `y <= 0` in its frame: rotate +Y onto the normal.
-        let rot = Quat::from_rotation_arc(Vec3::Y, shape.normal());
-        PlaneCase {
-            shape,
-            point,
-            parry: parry3d::shape::HalfSpace::new(PVec::Y),
-            pose: Pose::from_parts(pv(point), pq(rot)),
-        }
-    }
-}
-
 impl Case for PlaneCase {
     fn name(&self) -> &'static str {
         "HalfSpace"
@@ -595,32 +513,6 @@ impl Case for PlaneCase {
     }
     fn flat(&self) -> bool {
         true
-    }
-}
-
-struct CapsuleCase {
-    shape: Capsule,
-    parry: parry3d::shape::Capsule,
-}
-
-impl CapsuleCase {
-    fn random(rng: &mut Rng) -> CapsuleCase {
-        let a = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let len = if rng.unit() < 0.1 {
-            0.0
-        } else {
-            log_uniform(rng, 0.05, 8.0)
-        };
-        let b = a + unit_vector(rng) * len;
-        let r = log_uniform(rng, 0.05, 3.0);
-        CapsuleCase {
-            shape: Capsule::new(a, b, r).unwrap(),
-            parry: parry3d::shape::Capsule::new(pv(a), pv(b), r),
-        }
     }
 }
 
@@ -670,26 +562,6 @@ impl Case for CapsuleCase {
     }
 }
 
-struct CuboidCase {
-    shape: Cuboid,
-    parry: parry3d::shape::Cuboid,
-}
-
-impl CuboidCase {
-    fn random(rng: &mut Rng) -> CuboidCase {
-        let c = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let h = random_half_extents(rng);
-        CuboidCase {
-            shape: Cuboid::new(c, h).unwrap(),
-            parry: parry3d::shape::Cuboid::new(pv(h)),
-        }
-    }
-}
-
 impl Case for CuboidCase {
     fn name(&self) -> &'static str {
         "Cuboid"
@@ -724,38 +596,6 @@ impl Case for CuboidCase {
     }
     fn region(&self) -> Aabb {
         self.shape.local_aabb()
-    }
-}
-
-struct ObbCase {
-    shape: Obb,
-    center: Vec3,
-    half: Vec3,
-    rotation: Quat,
-    parry: parry3d::shape::Cuboid,
-}
-
-impl ObbCase {
-    fn random(rng: &mut Rng) -> ObbCase {
-        let center = Vec3::new(
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-            rng.symmetric(10.0),
-        );
-        let half = random_half_extents(rng);
-        let rotation = match rng.next_u64() % 4 {
-            0 => Quat::from_rotation_y(rng.symmetric(3.1)),
-            1 => Quat::from_rotation_x(rng.symmetric(3.1)),
-            _ => random_rotation(rng),
-        };
-        let shape = Obb::oriented(center, half, rotation).unwrap();
-        ObbCase {
-            shape,
-            center,
-            half,
-            rotation: shape.rotation(),
-            parry: parry3d::shape::Cuboid::new(pv(half)),
-        }
     }
 }
 

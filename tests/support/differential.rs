@@ -4,12 +4,14 @@
 //! wrong answer, the comparison with its tolerances, small f64 models (balls, slabs,
 //! segments) and two exact signed distance functions.
 //!
-//! Each test file keeps its shapes, its ray generators and its run loop (what it counts and
-//! asserts); what they share is here, once.
+//! Each test file keeps its ray generators and its run loop (what it counts and asserts);
+//! what they share is here, once: the segment drawn for a generated ray, the validity of a
+//! hit, and the judgement of a disagreement against the f64 model and against parry
+//! ([`Judge`]). Their random shapes are in [`crate::cases`].
 
 use glam::{DQuat, DVec3, Quat, Vec3};
 use parry3d::math::{Rotation as PRot, Vector as PVec};
-use pentagrid::shape::Sdf;
+use pentagrid::shape::{RayHit, Sdf};
 use pentagrid::Aabb;
 
 use crate::{log_uniform, Rng};
@@ -266,6 +268,142 @@ pub fn excused(
     ) {
         Verdict::Agree => true,
         Verdict::Differs(what) => band.piece && what == "normal",
+    }
+}
+
+/// The segment of a generated ray from `o` along the unit `u` (`dist` a typical distance to
+/// the shape): the direction `u` scaled by a length log-uniform in `lengths`, and `max_toi`,
+/// infinite for half the rays, else up to twice `max(dist, 1e-3)` in units of the
+/// direction. Panics if the generator gave a non-finite origin or an unusable direction.
+pub fn segment(rng: &mut Rng, o: Vec3, u: Vec3, dist: f32, lengths: (f32, f32)) -> (Vec3, f32) {
+    let d = u * log_uniform(rng, lengths.0, lengths.1);
+    let max = if rng.unit() < 0.5 {
+        f32::INFINITY
+    } else {
+        (dist.max(1e-3) / d.length()) * rng.range(0.0, 2.0)
+    };
+    assert!(
+        o.is_finite() && d.is_finite() && d != Vec3::ZERO,
+        "generator: {o:?} {d:?}"
+    );
+    (d, max)
+}
+
+/// Whether a hit is well formed: a finite `toi` in `[0, max]` and a unit normal (within
+/// `1e-5`).
+#[must_use]
+pub fn valid_hit(h: &RayHit, max: f32) -> bool {
+    h.toi.is_finite()
+        && h.toi >= 0.0
+        && h.toi <= max.max(0.0)
+        && (h.normal.length() - 1.0).abs() < 1e-5
+}
+
+/// The judgement of one ray's disagreements: pentagrid's answer `a` and the f64 model's `e`
+/// (`(toi, normal)`), the direction length and the coordinate scale, and the ray's [`Band`],
+/// computed on the first disagreement (or request) only.
+pub struct Judge<F: Fn() -> Band> {
+    a: Option<(f64, DVec3)>,
+    e: Option<(f64, DVec3)>,
+    dl: f64,
+    scale: f64,
+    band: Option<Band>,
+    make_band: F,
+}
+
+/// What [`Judge`] concluded; each but `Agree` carries the band.
+#[derive(Debug, Clone, Copy)]
+pub enum Outcome {
+    /// Within the tolerances.
+    Agree,
+    /// A disagreement (in which quantity) that the band explains.
+    Excused(&'static str, Band),
+    /// parry disagrees at (or within rounding of) a mesh edge, where it is not watertight,
+    /// and pentagrid is right.
+    Edge(Band),
+    /// parry is off where pentagrid matches the f64 model (parry's own error).
+    Off(Band),
+    /// A failure: which quantity differs.
+    Fail(&'static str, Band),
+}
+
+impl<F: Fn() -> Band> Judge<F> {
+    /// A judge of pentagrid's `a` against the f64 model's `e`, with the band from `make_band`.
+    pub fn new(
+        a: Option<(f64, DVec3)>,
+        e: Option<(f64, DVec3)>,
+        dl: f64,
+        scale: f64,
+        make_band: F,
+    ) -> Self {
+        Judge {
+            a,
+            e,
+            dl,
+            scale,
+            band: None,
+            make_band,
+        }
+    }
+
+    /// The band (computed once).
+    pub fn band(&mut self) -> Band {
+        if self.band.is_none() {
+            self.band = Some((self.make_band)());
+        }
+        self.band.unwrap_or_default()
+    }
+
+    /// Pentagrid against the f64 model: agreement, a difference the band excuses, or a
+    /// failure.
+    pub fn vs_f64(&mut self) -> Outcome {
+        let (a, e, dl, scale) = (self.a, self.e, self.dl, self.scale);
+        match compare(a, e, dl, scale, 0.0, 0.0) {
+            Verdict::Agree => Outcome::Agree,
+            Verdict::Differs(what) => {
+                let b = self.band();
+                if excused(a, e, dl, scale, &b, (0.0, 0.0)) {
+                    Outcome::Excused(what, b)
+                } else {
+                    Outcome::Fail(what, b)
+                }
+            }
+        }
+    }
+
+    /// Pentagrid against parry's `p`, within `slack` (travelled length, normal) more than the
+    /// tolerance. A difference is excused when the band explains it (with `band_slack`), or
+    /// when pentagrid, off the f64 model too, is excused against it (the ray is
+    /// ill-conditioned, and parry's own error adds to it). With `edge` (`Some`: whether the
+    /// f64 answer passes near a mesh edge), an edge or a changed piece excuses parry where
+    /// pentagrid is right ([`Outcome::Edge`]); with `off_allowed`, parry may be off where
+    /// pentagrid matches the f64 model ([`Outcome::Off`]). Anything else fails.
+    pub fn vs_parry(
+        &mut self,
+        p: Option<(f64, DVec3)>,
+        slack: (f64, f64),
+        band_slack: (f64, f64),
+        edge: Option<bool>,
+        off_allowed: bool,
+    ) -> Outcome {
+        let (a, e, dl, scale) = (self.a, self.e, self.dl, self.scale);
+        let Verdict::Differs(what) = compare(a, p, dl, scale, slack.0, slack.1) else {
+            return Outcome::Agree;
+        };
+        let b = self.band();
+        let pentagrid_exact = compare(a, e, dl, scale, 0.0, 0.0) == Verdict::Agree;
+        let pentagrid_ok = pentagrid_exact || excused(a, e, dl, scale, &b, (0.0, 0.0));
+        if excused(a, p, dl, scale, &b, band_slack) {
+            Outcome::Excused(what, b)
+        } else if edge.is_some_and(|near| near || b.piece) && pentagrid_ok {
+            Outcome::Edge(b)
+        } else if !pentagrid_exact && pentagrid_ok {
+            Outcome::Excused(what, b)
+        } else if off_allowed && pentagrid_exact {
+            Outcome::Off(b)
+        } else {
+            Outcome::Fail(what, b)
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! Shared helpers for the workspace integration tests: seeded random geometry, the shape
-//! tests' differential harness ([`differential`]), heap-backed pipeline storage, a mixed scene of every built-in shape, bit-level comparisons, and
+//! tests' differential harness ([`differential`]) and random shapes ([`cases`]), heap-backed
+//! pipeline storage, a mixed scene of every built-in shape, bit-level comparisons, and
 //! per-particle hit counts for comparing the accelerated step with the reference.
 //!
 //! Everything here is deterministic: the same seed gives the same values on every run.
@@ -13,6 +14,7 @@ use pentagrid::{
 
 pub use pentagrid_scenarios::scenario::Rng;
 
+pub mod cases;
 pub mod differential;
 
 /// The bit patterns of a vector's components.
