@@ -16,7 +16,7 @@ fn bench(c: &mut Criterion) {
         c,
         "game",
         |scene| game::particles(scene, game::PARTICLES, game::PARTICLE_SEED),
-        game::Tables::for_game,
+        game::tables,
     );
 }
 

@@ -18,7 +18,7 @@
 //! the tests print why and return. Both tests share one lock, so they never run at once.
 
 use pentagrid::{Conversion, PaperStorage, Particles, Pipeline, Settings};
-use pentagrid_scenarios::game::{self, Rock, Tables};
+use pentagrid_scenarios::game::{self, Rock};
 use pentagrid_scenarios::scenario::{paper, Rng};
 use pentagrid_std::parallel::ParallelStepper;
 use std::sync::Mutex;
@@ -173,7 +173,7 @@ fn game_scene_1m_within_a_60hz_frame() {
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let mut rock = Rock::new();
     let scene = game::scene(&mut rock);
-    let mut tables = Tables::for_game();
+    let mut tables = game::tables();
     let mut pipeline = Pipeline::new(
         game::grid(Conversion::Fast),
         &scene,

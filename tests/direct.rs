@@ -13,7 +13,7 @@ use pentagrid::{
     Strategy,
 };
 use pentagrid_scenarios::containment;
-use pentagrid_scenarios::game::{self, Rock, Tables};
+use pentagrid_scenarios::game::{self, Rock};
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::ParallelStepper;
 use pentagrid_tests::{
@@ -328,7 +328,7 @@ fn auto_chooses_by_the_scene() {
     // The game scene: 64 objects, a mesh among them.
     let mut rock = Rock::new();
     let game_scene = game::scene(&mut rock);
-    let mut tables = Tables::for_game();
+    let mut tables = game::tables();
     let g = Pipeline::new(
         game::grid(Conversion::Fast),
         &game_scene,

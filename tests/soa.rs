@@ -11,7 +11,7 @@ use pentagrid::{
     Kinematic, Particles, Pipeline, Response, Settings, SoaParticles, StepError, StepStats,
     Strategy,
 };
-use pentagrid_scenarios::game::{self, Rock, Tables};
+use pentagrid_scenarios::game::{self, Rock};
 use pentagrid_tests::{random_particles, Counts, HeapStorage, MixedScene, Rng};
 
 /// Every hit event, in order.
@@ -93,7 +93,7 @@ fn game_scene_separate_arrays_have_the_bits_of_vec3_arrays() {
         },
     ] {
         let settings = Settings::new(culling, 4).unwrap();
-        let (mut ta, mut ts) = (Tables::for_game(), Tables::for_game());
+        let (mut ta, mut ts) = (game::tables(), game::tables());
         let grid = game::grid(Conversion::Fast);
         let mut a = Pipeline::new(grid, &scene, settings, ta.as_storage()).unwrap();
         let mut s = Pipeline::new(grid, &scene, settings, ts.as_storage()).unwrap();

@@ -696,9 +696,9 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
         let twin = rock.clone();
         let scene = game::scene(&mut rock);
         let bvh = BvhScene::new(&scene, &twin);
-        let mut tables_frame = Tables::for_game();
-        let mut tables_arrays = Tables::for_game();
-        let mut tables_step = Tables::for_game();
+        let mut tables_frame = game::tables();
+        let mut tables_arrays = game::tables();
+        let mut tables_step = game::tables();
         let grid = game::grid(Conversion::Fast);
         let mut frame_pipeline =
             Pipeline::new(grid, &scene, Settings::default(), tables_frame.as_storage())

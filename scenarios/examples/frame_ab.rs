@@ -1,13 +1,13 @@
 //! The game frame two ways, interleaved: a forces pass then the step, and the forces fused in
 //! the step (`Pipeline::step_with`). Prints the median of each, ns per particle.
 use pentagrid::{Conversion, GravityOn, NoEvents, Particles, Pipeline, Settings};
-use pentagrid_scenarios::game::{self, Rock, Tables, GRAVITY};
+use pentagrid_scenarios::game::{self, Rock, GRAVITY};
 use std::time::Instant;
 
 fn main() {
     let mut rock = Rock::new();
     let scene = game::scene(&mut rock);
-    let (mut ta, mut tb) = (Tables::for_game(), Tables::for_game());
+    let (mut ta, mut tb) = (game::tables(), game::tables());
     let settings = Settings::default();
     let mut a = Pipeline::new(
         game::grid(Conversion::Fast),

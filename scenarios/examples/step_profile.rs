@@ -15,7 +15,7 @@ use pentagrid::{
 };
 
 use pentagrid_scenarios::containment;
-use pentagrid_scenarios::game::{self, Rock, Tables};
+use pentagrid_scenarios::game::{self, Rock};
 use pentagrid_scenarios::scenario::paper;
 use std::time::Instant;
 
@@ -181,7 +181,7 @@ fn main() {
         _ => {
             let mut rock = Rock::new();
             let scene = game::scene(&mut rock);
-            let mut tables = Tables::for_game();
+            let mut tables = game::tables();
             let grid = game::grid(Conversion::Fast);
             let mut pipeline =
                 Pipeline::new(grid, &scene, settings, tables.as_storage()).expect("valid pipeline");

@@ -67,12 +67,12 @@ pub const DT: f32 = 1.0 / 60.0;
 /// Particles of the game scene.
 pub const PARTICLES: usize = 1_000_000;
 
-/// Cell-table slots of [`Tables::for_game`]. The game's million particles occupy about 540
+/// Cell-table slots of [`tables`]. The game's million particles occupy about 540
 /// cells near objects (`pentagrid bench` prints the count), the dense scene's a few
 /// thousand: the table keeps ample room, and its size does not depend on the particles.
 pub const CELL_SLOTS: usize = 1 << 14;
 
-/// Object-pool entries of [`Tables::for_game`].
+/// Object-pool entries of [`tables`].
 pub const POOL_ENTRIES: usize = 1 << 16;
 
 /// Seed of the scene's layout.
@@ -261,39 +261,13 @@ pub fn scene(rock: &mut Rock) -> GameScene<'_> {
     (ground, spheres, boxes, obbs, [Collider::new(mesh, stone)])
 }
 
-/// Heap-allocated pipeline tables: the core's [`pentagrid::HeapStorage`], with the game's
-/// sizes at hand.
-#[derive(Debug)]
-pub struct Tables(pub pentagrid::HeapStorage);
+/// The pipeline tables of the game scenes: the core's heap-owned storage.
+pub type Tables = pentagrid::HeapStorage;
 
-impl Tables {
-    /// Tables of `position_cells` position entries (and as many plane entries), `cell_slots`
-    /// cell slots and `pool_entries` object pairs.
-    #[must_use]
-    pub fn new(position_cells: usize, cell_slots: usize, pool_entries: usize) -> Tables {
-        Tables(pentagrid::HeapStorage::new(
-            position_cells,
-            cell_slots,
-            pool_entries,
-        ))
-    }
-
-    /// The game grid's tables: [`POSITION_CELLS`], [`CELL_SLOTS`], [`POOL_ENTRIES`].
-    #[must_use]
-    pub fn for_game() -> Tables {
-        Tables::new(POSITION_CELLS, CELL_SLOTS, POOL_ENTRIES)
-    }
-
-    /// Borrow as the core's [`pentagrid::Storage`].
-    pub fn as_storage(&mut self) -> pentagrid::Storage<'_> {
-        self.0.as_storage()
-    }
-
-    /// Bytes the tables occupy.
-    #[must_use]
-    pub fn bytes(&self) -> usize {
-        self.0.bytes()
-    }
+/// The game grid's tables: [`POSITION_CELLS`], [`CELL_SLOTS`], [`POOL_ENTRIES`].
+#[must_use]
+pub fn tables() -> Tables {
+    Tables::new(POSITION_CELLS, CELL_SLOTS, POOL_ENTRIES)
 }
 
 /// A particle state (structure of arrays) and which emitter each run of particles came from.
