@@ -125,6 +125,7 @@ impl Digest {
             pool_held,
             screened,
             exhaustive,
+            trigger_hits,
         } = *s;
         for x in [
             particles,
@@ -153,7 +154,7 @@ impl Digest {
         }
         // Counters added later go in only when they count something, so that the goldens of
         // runs that never use them stay comparable across the addition.
-        for (tag, x) in [(1u8, screened), (2, exhaustive)] {
+        for (tag, x) in [(1u8, screened), (2, exhaustive), (3, trigger_hits)] {
             if x != 0 {
                 self.bytes(&[tag]);
                 self.u64(x);

@@ -42,10 +42,12 @@ use glam::Vec3;
 pub struct HitEvent {
     /// Index of the particle in the slices handed to the step.
     pub particle: u32,
-    /// Index of the object hit: static objects first (their index in the scene), then
+    /// Index of the object hit (or the trigger entered): static objects first (their index in the scene), then
     /// kinematic ones (`scene.len() + k`).
     pub object: u32,
-    /// Which hit of this particle in this step (0 for the first).
+    /// Which event of this particle in this step (0 for the first): its hits and, in a
+    /// scene with [triggers](crate::Response::trigger), its trigger entries, numbered
+    /// together in the order along its path (without triggers: which hit).
     pub bounce: u32,
     /// Where the particle met the surface (world units).
     pub point: Vec3,
@@ -57,7 +59,7 @@ pub struct HitEvent {
     pub velocity_after: Vec3,
     /// Time of impact since the start of the step, in seconds (`0 ..= dt`).
     pub time: f32,
-    /// What became of the particle.
+    /// What became of the particle ([`Fate::Passed`] for a trigger entry).
     pub fate: Fate,
 }
 

@@ -257,6 +257,17 @@ pub trait KinematicSet {
     /// Whether object `k` can grow by a particle radius.
     fn supports_radius(&self, k: usize) -> bool;
 
+    /// [`Kinematic::cast`] of object `k` (`None` for an index at or above `len()`).
+    fn cast(
+        &self,
+        k: usize,
+        p: Vec3,
+        d: Vec3,
+        elapsed: f32,
+        span: f32,
+        probe: Probe,
+    ) -> Option<(RayHit, Vec3)>;
+
     /// Test every object ([`Kinematic::cast`]), keeping the earliest hit into a surface in
     /// `best` as object `base + k`. Returns the number of objects tested.
     #[allow(clippy::too_many_arguments)]
@@ -296,6 +307,10 @@ impl KinematicSet for () {
     #[inline]
     fn supports_radius(&self, _: usize) -> bool {
         true
+    }
+    #[inline(always)]
+    fn cast(&self, _: usize, _: Vec3, _: Vec3, _: f32, _: f32, _: Probe) -> Option<(RayHit, Vec3)> {
+        None
     }
     #[inline(always)]
     fn sweep(
@@ -338,6 +353,18 @@ impl<S: Shape + Copy> KinematicSet for [Kinematic<S>] {
     #[inline]
     fn supports_radius(&self, k: usize) -> bool {
         self.get(k).is_some_and(|o| o.shape().supports_radius())
+    }
+    #[inline]
+    fn cast(
+        &self,
+        k: usize,
+        p: Vec3,
+        d: Vec3,
+        elapsed: f32,
+        span: f32,
+        probe: Probe,
+    ) -> Option<(RayHit, Vec3)> {
+        self.get(k)?.cast(p, d, elapsed, span, probe)
     }
     #[inline]
     fn sweep(
@@ -385,6 +412,18 @@ impl<S: Shape + Copy, const N: usize> KinematicSet for [Kinematic<S>; N] {
         self.as_slice().supports_radius(k)
     }
     #[inline]
+    fn cast(
+        &self,
+        k: usize,
+        p: Vec3,
+        d: Vec3,
+        elapsed: f32,
+        span: f32,
+        probe: Probe,
+    ) -> Option<(RayHit, Vec3)> {
+        self.as_slice().cast(k, p, d, elapsed, span, probe)
+    }
+    #[inline]
     fn sweep(
         &self,
         base: usize,
@@ -426,6 +465,18 @@ impl<T: KinematicSet + ?Sized> KinematicSet for &T {
         (**self).supports_radius(k)
     }
     #[inline]
+    fn cast(
+        &self,
+        k: usize,
+        p: Vec3,
+        d: Vec3,
+        elapsed: f32,
+        span: f32,
+        probe: Probe,
+    ) -> Option<(RayHit, Vec3)> {
+        (**self).cast(k, p, d, elapsed, span, probe)
+    }
+    #[inline]
     fn sweep(
         &self,
         base: usize,
@@ -464,6 +515,18 @@ impl<T: KinematicSet + ?Sized> KinematicSet for &mut T {
     #[inline]
     fn supports_radius(&self, k: usize) -> bool {
         (**self).supports_radius(k)
+    }
+    #[inline]
+    fn cast(
+        &self,
+        k: usize,
+        p: Vec3,
+        d: Vec3,
+        elapsed: f32,
+        span: f32,
+        probe: Probe,
+    ) -> Option<(RayHit, Vec3)> {
+        (**self).cast(k, p, d, elapsed, span, probe)
     }
     #[inline]
     fn sweep(

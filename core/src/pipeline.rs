@@ -1706,6 +1706,7 @@ impl<
         stats.collisions += u64::from(r.hits > 0);
         stats.killed += u64::from(r.fate == crate::Fate::Killed);
         stats.stuck += u64::from(r.fate == crate::Fate::Stuck);
+        stats.trigger_hits += u64::from(r.crossings);
     }
 
     /// The static objects a segment from `p` along `d` can reach, by its position cell's

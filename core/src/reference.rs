@@ -285,4 +285,5 @@ pub(crate) fn exact_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSin
     stats.collisions += u64::from(r.hits > 0);
     stats.killed += u64::from(r.fate == Fate::Killed);
     stats.stuck += u64::from(r.fate == Fate::Stuck);
+    stats.trigger_hits += u64::from(r.crossings);
 }

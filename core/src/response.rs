@@ -56,6 +56,43 @@
 //! outward part as zero, so a bounce or slide leaves the velocity as it was instead of turning
 //! the particle back in (a stick, a kill and the kill speeds apply as at any hit).
 
+//!
+//! # Triggers
+//! A [trigger](Response::trigger) is an object with no response: particles pass through it
+//! and the step reports each entry. Nothing changes in the sweep for it: a trigger is an
+//! object like any other to the culling (so a particle that may enter one is never culled,
+//! and the no-miss guarantee covers entries as it covers hits) and to the first-hit search.
+//! Only when the earliest hit of a segment is a trigger's — decided at the response, once
+//! per hit — does the step take the trigger path: it tests the segment's candidate objects
+//! again, finds the earliest hit over the objects that are not triggers (the hit the same
+//! scene without its triggers gives, to the bit), reports every trigger the segment enters
+//! before that hit, in the order of entry (ties by object index), and resolves that hit as
+//! usual, or ends the segment at `p + v dt` if there is none. So:
+//!
+//! - a particle that crosses a trigger keeps its motion exactly: its position, velocity and
+//!   lifetime have the bits of the same step without the trigger objects, and a wall behind
+//!   a trigger is hit in the same step;
+//! - an **entry** is a hit the step would resolve ([`crate::scene::resolves`]) at a time
+//!   above 0: the particle was outside (a segment that starts inside a trigger, or on its
+//!   surface, does not enter it). A particle that goes in and stays reports one entry; one
+//!   that starts inside and leaves reports nothing (exits are not reported); one that passes
+//!   through reports its entry only. An end-point hit (the rounded end of the segment inside
+//!   the trigger) is an entry at `toi = 1`;
+//! - an entry is reported as a [`HitEvent`] of fate [`Fate::Passed`] with the entry point,
+//!   the trigger's outward normal there, the time since the step's start and the velocity
+//!   (before and after alike); the event's `bounce` numbers it among the particle's events
+//!   of the step (entries and hits alike, in path order), so the keys stay unique;
+//! - an entry does not consume a bounce (`max_bounces` counts hits of solid objects only),
+//!   is not counted in [`crate::StepStats::hits`] or `collisions`, but in
+//!   [`crate::StepStats::trigger_hits`]; lifetime loss and kill speeds do not apply;
+//! - kinematic objects may be triggers too (the entry is judged on the relative motion).
+//!
+//! The cost: nothing for a scene without triggers but one test of the winning hit's
+//! contact; for a segment whose earliest hit is a trigger's, one more pass over the
+//! segment's candidate objects per entry plus one. A particle inside a trigger that moves
+//! deeper in (away from the nearest face) takes that path every step, as its hit at `t = 0`
+//! is the earliest: large trigger volumes that hold many particles cost in proportion.
+
 use crate::events::{EventSink, HitEvent};
 use crate::kinematic::KinematicSet;
 use crate::reference::finite;
@@ -76,6 +113,9 @@ pub enum Contact {
     Stick,
     /// Stop and die.
     Kill,
+    /// No response: the particle passes through untouched and each entry is reported (a
+    /// *trigger*, see [`Response::trigger`] and the [module docs](self#triggers)).
+    Trigger,
 }
 
 /// What became of a particle at a hit.
@@ -88,6 +128,9 @@ pub enum Fate {
     Stuck,
     /// It was killed (its lifetime, if any, set to 0; its velocity to 0).
     Killed,
+    /// It entered a trigger and passed on, its motion untouched (reported in a
+    /// [`HitEvent`] only, never as a particle's fate at the end of a step).
+    Passed,
 }
 
 /// How a surface responds to a hit: see the [module docs](self).
@@ -178,6 +221,47 @@ impl Response {
             restitution: 0.0,
             ..Response::default()
         }
+    }
+
+    /// A trigger: no response, the particle passes through with its motion untouched, and
+    /// each time it enters the solid from outside the step reports a [`HitEvent`] of fate
+    /// [`Fate::Passed`] (see the [module docs](self#triggers)). The other settings of a
+    /// response (restitution, dampen, lifetime loss, kill speeds) do not apply to a trigger.
+    ///
+    /// ```
+    /// use pentagrid::{events::EventBuffer, reference, shape::{Cuboid, HalfSpace}, Collider};
+    /// use pentagrid::{events::HitEvent, Fate, Particles, Response};
+    /// use glam::Vec3;
+    /// let zone = Collider::new(Cuboid::new(Vec3::new(0.0, 1.5, 0.0), Vec3::splat(0.25)).unwrap(),
+    ///     Response::trigger());
+    /// let ground = Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default());
+    /// let scene = ([zone], [ground]);
+    /// let (mut p, mut v) = ([Vec3::new(0.0, 2.0, 0.0)], [Vec3::new(0.0, -30.0, 0.0)]);
+    /// let mut slots = [HitEvent::default(); 4];
+    /// let mut events = EventBuffer::new(&mut slots);
+    /// let mut parts = Particles::new(&mut p, &mut v).unwrap();
+    /// let s = reference::step_with_events(&scene, &mut parts, 0.1, 4, &mut events).unwrap();
+    /// // It crossed the zone and bounced on the ground behind it in the same step.
+    /// assert_eq!((s.trigger_hits, s.hits), (1, 1));
+    /// let e = events.sorted();
+    /// assert_eq!((e[0].object, e[0].fate, e[0].normal), (0, Fate::Passed, Vec3::Y));
+    /// assert_eq!((e[1].object, e[1].fate, e[1].bounce), (1, Fate::Bounced, 1));
+    /// assert!(v[0].y > 0.0);
+    /// ```
+    #[must_use]
+    pub fn trigger() -> Response {
+        Response {
+            contact: Contact::Trigger,
+            restitution: 0.0,
+            ..Response::default()
+        }
+    }
+
+    /// Whether this is a [trigger](Response::trigger).
+    #[inline]
+    #[must_use]
+    pub fn is_trigger(&self) -> bool {
+        self.contact == Contact::Trigger
     }
 
     /// The response with its speed reduced by `dampen` (in `[0, 1]`) after each bounce or
@@ -286,6 +370,9 @@ impl Response {
         }
         let after = match self.contact {
             Contact::Bounce | Contact::Slide => self.reflect(v, n),
+            // The step never asks a trigger to respond (it passes the particle on before):
+            // the velocity as it was, should a caller ask.
+            Contact::Trigger => return (v, Fate::Passed),
             Contact::Stick => return (Vec3::ZERO, Fate::Stuck),
             Contact::Kill => return (Vec3::ZERO, Fate::Killed),
         };
@@ -323,6 +410,8 @@ pub(crate) struct Resolved {
     pub position: Vec3,
     pub velocity: Vec3,
     pub hits: u32,
+    /// Trigger entries reported ([`Response::trigger`]).
+    pub crossings: u32,
     pub tests: u32,
     pub fate: Fate,
 }
@@ -437,6 +526,9 @@ pub(crate) fn resolve<
     let statics = scene.len();
     let mut remaining = dt;
     let mut hits = 0;
+    let mut crossings = 0;
+    // Events of this particle so far: hits and trigger entries, the events' `bounce`.
+    let mut reported = 0;
     let mut tests = 0;
     let mut which = plan.first;
     let mut with_movers = plan.movers;
@@ -446,12 +538,34 @@ pub(crate) fn resolve<
         if with_movers {
             tests += movers.sweep(statics, p, d, dt - remaining, remaining, probe, &mut best);
         }
+        if let Some((k, _)) = best {
+            if is_trigger(scene, movers, k) {
+                // Only scenes with triggers get here (a hit of one was the earliest): the
+                // entries before the first solid hit, then that hit as without the triggers.
+                let segment = Segment {
+                    p,
+                    d,
+                    v,
+                    probe,
+                    which,
+                    with_movers,
+                    elapsed: dt - remaining,
+                    span: remaining,
+                    dt,
+                    index,
+                };
+                let before = reported;
+                best = through_triggers(scene, movers, &segment, &mut tests, &mut reported, events);
+                crossings += reported - before;
+            }
+        }
         match best {
             None => {
                 return Resolved {
                     position: p + d,
                     velocity: v,
                     hits,
+                    crossings,
                     tests,
                     fate: Fate::Bounced,
                 };
@@ -501,7 +615,7 @@ pub(crate) fn resolve<
                 events.hit(HitEvent {
                     particle: index as u32,
                     object: k as u32,
-                    bounce: hits,
+                    bounce: reported,
                     point: if finite(x) { x } else { p },
                     normal: n,
                     velocity_before: before,
@@ -510,6 +624,7 @@ pub(crate) fn resolve<
                     fate,
                 });
                 hits += 1;
+                reported += 1;
                 remaining *= 1.0 - h.toi;
                 if hits >= max_bounces || !(remaining > 0.0) || fate != Fate::Bounced {
                     if let Some(j) = surface {
@@ -521,6 +636,7 @@ pub(crate) fn resolve<
                         position: p,
                         velocity: v,
                         hits,
+                        crossings,
                         tests,
                         fate,
                     };
@@ -530,5 +646,146 @@ pub(crate) fn resolve<
                 with_movers = (plan.movers_later)(p, d);
             }
         }
+    }
+}
+
+/// Whether object `k` (static objects first, then kinematic ones) is a trigger.
+#[inline(always)]
+fn is_trigger<S: Scene + ?Sized, K: KinematicSet + ?Sized>(
+    scene: &S,
+    movers: &K,
+    k: usize,
+) -> bool {
+    let statics = scene.len();
+    if k < statics {
+        scene.response(k).is_trigger()
+    } else {
+        movers.response(k - statics).is_trigger()
+    }
+}
+
+/// One segment of a particle's step, as [`through_triggers`] needs it.
+struct Segment<'a> {
+    p: Vec3,
+    d: Vec3,
+    v: Vec3,
+    probe: Probe,
+    which: FirstTest<'a>,
+    with_movers: bool,
+    /// Time of the segment's start since the step's start, and its length (seconds).
+    elapsed: f32,
+    span: f32,
+    dt: f32,
+    index: usize,
+}
+
+/// Call `f(k, hit, dir)` for every hit of the segment's candidate objects (those `which`
+/// names, then the kinematic ones if `with_movers`), in the order [`first_hit`] and the
+/// kinematic sweep visit them, `dir` being the motion the hit is judged against (relative to
+/// a kinematic object). Counts the exact tests in `tests`.
+#[inline(never)]
+fn each_hit<S: Scene + ?Sized, K: KinematicSet + ?Sized>(
+    scene: &S,
+    movers: &K,
+    s: &Segment<'_>,
+    tests: &mut u32,
+    mut f: impl FnMut(usize, RayHit, Vec3),
+) {
+    let (p, d, probe) = (s.p, s.d, s.probe);
+    let mut one = |k: usize, tests: &mut u32| {
+        *tests += 1;
+        if let Some(h) = scene.cast(k, p, d, 1.0, probe) {
+            f(k, h, d);
+        }
+    };
+    match s.which {
+        FirstTest::All => (0..scene.len()).for_each(|k| one(k, tests)),
+        FirstTest::Near => {
+            let region = segment_region(p, d, probe.radius);
+            for k in 0..scene.len() {
+                if !(scene.distance_lower_bound(k, &region) > 0.0) {
+                    one(k, tests);
+                }
+            }
+        }
+        FirstTest::Nothing => {}
+        FirstTest::One(k) => one(k, tests),
+        FirstTest::Listed { list, travel, pad } => {
+            for e in list {
+                if e.reaches(scene, p, travel, pad) {
+                    one(e.object as usize, tests);
+                }
+            }
+        }
+    }
+    if s.with_movers {
+        let statics = scene.len();
+        for j in 0..movers.len() {
+            *tests += 1;
+            if let Some((h, rel)) = movers.cast(j, p, d, s.elapsed, s.span, probe) {
+                f(statics + j, h, rel);
+            }
+        }
+    }
+}
+
+/// The segment's first hit once a trigger's hit came first: every trigger the segment
+/// enters before its first hit of a solid object (the earliest hit over the other objects,
+/// ties to the lowest index: what the step finds without the triggers, to the bit) is
+/// reported, in the order of entry (then of object index), as an event of fate
+/// [`Fate::Passed`] numbered from `*reported` on; then that solid hit, or `None`. An entry is
+/// a hit the step would resolve ([`crate::scene::resolves`]) at a time above 0: a segment
+/// that starts inside or on a trigger does not enter it. O(candidates × (entries + 1)).
+#[inline(never)]
+fn through_triggers<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
+    scene: &S,
+    movers: &K,
+    s: &Segment<'_>,
+    tests: &mut u32,
+    reported: &mut u32,
+    events: &mut E,
+) -> Option<(usize, RayHit)> {
+    let mut solid: Option<(usize, RayHit)> = None;
+    // The entry reported last, as (time, object): the next is the least one after it.
+    let mut last: Option<(f32, usize)> = None;
+    loop {
+        let mut next: Option<(usize, RayHit)> = None;
+        let first_pass = last.is_none();
+        each_hit(scene, movers, s, tests, |k, h, dir| {
+            if !crate::scene::resolves(&h, dir) {
+                return;
+            }
+            if !is_trigger(scene, movers, k) {
+                if first_pass && solid.is_none_or(|(_, b)| h.toi < b.toi) {
+                    solid = Some((k, h));
+                }
+                return;
+            }
+            let after_last = last.is_none_or(|(t, j)| h.toi > t || (h.toi == t && k > j));
+            let before_next = next.is_none_or(|(j, b)| h.toi < b.toi || (h.toi == b.toi && k < j));
+            if h.toi > 0.0 && after_last && before_next {
+                next = Some((k, h));
+            }
+        });
+        let Some((k, h)) = next else {
+            return solid;
+        };
+        if solid.is_some_and(|(_, b)| !(h.toi < b.toi)) {
+            return solid;
+        }
+        let x = s.p + s.d * h.toi;
+        events.hit(HitEvent {
+            particle: s.index as u32,
+            object: k as u32,
+            bounce: *reported,
+            point: if finite(x) { x } else { s.p },
+            normal: h.normal,
+            velocity_before: s.v,
+            velocity_after: s.v,
+            time: s.dt - s.span * (1.0 - h.toi),
+            fate: Fate::Passed,
+        });
+        *reported += 1;
+        last = Some((h.toi, k));
     }
 }

@@ -56,6 +56,10 @@ pub struct StepStats {
     pub killed: u64,
     /// Particles that stuck to a surface this step (see [`crate::Response::stick`]).
     pub stuck: u64,
+    /// Trigger entries this step ([`crate::Response::trigger`]): one per particle and entry,
+    /// as many as the events of fate [`crate::Fate::Passed`]. Not counted in `hits` or
+    /// `collisions`.
+    pub trigger_hits: u64,
     /// Cell entries evicted at the start of this step because nobody had used them for a
     /// while (the cell table's ageing, see [`crate::Pipeline::begin_frame`]).
     pub cells_evicted: u64,
@@ -124,6 +128,7 @@ impl StepStats {
         self.hits += other.hits;
         self.killed += other.killed;
         self.stuck += other.stuck;
+        self.trigger_hits += other.trigger_hits;
         self.cells_evicted += other.cells_evicted;
         self.cells_held = self.cells_held.max(other.cells_held);
         self.pool_held = self.pool_held.max(other.pool_held);

@@ -394,6 +394,9 @@ typedef struct PgQuat {
 // It was killed.
 #define PG_FATE_KILLED 2
 
+// It entered a trigger and passed on, its motion untouched.
+#define PG_FATE_PASSED 3
+
 // Reflect with restitution and friction.
 #define PG_CONTACT_BOUNCE 0
 

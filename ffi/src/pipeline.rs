@@ -61,6 +61,8 @@ pub const PG_FATE_BOUNCED: PgFate = 0;
 pub const PG_FATE_STUCK: PgFate = 1;
 /// It was killed.
 pub const PG_FATE_KILLED: PgFate = 2;
+/// It entered a trigger and passed on, its motion untouched.
+pub const PG_FATE_PASSED: PgFate = 3;
 
 /// The grid's dimensions: `nx × ny × nz` position cells times `nu × nv` direction cells.
 #[repr(C)]
@@ -345,6 +347,7 @@ impl From<&HitEvent> for PgHitEvent {
                 Fate::Bounced => PG_FATE_BOUNCED,
                 Fate::Stuck => PG_FATE_STUCK,
                 Fate::Killed => PG_FATE_KILLED,
+                Fate::Passed => PG_FATE_PASSED,
             },
             point: e.point.into(),
             normal: e.normal.into(),

@@ -36,7 +36,8 @@ use pentagrid::events::{EventSink, HitEvent, NoEvents};
 use pentagrid::forces::Forces;
 use pentagrid::scene::Scene;
 use pentagrid::{
-    reference, Class, ExactWork, KinematicSet, OnMiss, Particles, Pipeline, StepError, StepStats,
+    reference, Class, ExactWork, Fate, KinematicSet, OnMiss, Particles, Pipeline, StepError,
+    StepStats,
 };
 use rayon::prelude::*;
 use std::time::Instant;
@@ -112,6 +113,9 @@ struct Chunk {
     fallback: Vec<(u32, ExactWork)>,
     /// Particles that hit something this step (global index), unsorted.
     collided: Vec<u32>,
+    /// The chunk's events this step, in arrival order ([`ParallelStepper::step_with_events`]
+    /// only).
+    events: Vec<HitEvent>,
     stats: StepStats,
 }
 
@@ -121,18 +125,29 @@ impl Chunk {
         self.exact.clear();
         self.fallback.clear();
         self.collided.clear();
+        self.events.clear();
         self.stats = StepStats::default();
     }
 }
 
-/// Records the particles that hit something (their first hit of the step).
-struct FirstHits<'a>(&'a mut Vec<u32>);
+/// Records the particles that hit something (their first hit of the step; a trigger entry
+/// is not a hit). A particle's events arrive together, so the last one recorded tells
+/// whether it is already in.
+/// With `keep`, every event is also kept in `events`.
+struct FirstHits<'a> {
+    collided: &'a mut Vec<u32>,
+    events: &'a mut Vec<HitEvent>,
+    keep: bool,
+}
 
 impl EventSink for FirstHits<'_> {
     #[inline]
     fn hit(&mut self, event: HitEvent) {
-        if event.bounce == 0 {
-            self.0.push(event.particle);
+        if event.fate != Fate::Passed && self.collided.last() != Some(&event.particle) {
+            self.collided.push(event.particle);
+        }
+        if self.keep {
+            self.events.push(event);
         }
     }
 }
@@ -262,6 +277,76 @@ impl ParallelStepper {
         K: KinematicSet + Sync,
         G: Forces + Sync,
     {
+        self.run(pipeline, particles, dt, forces, false)
+    }
+
+    /// [`ParallelStepper::step_with_forces`], reporting every event of the step (hits and
+    /// trigger entries) to `events` once the step is done, **in key order** (particle, then
+    /// [`HitEvent::bounce`]): the events [`Pipeline::step_with`] reports, as a sequence that
+    /// does not depend on the thread count or the chunk size (the core's own step reports
+    /// them in nearly that order; a particle whose cell was first needed comes at the end of
+    /// its run). Each chunk's events are kept in a buffer of the stepper (kept between
+    /// steps), sorted by key, and handed on chunk by chunk.
+    ///
+    /// Errors (nothing is changed, no event reported): as [`ParallelStepper::step`].
+    pub fn step_with_events<
+        S,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+        K,
+        G,
+        E,
+    >(
+        &mut self,
+        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV, K>,
+        particles: &mut Particles<'_>,
+        dt: f32,
+        forces: &G,
+        events: &mut E,
+    ) -> Result<StepReport, StepError>
+    where
+        S: Scene + Sync,
+        K: KinematicSet + Sync,
+        G: Forces + Sync,
+        E: EventSink,
+    {
+        let report = self.run(pipeline, particles, dt, forces, true)?;
+        for c in &mut self.chunks[..self.used] {
+            c.events.sort_unstable_by_key(HitEvent::key);
+            for &e in &c.events {
+                events.hit(e);
+            }
+        }
+        Ok(report)
+    }
+
+    /// The step of [`ParallelStepper::step_with_forces`], keeping each chunk's events if
+    /// `keep`.
+    fn run<
+        S,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+        K,
+        G,
+    >(
+        &mut self,
+        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV, K>,
+        particles: &mut Particles<'_>,
+        dt: f32,
+        forces: &G,
+        keep: bool,
+    ) -> Result<StepReport, StepError>
+    where
+        S: Scene + Sync,
+        K: KinematicSet + Sync,
+        G: Forces + Sync,
+    {
         pipeline.check(particles)?;
         let start = Instant::now();
         let frame = pipeline.begin_frame(dt)?;
@@ -306,6 +391,7 @@ impl ParallelStepper {
                         exact,
                         fallback,
                         collided,
+                        events,
                         stats,
                     } = c;
                     match mode {
@@ -315,7 +401,11 @@ impl ParallelStepper {
                             forces,
                             stats,
                             |i, key| missing.push((i as u32, key)),
-                            &mut FirstHits(collided),
+                            &mut FirstHits {
+                                collided,
+                                events,
+                                keep,
+                            },
                         ),
                         StepMode::Phased => {
                             for i in 0..part.len() {
@@ -357,13 +447,18 @@ impl ParallelStepper {
                         exact,
                         fallback,
                         collided,
+                        events,
                         stats,
                     } = c;
                     for &(i, _) in missing.iter() {
                         let j = i as usize;
                         match mode {
                             StepMode::Fused => {
-                                let mut sink = FirstHits(collided);
+                                let mut sink = FirstHits {
+                                    collided,
+                                    events,
+                                    keep,
+                                };
                                 pipe.step_one_with(
                                     &frame,
                                     part,
@@ -398,6 +493,7 @@ impl ParallelStepper {
                             exact,
                             fallback,
                             collided,
+                            events,
                             stats,
                             ..
                         } = c;
@@ -405,7 +501,11 @@ impl ParallelStepper {
                             Queue::Exact => exact,
                             Queue::Fallback => fallback,
                         };
-                        let mut sink = FirstHits(collided);
+                        let mut sink = FirstHits {
+                            collided,
+                            events,
+                            keep,
+                        };
                         for &(i, work) in queue.iter() {
                             pipe.finish_with(&frame, work, part, i as usize, stats, &mut sink);
                         }
