@@ -60,6 +60,11 @@
 //! response = "stick"
 //! layers = [1]              # collision layers, bit indices 0 to 31; default: every layer
 //!
+//! [[box]]                   # a trigger zone: particles pass, entries are reported
+//! min = [-2, 8, -2]
+//! max = [2, 10, 2]
+//! trigger = true            # every shape and [[kinematic]]: no response (see "Responses")
+//!
 //! [[heightfield]]           # terrain, solid from its surface down to `depth` below the lowest sample
 //! origin = [-10, 0, 2]      # sample (0, 0); the heights are offsets from origin's y
 //! cell_size = [2, 2]        # along x and z
@@ -134,6 +139,13 @@
 //!   speed, units per second; `0 <= min <= max`, `max` may be `inf`) kills the particle;
 //! - `layers`: the object's collision layers as bit indices (`[0, 3]`), 0 to 31; an emitter's
 //!   particles collide only with objects sharing a layer with their `mask`. `[]` is no layer.
+//! - `trigger = true` (default `false`): the object is a *trigger*
+//!   ([`pentagrid::Response::trigger`]): particles pass through it untouched, with the bits
+//!   of the same scene without it, and each entry from outside is reported (an event of fate
+//!   `Passed`, counted in the step's `trigger_hits`, not in its hits). A trigger takes no
+//!   other response key but `layers`; any shape table and `[[kinematic]]` may be one (a
+//!   `[[csg]]` operand or a kinematic object's `shape` may not: the key belongs on the
+//!   table, as every response key).
 //!
 //! # Shapes
 //! - `inverted = true` on a `[[sphere]]`, `[[box]]` or `[[obb]]` makes it a *container*
@@ -343,6 +355,7 @@ struct Material<'s> {
     lifetime_loss: Option<&'s S<f32>>,
     kill_speed: Option<&'s S<[f32; 2]>>,
     layers: Option<&'s S<Vec<S<i64>>>>,
+    trigger: Option<&'s S<bool>>,
 }
 
 impl Material<'_> {
@@ -357,6 +370,7 @@ impl Material<'_> {
             ("lifetime_loss", f(self.lifetime_loss)),
             ("kill_speed", self.kill_speed.map(S::span)),
             ("layers", self.layers.map(S::span)),
+            ("trigger", self.trigger.map(S::span)),
         ]
         .into_iter()
         .find_map(|(k, s)| s.map(|s| (k, s)))
@@ -377,6 +391,7 @@ macro_rules! shape_spec {
             lifetime_loss: Option<S<f32>>,
             kill_speed: Option<S<[f32; 2]>>,
             layers: Option<S<Vec<S<i64>>>>,
+            trigger: Option<S<bool>>,
         }
 
         impl $name {
@@ -389,6 +404,7 @@ macro_rules! shape_spec {
                     lifetime_loss: self.lifetime_loss.as_ref(),
                     kill_speed: self.kill_speed.as_ref(),
                     layers: self.layers.as_ref(),
+                    trigger: self.trigger.as_ref(),
                 }
             }
         }
@@ -1717,6 +1733,27 @@ fn csg_node(cx: &Ctx<'_>, name: &str, c: &CsgSpec) -> Result<Solid, SceneError> 
 
 /// The response and layers of a table's response keys (see the module docs).
 fn material(cx: &Ctx<'_>, name: &str, m: Material<'_>) -> Result<(Response, u32), SceneError> {
+    let layers = match m.layers {
+        None => u32::MAX,
+        Some(l) => bit_set(cx, l, &format!("{name}.layers"))?,
+    };
+    if m.trigger.is_some_and(|t| *t.get_ref()) {
+        // A trigger has no response: only its layers apply.
+        let refused = Material {
+            layers: None,
+            trigger: None,
+            ..m
+        };
+        if let Some((key, span)) = refused.first_set() {
+            return Err(cx.at(
+                Some(span),
+                Some(format!("{name}.{key}")),
+                "a trigger has no response: only `layers` applies (this object has trigger = true)"
+                    .to_string(),
+            ));
+        }
+        return Ok((Response::trigger(), layers));
+    }
     let contact = m.response.map_or(ContactSpec::Bounce, |c| *c.get_ref());
     let only = |v: Option<&S<f32>>, key: &str, applies: &str| match v {
         Some(v) => Err(cx.field(
@@ -1806,10 +1843,6 @@ fn material(cx: &Ctx<'_>, name: &str, m: Material<'_>) -> Result<(Response, u32)
             )
         })?;
     }
-    let layers = match m.layers {
-        None => u32::MAX,
-        Some(l) => bit_set(cx, l, &format!("{name}.layers"))?,
-    };
     Ok((r, layers))
 }
 

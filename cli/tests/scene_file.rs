@@ -1242,3 +1242,114 @@ fn obj_errors_name_the_obj_field() {
     let inline = scene_file::parse("all.toml", ALL).unwrap();
     assert_eq!(c.meshes, inline.meshes);
 }
+
+/// Every event's object and fate, and the particles' final state, over `frames` reference
+/// frames of a loaded scene.
+struct Entries(Vec<u64>, u64);
+
+impl EventSink for Entries {
+    fn hit(&mut self, event: HitEvent) {
+        if event.fate == pentagrid::Fate::Passed {
+            if let Some(o) = self.0.get_mut(event.object as usize) {
+                *o += 1;
+            }
+        } else {
+            self.1 += 1;
+        }
+    }
+}
+
+fn reference_run(config: &SceneConfig, frames: usize) -> (Population, Entries) {
+    let mut bvh = config.bvh_storage();
+    let shapes = config.shapes(&mut bvh).unwrap();
+    let scene = shapes.scene();
+    let mut movers = config.kinematic_objects();
+    let mut population = Population::with_groups(config.emitters.clone(), &config.groups);
+    let mut entries = Entries(vec![0; config.object_count()], 0);
+    let dt = config.dt;
+    for frame in 1..=frames {
+        population.age(dt);
+        population.advance();
+        for (o, b) in movers.iter_mut().zip(&config.kinematic) {
+            b.motion.place(o, (frame - 1) as f32 * dt, dt).unwrap();
+        }
+        for mut view in population.views().unwrap() {
+            let max_bounces = config.settings.max_bounces();
+            reference::step_with_kinematic(
+                &scene,
+                &movers[..],
+                &mut view,
+                dt,
+                max_bounces,
+                &mut entries,
+            )
+            .unwrap();
+        }
+    }
+    (population, entries)
+}
+
+/// A trigger box and a kinematic trigger sphere added to `tank.toml`.
+const ZONES: &str = "\n[[box]]\nmin = [-1, 3, -1]\nmax = [1, 5, 1]\ntrigger = true\n\n\
+    [[kinematic]]\nshape = { sphere = { center = [0, 0, 0], radius = 1 } }\n\
+    position = [0, 7, 0]\nvelocity = [1, 0, 0]\ntrigger = true\nlayers = [0]\n";
+
+#[test]
+fn trigger_objects_report_entries_and_change_no_bits() {
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/tank.toml"))
+        .unwrap();
+    let plain = scene_file::parse("tank.toml", &base).unwrap();
+    let zoned = scene_file::parse("zones.toml", &format!("{base}{ZONES}")).unwrap();
+    // Objects: two spheres, the tank box, the zone box, then the kinematic zone.
+    assert_eq!(zoned.object_count(), 5);
+    assert!(zoned.colliders[3].response.is_trigger());
+    assert_eq!(
+        zoned.kinematic[0].object.response.contact(),
+        Contact::Trigger
+    );
+    assert_eq!(zoned.kinematic[0].object.layers, 1);
+    let (reports, _) = run_config::<16, 16, 16, 32, 16>(&zoned, 20);
+    for r in &reports {
+        assert_eq!(r.missed, 0, "frame {}", r.frame);
+    }
+    let (with, entries) = reference_run(&zoned, 20);
+    let (without, plain_entries) = reference_run(&plain, 20);
+    assert_eq!(bits(&with.position), bits(&without.position));
+    assert_eq!(bits(&with.velocity), bits(&without.velocity));
+    assert_eq!(entries.1, plain_entries.1, "the same hits");
+    assert_eq!(entries.0[..3], [0, 0, 0], "{:?}", entries.0);
+    assert!(entries.0[3] > 100 && entries.0[4] > 100, "{:?}", entries.0);
+    println!(
+        "tank with zones: {:?} entries, {} hits",
+        entries.0, entries.1
+    );
+}
+
+#[test]
+fn a_trigger_takes_no_response_key_and_belongs_on_its_table() {
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/tank.toml"))
+        .unwrap();
+    let e = scene_file::parse(
+        "r.toml",
+        &format!(
+            "{base}[[sphere]]\ncenter = [0, 0, 0]\nradius = 1\ntrigger = true\nrestitution = 0.5\n"
+        ),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("sphere[2].restitution"), "{e}");
+    assert!(e.to_string().contains("trigger"), "{e}");
+    let csg = format!(
+        "{base}[[csg]]\nop = \"union\"\n\
+         a = {{ box = {{ min = [0, 0, 0], max = [1, 1, 1], trigger = true }} }}\n\
+         b = {{ sphere = {{ center = [0, 0, 0], radius = 1 }} }}\n"
+    );
+    let e = scene_file::parse("c.toml", &csg).unwrap_err();
+    assert!(e.to_string().contains("csg[0].a.box.trigger"), "{e}");
+    // `trigger = false` is an ordinary object.
+    let c = scene_file::parse(
+        "f.toml",
+        &format!("{base}[[sphere]]\ncenter = [0, 0, 0]\nradius = 1\ntrigger = false\n"),
+    )
+    .unwrap();
+    assert!(!c.colliders[2].response.is_trigger());
+}
