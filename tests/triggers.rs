@@ -14,13 +14,20 @@
 //!   by key) and the same `trigger_hits`;
 //! - **kinematic triggers**: a moving trigger box beside a moving paddle, the pipeline against
 //!   the reference, and against the same movers without the trigger.
+//!
+//! Forces onto colliders (`ImpulseSink`):
+//! - **hand-checked**: an elastic bounce off a plane gives it `2 m v_n` and its moment; a
+//!   kill gives the whole momentum, a stick on a moving paddle the momentum relative to it;
+//! - **the same bits everywhere**: on the random scene with triggers, the sums of the
+//!   reference, the pipeline (grid, direct) and the parallel stepper on 1, 2, 3 and 8 threads
+//!   are equal to the bit, and within 1e-9 (relative) of an `f64` sum over the sorted events.
 
 use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace, Sphere};
 use pentagrid::{
-    direct, reference, Aabb, Collider, Conversion, DirectionWindow, EventSink, Fate, Grid,
-    HitEvent, Kinematic, KinematicSet, Particles, Pipeline, Response, Scene, Settings,
-    SoaParticles, StepStats, Strategy,
+    direct, reference, Aabb, Collider, ColliderImpulse, Conversion, DirectionWindow, EventSink,
+    Fate, Grid, HitEvent, ImpulseSink, Kinematic, KinematicSet, NoEvents, Particles, Pipeline,
+    Response, Scene, Settings, SoaParticles, StepStats, Strategy,
 };
 use pentagrid_std::parallel::ParallelStepper;
 use pentagrid_tests::{
@@ -522,4 +529,255 @@ fn kinematic_triggers_agree_with_the_reference() {
     }
     println!("kinematic gate: {entries} entries in 30 steps");
     assert!(entries > 50, "{entries}");
+}
+
+// ---------------------------------------------------------------------------------------
+// Forces onto colliders
+
+/// Both sinks.
+struct Tee<'a, A, B>(&'a mut A, &'a mut B);
+
+impl<A: EventSink, B: EventSink> EventSink for Tee<'_, A, B> {
+    fn hit(&mut self, e: HitEvent) {
+        self.0.hit(e);
+        self.1.hit(e);
+    }
+}
+
+#[test]
+fn an_elastic_bounce_gives_the_plane_two_m_v_n() {
+    let ground = |response| {
+        [Collider::new(
+            HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
+            response,
+        )]
+    };
+    let mass = 0.5;
+    // Elastic: the particle's normal speed 10 turns to -10; the plane gets 2 m v_n = 10
+    // downwards at (3, 0, 0), whose moment about (1, 0, 0) is (2, 0, 0) x (0, -10, 0).
+    for (response, impulse) in [
+        (Response::new(1.0, 0.0).unwrap(), Vec3::new(0.0, -10.0, 0.0)),
+        (Response::kill(), Vec3::new(0.0, -5.0, 0.0)),
+        (Response::stick(), Vec3::new(0.0, -5.0, 0.0)),
+        (Response::new(0.5, 0.0).unwrap(), Vec3::new(0.0, -7.5, 0.0)),
+    ] {
+        let scene = ground(response);
+        let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
+        let mut slots = [ColliderImpulse::about(Vec3::new(1.0, 0.0, 0.0))];
+        let mut sink = ImpulseSink::new(&mut slots).with_mass(mass);
+        reference::step_with_events(
+            &scene,
+            &mut Particles::new(&mut p, &mut v).unwrap(),
+            0.2,
+            4,
+            &mut sink,
+        )
+        .unwrap();
+        assert_eq!(sink.unmatched(), 0);
+        assert_eq!(slots[0].hits(), 1);
+        assert_eq!(slots[0].impulse(), impulse, "{response:?}");
+        assert_eq!(
+            slots[0].moment(),
+            Vec3::new(2.0, 0.0, 0.0).cross(impulse),
+            "{response:?}"
+        );
+    }
+    // A trigger takes nothing, and an object beyond the slots is counted, not summed.
+    let zone = ground(Response::trigger());
+    let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
+    let mut slots = [ColliderImpulse::default()];
+    let mut sink = ImpulseSink::new(&mut slots);
+    reference::step_with_events(
+        &zone,
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        0.2,
+        4,
+        &mut sink,
+    )
+    .unwrap();
+    assert_eq!(slots[0], ColliderImpulse::default());
+    let mut sink = ImpulseSink::new(&mut []);
+    let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
+    reference::step_with_events(
+        &ground(Response::default()),
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        0.2,
+        4,
+        &mut sink,
+    )
+    .unwrap();
+    assert_eq!(sink.unmatched(), 1);
+}
+
+#[test]
+fn a_particle_stuck_on_a_moving_paddle_gives_it_its_relative_momentum() {
+    let mut paddle = [Kinematic::new(
+        Cuboid::new(Vec3::ZERO, Vec3::new(0.5, 0.5, 0.5)).unwrap(),
+        Response::stick(),
+        Vec3::new(2.0, 0.0, 0.0),
+        Quat::IDENTITY,
+    )
+    .unwrap()];
+    paddle[0]
+        .set_velocity(Vec3::new(-4.0, 0.0, 0.0), Vec3::ZERO)
+        .unwrap();
+    // The particle at 8 units/s meets the face x = 1.5 - 4 t at t = 0.125 s (x = 1).
+    let (mut p, mut v) = ([Vec3::ZERO], [Vec3::new(8.0, 0.0, 0.0)]);
+    let mut slots = [ColliderImpulse::about(Vec3::new(2.0, 0.0, 0.0))];
+    let mut sink = ImpulseSink::new(&mut slots);
+    let s = reference::step_with_kinematic(
+        &[] as &[Collider<Sphere>],
+        &paddle,
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        0.25,
+        4,
+        &mut sink,
+    )
+    .unwrap();
+    assert_eq!((s.hits, s.stuck), (1, 1));
+    assert_eq!(v[0], Vec3::new(-4.0, 0.0, 0.0));
+    assert_eq!(slots[0].impulse(), Vec3::new(12.0, 0.0, 0.0));
+    // Along the line through the reference point: no moment.
+    assert_eq!(slots[0].moment(), Vec3::ZERO);
+}
+
+/// An `f64` sum over `events` in the given order: per object, the impulse and the moment
+/// about `points[object]`.
+fn direct_sums(events: &[HitEvent], points: &[Vec3], mass: f64) -> Vec<([f64; 3], [f64; 3])> {
+    let mut out = vec![([0.0; 3], [0.0; 3]); points.len()];
+    for e in events.iter().filter(|e| e.fate != Fate::Passed) {
+        let b = e.velocity_before.as_dvec3();
+        let a = e.velocity_after.as_dvec3();
+        let j = (b - a) * mass;
+        let m = (e.point.as_dvec3() - points[e.object as usize].as_dvec3()).cross(j);
+        let o = &mut out[e.object as usize];
+        for k in 0..3 {
+            o.0[k] += j[k];
+            o.1[k] += m[k];
+        }
+    }
+    out
+}
+
+#[test]
+fn impulses_are_the_same_bits_on_every_path_and_thread_count() {
+    let mixed = solids(61);
+    let (ts, tc) = triggers(&mut Rng::new(62), 8);
+    let scene = (mixed.scene(), (&ts[..], &tc[..]));
+    let objects = scene.len();
+    let mut rng = Rng::new(64);
+    let points: Vec<Vec3> = (0..objects)
+        .map(|_| point_in(&mut rng, &region()))
+        .collect();
+    let fresh =
+        || -> Vec<ColliderImpulse> { points.iter().map(|&c| ColliderImpulse::about(c)).collect() };
+    let mass = 0.003f32;
+    let (p0, v0) = random_particles(&mut Rng::new(63), 20_000, &region(), (0.5, 60.0));
+    let settings = |strategy| Settings::conservative(4).unwrap().with_strategy(strategy);
+    let storage = || HeapStorage::new(G::POSITION_CELLS, 1 << 16, 1 << 18);
+    let (mut hits, mut max_quanta) = (0u64, 0.0f64);
+    for step_count in [1usize, 5] {
+        // The reference, with its events.
+        let (mut p, mut v) = (p0.clone(), v0.clone());
+        let mut reference_slots = fresh();
+        let mut all = All::default();
+        for _ in 0..step_count {
+            let mut sink = ImpulseSink::new(&mut reference_slots).with_mass(mass);
+            reference::step_with_events(
+                &scene,
+                &mut Particles::new(&mut p, &mut v).unwrap(),
+                DT,
+                4,
+                &mut Tee(&mut sink, &mut all),
+            )
+            .unwrap();
+        }
+        let events = all.sorted();
+        hits += events.iter().filter(|e| e.fate != Fate::Passed).count() as u64;
+        // Against an f64 sum over the sorted events: off by at most the quantum 2^-40 per
+        // event (each term is truncated) and the f64 sum's own rounding.
+        let quantum = (-40f64).exp2();
+        for (k, (j, m)) in direct_sums(&events, &points, f64::from(mass))
+            .iter()
+            .enumerate()
+        {
+            let (sj, sm) = (
+                reference_slots[k].impulse_f64(),
+                reference_slots[k].moment_f64(),
+            );
+            let n = reference_slots[k].hits() as f64;
+            for c in 0..3 {
+                for (got, want) in [(sj[c], j[c]), (sm[c], m[c])] {
+                    let off = (got - want).abs();
+                    assert!(
+                        off <= (n + 1.0) * quantum + 1e-12 * want.abs(),
+                        "object {k}: {got} against {want}, {n} hits"
+                    );
+                    max_quanta = max_quanta.max(off / quantum / n.max(1.0));
+                }
+            }
+        }
+        assert!(reference_slots.iter().filter(|s| s.hits() > 0).count() > objects / 2);
+        // The pipeline, grid and direct.
+        for strategy in [Strategy::Grid, Strategy::Direct] {
+            let mut t = storage();
+            let mut pipe =
+                Pipeline::new(grid(), scene, settings(strategy), t.as_storage()).unwrap();
+            let (mut p, mut v) = (p0.clone(), v0.clone());
+            let mut slots = fresh();
+            for _ in 0..step_count {
+                let mut sink = ImpulseSink::new(&mut slots).with_mass(mass);
+                pipe.step_with_events(&mut Particles::new(&mut p, &mut v).unwrap(), DT, &mut sink)
+                    .unwrap();
+            }
+            assert_eq!(slots, reference_slots, "{strategy:?}, {step_count} steps");
+        }
+        // The parallel stepper.
+        for threads in [1, 2, 3, 8] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut t = storage();
+            let mut pipe =
+                Pipeline::new(grid(), scene, settings(Strategy::Grid), t.as_storage()).unwrap();
+            let mut stepper = ParallelStepper::with_chunk_size(700);
+            let (mut p, mut v) = (p0.clone(), v0.clone());
+            let mut slots = fresh();
+            for _ in 0..step_count {
+                let mut sink = ImpulseSink::new(&mut slots).with_mass(mass);
+                pool.install(|| {
+                    stepper.step_with_events(
+                        &mut pipe,
+                        &mut Particles::new(&mut p, &mut v).unwrap(),
+                        DT,
+                        &(),
+                        &mut sink,
+                    )
+                })
+                .unwrap();
+            }
+            assert_eq!(
+                slots, reference_slots,
+                "{threads} threads, {step_count} steps"
+            );
+        }
+        // A step without the sink: the same bits as with it.
+        let (mut q, mut w) = (p0.clone(), v0.clone());
+        for _ in 0..step_count {
+            reference::step_with_events(
+                &scene,
+                &mut Particles::new(&mut q, &mut w).unwrap(),
+                DT,
+                4,
+                &mut NoEvents,
+            )
+            .unwrap();
+        }
+        assert_eq!(first_difference(&p, &v, &q, &w), None);
+    }
+    println!(
+        "impulses of {hits} hits on {objects} objects: the same bits on every path and 1/2/3/8 \
+         threads; off the f64 sum of the sorted events by at most {max_quanta:.2} quanta (2^-40) per hit"
+    );
 }

@@ -21,8 +21,9 @@
 //! - [`cone`]: the cone of a cell and its apex push-back.
 //! - [`shape`]: the [`Shape`](shape::Shape) trait and the built-in shapes.
 //! - [`scene`]: static-dispatch collections of colliders.
-//! - [`response`]: the exact test and the response, shared by both paths; [`events`]: hit
-//!   events into caller storage.
+//! - [`response`]: the exact test and the response (triggers included), shared by both
+//!   paths; [`events`]: hit events into caller storage; [`impulse`]: the impulse and moment
+//!   particles gave each object, summed from the events in any order to the same bits.
 //! - [`pipeline`]: the accelerated step; [`direct`]: the strategy for a few cheap objects,
 //!   no grid; [`reference`](mod@reference): brute force.
 //! - [`soa`]: particles kept as separate arrays (`x`, `y`, `z`, `vx`, ...), stepped in place
@@ -93,6 +94,7 @@ mod error;
 pub mod events;
 pub mod forces;
 pub mod grid;
+pub mod impulse;
 pub mod kinematic;
 pub mod particles;
 pub mod pipeline;
@@ -110,6 +112,7 @@ pub use error::{ConfigError, ShapeError, StepError};
 pub use events::{EventBuffer, EventSink, HitEvent, NoEvents};
 pub use forces::{Forces, Gravity, GravityOn};
 pub use grid::{DirectionWindow, Grid, PaperGrid};
+pub use impulse::{ColliderImpulse, ImpulseSink};
 pub use kinematic::{Kinematic, KinematicSet};
 pub use particles::Radius;
 pub use particles::{integrate, Particles};
