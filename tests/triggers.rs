@@ -55,6 +55,9 @@ impl All {
     }
 }
 
+/// One path's step of the particles, its events into the sink.
+type Stepping<'a> = dyn FnMut(&mut [Vec3], &mut [Vec3], &mut All) -> StepStats + 'a;
+
 fn region() -> Aabb {
     Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0))
 }
@@ -346,15 +349,12 @@ fn every_path_gives_the_reference_bits_and_events() {
     for step in 0..20 {
         let (r, re) = reference_step(&scene, &mut rp, &mut rv, 0.0);
         let mut results: Vec<(String, StepStats, Vec<HitEvent>)> = Vec::new();
-        let mut run =
-            |name: &str,
-             k: usize,
-             f: &mut dyn FnMut(&mut [Vec3], &mut [Vec3], &mut All) -> StepStats| {
-                let (p, v) = &mut states[k];
-                let mut events = All::default();
-                let s = f(p, v, &mut events);
-                results.push((name.to_string(), s, events.sorted()));
-            };
+        let mut run = |name: &str, k: usize, f: &mut Stepping<'_>| {
+            let (p, v) = &mut states[k];
+            let mut events = All::default();
+            let s = f(p, v, &mut events);
+            results.push((name.to_string(), s, events.sorted()));
+        };
         run("direct::step_with", 0, &mut |p, v, e| {
             direct::step_with(&scene, &mut Particles::new(p, v).unwrap(), DT, 4, &(), e).unwrap()
         });
