@@ -139,14 +139,21 @@ fn documented_example_parses() {
         "example found: {example}"
     );
     let c = scene_file::parse("doc", &example).unwrap();
-    // Spheres, planes, boxes, oriented boxes, capsules, cylinders.
-    assert_eq!(c.colliders.len(), 6);
+    // Spheres, planes, boxes (one a trigger zone), oriented boxes, capsules, cylinders.
+    assert_eq!(c.colliders.len(), 7);
+    assert_eq!(
+        c.colliders
+            .iter()
+            .filter(|o| o.response.is_trigger())
+            .count(),
+        1
+    );
     assert_eq!(
         (c.heightfields.len(), c.meshes.len(), c.csg.len()),
         (1, 1, 1)
     );
     assert_eq!(c.kinematic.len(), 1);
-    assert_eq!(c.object_count(), 10);
+    assert_eq!(c.object_count(), 11);
     assert_eq!(c.emitters.len(), 1);
     assert_eq!(
         c.groups,
