@@ -87,8 +87,10 @@
 //!   [`crate::StepStats::trigger_hits`]; lifetime loss and kill speeds do not apply;
 //! - kinematic objects may be triggers too (the entry is judged on the relative motion).
 //!
-//! The cost: nothing for a scene without triggers but one test of the winning hit's
-//! contact; for a segment whose earliest hit is a trigger's, one more pass over the
+//! The cost: for a scene without triggers, one test of the winning hit's contact per hit
+//! (callgrind counted 0.1% to 0.9% more instructions a step on the game, paper and
+//! containment scenes, 2.8% on containment's brute force: the README's figures); for a
+//! segment whose earliest hit is a trigger's, one more pass over the
 //! segment's candidate objects per entry plus one. A particle inside a trigger that moves
 //! deeper in (away from the nearest face) takes that path every step, as its hit at `t = 0`
 //! is the earliest: large trigger volumes that hold many particles cost in proportion.
@@ -526,8 +528,8 @@ pub(crate) fn resolve<
     let statics = scene.len();
     let mut remaining = dt;
     let mut hits = 0;
-    let mut crossings = 0;
-    // Events of this particle so far: hits and trigger entries, the events' `bounce`.
+    // Events of this particle so far: hits and trigger entries, the events' `bounce` (the
+    // entries are `reported - hits`).
     let mut reported = 0;
     let mut tests = 0;
     let mut which = plan.first;
@@ -554,9 +556,7 @@ pub(crate) fn resolve<
                     dt,
                     index,
                 };
-                let before = reported;
                 best = through_triggers(scene, movers, &segment, &mut tests, &mut reported, events);
-                crossings += reported - before;
             }
         }
         match best {
@@ -565,7 +565,7 @@ pub(crate) fn resolve<
                     position: p + d,
                     velocity: v,
                     hits,
-                    crossings,
+                    crossings: reported - hits,
                     tests,
                     fate: Fate::Bounced,
                 };
@@ -636,7 +636,7 @@ pub(crate) fn resolve<
                         position: p,
                         velocity: v,
                         hits,
-                        crossings,
+                        crossings: reported - hits,
                         tests,
                         fate,
                     };
@@ -736,6 +736,8 @@ fn each_hit<S: Scene + ?Sized, K: KinematicSet + ?Sized>(
 /// [`Fate::Passed`] numbered from `*reported` on; then that solid hit, or `None`. An entry is
 /// a hit the step would resolve ([`crate::scene::resolves`]) at a time above 0: a segment
 /// that starts inside or on a trigger does not enter it. O(candidates × (entries + 1)).
+/// Cold: a scene without triggers never calls it, and the hot loop keeps its layout.
+#[cold]
 #[inline(never)]
 fn through_triggers<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
     scene: &S,
