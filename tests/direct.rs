@@ -6,11 +6,11 @@
 //! segments each shape's screen cleared, to show the screen test decides something.
 
 use glam::{Quat, Vec3};
-use pentagrid::shape::{Cuboid, HalfSpace, Obb, Shape, Sphere};
+use pentagrid::shape::{AnyShape, Cuboid, HalfSpace, Obb, Segments, Shape, Sphere};
 use pentagrid::{
     direct, reference, Aabb, Collider, Conversion, DirectionWindow, EventSink, Gravity, Grid,
-    HitEvent, Kinematic, NoEvents, OnMiss, Outcome, Particles, Pipeline, Response, Settings,
-    Strategy,
+    HitEvent, Kinematic, NoEvents, OnMiss, Outcome, Particles, Pipeline, Probe, Response, Scene,
+    Settings, Strategy,
 };
 use pentagrid_scenarios::containment;
 use pentagrid_scenarios::game::{self, Rock, Tables};
@@ -65,6 +65,28 @@ fn check_screen<S: Shape>(name: &str, shape: &S, around: Vec3, scale: f32, seed:
             }
         }
     }
+    // The block screen gives each lane's answer, and-ed into what the lane held.
+    let mut rng = Rng::new(seed ^ 0x5EED);
+    for round in 0..2_000 {
+        let mut block = Segments::default();
+        let mut lanes = [(Vec3::ZERO, Vec3::ZERO, 0.0f32); Segments::LANES];
+        for (j, lane) in lanes.iter_mut().enumerate() {
+            let (o, d) = segment(&mut rng, around, scale);
+            let r = radii[(round + j) % radii.len()];
+            *lane = (o, d, r);
+            block.set(j, o, d, r);
+        }
+        let before: [bool; Segments::LANES] = core::array::from_fn(|j| (round + j) % 3 != 0);
+        let mut clear = before;
+        shape.misses_segments(&block, &mut clear);
+        for (j, &(o, d, r)) in lanes.iter().enumerate() {
+            assert_eq!(
+                clear[j],
+                before[j] & shape.misses_segment(o, d, r),
+                "{name}: lane {j} of a block disagrees with its own screen"
+            );
+        }
+    }
     println!("{name}: the screen cleared {cleared} of {total} segments");
     assert!(
         cleared > total / 10,
@@ -93,6 +115,77 @@ fn screens_never_clear_a_hit() {
         .expect("valid transform");
         check_screen("oriented box", &obb, c, 1.5, seed);
     }
+}
+
+/// A scene's block screen ([`Scene::misses_block`]) gives each lane its own
+/// [`Scene::misses`]: tuples, arrays, slices of run-time shapes, layers that match some
+/// probes' mask and not others.
+#[test]
+fn block_screens_are_the_lane_screens() {
+    let mut rng = Rng::new(77);
+    let response = Response::default();
+    let spheres: [Collider<Sphere>; 3] = core::array::from_fn(|k| {
+        Collider::new(
+            Sphere::new(Vec3::new(k as f32 * 2.0, 0.0, 0.0), 0.7).expect("valid sphere"),
+            response,
+        )
+        .with_layers(1 << k)
+    });
+    let planes = [Collider::new(
+        HalfSpace::new(Vec3::new(0.0, -1.0, 0.0), Vec3::Y).expect("valid plane"),
+        response,
+    )];
+    let boxes = [Collider::new(
+        Cuboid::new(Vec3::new(2.0, 1.0, 0.0), Vec3::new(0.5, 0.3, 0.8)).expect("valid box"),
+        response,
+    )
+    .with_layers(0b10)];
+    let tuple = (spheres, planes, boxes);
+    let any: Vec<Collider<AnyShape>> = vec![
+        Collider::new(AnyShape::Sphere(spheres[0].shape), response),
+        Collider::new(AnyShape::HalfSpace(planes[0].shape), response).with_layers(0b100),
+        Collider::new(AnyShape::Cuboid(boxes[0].shape), response),
+    ];
+    let mut cleared = 0;
+    for round in 0..5_000 {
+        let mask = [u32::MAX, 0b1, 0b10, 0b100, 0][round % 5];
+        let mut block = Segments::default();
+        let mut lanes = [(Vec3::ZERO, Vec3::ZERO, 0.0f32); Segments::LANES];
+        for (j, lane) in lanes.iter_mut().enumerate() {
+            let (o, d) = segment(&mut rng, Vec3::new(2.0, 0.0, 0.0), 2.0);
+            let r = [0.0, 0.05, 0.4][(round + j) % 3];
+            *lane = (o, d, r);
+            block.set(j, o, d, r);
+        }
+        let check = |name: &str,
+                     scene: &dyn Fn(&Segments, &mut [bool; 8]),
+                     lane: &dyn Fn(Vec3, Vec3, Probe) -> bool| {
+            let mut clear = [true; Segments::LANES];
+            scene(&block, &mut clear);
+            for (j, &(o, d, radius)) in lanes.iter().enumerate() {
+                assert_eq!(
+                    clear[j],
+                    lane(o, d, Probe { radius, mask }),
+                    "{name}: lane {j} of a block disagrees with its own screen"
+                );
+            }
+            clear.iter().filter(|&&c| c).count()
+        };
+        cleared += check(
+            "tuple",
+            &|b, c| tuple.misses_block(b, mask, c),
+            &|o, d, p| tuple.misses(o, d, p),
+        );
+        check(
+            "run-time shapes",
+            &|b, c| any.as_slice().misses_block(b, mask, c),
+            &|o, d, p| any.as_slice().misses(o, d, p),
+        );
+    }
+    assert!(
+        cleared > 5_000,
+        "the screens decide almost nothing: {cleared}"
+    );
 }
 
 /// The paper's plume with the strategy `Auto` picks (direct) and its sampled settings too:

@@ -14,7 +14,9 @@
 //!    rejection ([`Shape::misses_segment`](crate::shape::Shape::misses_segment): outside a
 //!    sphere at both ends and not approaching it within the segment, in front of a plane at
 //!    both ends, a segment box disjoint from a box), computed without branches and combined
-//!    with `&`, so the compiler keeps the loop free of unpredictable branches;
+//!    with `&`. The particles go in blocks of eight ([`Segments`]): each object's screen
+//!    runs over the whole block ([`Scene::misses_block`]), lanes side by side, which the
+//!    compiler turns into vector instructions;
 //! 3. a particle the screen clears moves to `p + d`, counted in [`StepStats::screened`]; any
 //!    other one (and a non-finite one) takes the brute force's exact test and response
 //!    against every object ([`crate::reference`]), counted in [`StepStats::exhaustive`] (or
@@ -35,7 +37,8 @@ use crate::forces::Forces;
 use crate::particles::Particles;
 use crate::pipeline::check_dt;
 use crate::reference::{check, exact_all, finite};
-use crate::scene::{Probe, Scene};
+use crate::scene::Scene;
+use crate::shape::Segments;
 use crate::stats::StepStats;
 use crate::StepError;
 use glam::Vec3;
@@ -87,10 +90,9 @@ pub fn step_with<S: Scene + ?Sized, F: Forces, E: EventSink>(
     Ok(stats)
 }
 
-/// Particles screened together: the block's screens run first, without branches, then the
-/// block is written back in one copy when every lane cleared (the common case), lane by lane
-/// otherwise.
-const LANES: usize = 8;
+/// Particles screened together: the block moves in place, its screens run over all lanes,
+/// then the lanes the screen did not clear (few) go back to their start for the exact path.
+const LANES: usize = Segments::LANES;
 
 /// The direct strategy's pass over `particles` (see the [module docs](self)): screens each
 /// particle against `scene` and, unless `movers_reach(p, d)` says a kinematic object may be
@@ -117,90 +119,87 @@ pub(crate) fn run<S, G, R, X>(
     let base = particles.base();
     let mut screened = 0u64;
     let mut start = 0;
+    // One block for the whole pass: a partial last block leaves its unused lanes as they
+    // were, and their answers are ignored.
+    let mut block = Block {
+        clear: [false; LANES],
+        segments: Segments::default(),
+    };
+    let mut radius = [uniform.unwrap_or(0.0); LANES];
     while start < n {
         let m = (n - start).min(LANES);
-        let mut block = Block {
-            end: [Vec3::ZERO; LANES],
-            vel: [Vec3::ZERO; LANES],
-            clear: [false; LANES],
-        };
-        let mut radius = [uniform.unwrap_or(0.0); LANES];
         if uniform.is_none() {
             for (j, r) in radius[..m].iter_mut().enumerate() {
                 *r = particles.radius_of(start + j);
             }
         }
-        let (pos, v0) = (
-            &particles.position[start..start + m],
-            &particles.velocity[start..start + m],
-        );
         let at = Lanes {
-            scene,
             forces,
             movers_reach: &movers_reach,
             first: base + start,
             dt,
-            mask,
         };
+        let (pos, vel) = (
+            &mut particles.position[start..start + m],
+            &mut particles.velocity[start..start + m],
+        );
         match (m == LANES, uniform) {
             // A whole block of one radius: a loop of constant length, which the compiler
-            // unrolls, with the radius's part of every screen computed once.
-            (true, Some(r)) => at.screen(&mut block, pos, v0, LANES, |_| r),
-            (true, None) => at.screen(&mut block, pos, v0, LANES, |j| radius[j]),
-            (false, _) => at.screen(&mut block, pos, v0, m, |j| radius[j]),
+            // unrolls.
+            (true, Some(r)) => at.moves(&mut block, pos, vel, LANES, |_| r),
+            (true, None) => at.moves(&mut block, pos, vel, LANES, |j| radius[j]),
+            (false, _) => at.moves(&mut block, pos, vel, m, |j| radius[j]),
         }
-        if !G::NONE {
-            particles.velocity[start..start + m].copy_from_slice(&block.vel[..m]);
+        // Every object over the whole block: the lanes are independent, so each object's
+        // screen compiles to vector instructions.
+        scene.misses_block(&block.segments, mask, &mut block.clear);
+        let mut left = 0u32;
+        for (j, &c) in block.clear[..m].iter().enumerate() {
+            left |= u32::from(!c) << j;
         }
-        let cleared = block.clear[..m].iter().fold(0, |c, &x| c + usize::from(x));
-        if cleared == m {
-            // The common case: the whole block moves.
-            particles.position[start..start + m].copy_from_slice(&block.end[..m]);
-        } else {
-            for j in 0..m {
-                let i = start + j;
-                if block.clear[j] {
-                    particles.position[i] = block.end[j];
-                } else {
-                    exact(particles, i, stats);
-                }
-            }
+        screened += u64::from(m as u32 - left.count_ones());
+        // The particles the screen did not clear (rare): back to their start, then the
+        // exact path.
+        while left != 0 {
+            let j = left.trailing_zeros() as usize;
+            left &= left - 1;
+            particles.position[start + j] = block.segments.origin(j);
+            exact(particles, start + j, stats);
         }
-        screened += cleared as u64;
         start += m;
     }
     stats.particles += screened;
     stats.screened += screened;
 }
 
-/// One block's screen results: per lane the end point, the velocity after the forces and
-/// whether the screen cleared it.
+/// One block's screen: per lane whether the screen cleared it, and its segment (its start
+/// point, which an uncleared particle goes back to).
 struct Block {
-    end: [Vec3; LANES],
-    vel: [Vec3; LANES],
     clear: [bool; LANES],
+    segments: Segments,
 }
 
-/// What a block's screen needs besides the particles.
-struct Lanes<'s, S: ?Sized, G, R> {
-    scene: &'s S,
+/// What a block's moves need besides the particles.
+struct Lanes<'s, G, R> {
     forces: &'s G,
     movers_reach: &'s R,
     /// The index (for the forces) of the block's first particle.
     first: usize,
     dt: f32,
-    mask: u32,
 }
 
-impl<S: Scene + ?Sized, G: Forces, R: Fn(Vec3, Vec3) -> bool> Lanes<'_, S, G, R> {
-    /// Screen lanes `0..m` (`m <= LANES`, the slices' length) into `block`, lane `j` with
-    /// the radius `radius(j)`.
+impl<G: Forces, R: Fn(Vec3, Vec3) -> bool> Lanes<'_, G, R> {
+    /// The moves of lanes `0..m` (`m <= LANES`, the slices' length), in place: the
+    /// velocity after the forces, the end point `p + d` as the new position (an uncleared
+    /// particle is put back), the segment into `block`, lane `j` with the radius
+    /// `radius(j)`, and `clear` set where the end point is finite and no kinematic object
+    /// may be in the way (the scene's screen is and-ed in after).
     #[inline(always)]
-    fn screen(
+    fn moves(
         &self,
         block: &mut Block,
-        pos: &[Vec3],
-        vel: &[Vec3],
+        pos: &mut [Vec3],
+        vel: &mut [Vec3],
         m: usize,
         radius: impl Fn(usize) -> f32,
     ) {
@@ -209,14 +208,12 @@ impl<S: Scene + ?Sized, G: Forces, R: Fn(Vec3, Vec3) -> bool> Lanes<'_, S, G, R>
             let v = self.forces.velocity(self.first + j, p, vel[j], self.dt);
             let d = v * self.dt;
             let e = p + d;
-            let probe = Probe {
-                radius: radius(j),
-                mask: self.mask,
-            };
-            block.end[j] = e;
-            block.vel[j] = v;
-            block.clear[j] =
-                finite(e) & self.scene.misses(p, d, probe) & !(self.movers_reach)(p, d);
+            block.segments.set(j, p, d, radius(j));
+            block.clear[j] = finite(e) & !(self.movers_reach)(p, d);
+            pos[j] = e;
+            if !G::NONE {
+                vel[j] = v;
+            }
         }
     }
 }

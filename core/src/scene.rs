@@ -15,7 +15,7 @@
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use crate::response::Response;
-use crate::shape::{Plane, RayHit, Shape};
+use crate::shape::{Plane, RayHit, Segments, Shape};
 use glam::Vec3;
 
 /// What the exact test is asked about one particle: its radius (0 for a point) and its
@@ -88,6 +88,15 @@ impl<S: Shape> Collider<S> {
     #[inline(always)]
     fn misses(&self, origin: Vec3, d: Vec3, probe: Probe) -> bool {
         (self.layers & probe.mask == 0) | self.shape.misses_segment(origin, d, probe.radius)
+    }
+
+    /// [`Collider::misses`] for every lane of `segments` (probes of layer mask `mask`),
+    /// and-ed into `clear`. One branch for the block (the layers), then the shape's lanes.
+    #[inline(always)]
+    fn misses_block(&self, segments: &Segments, mask: u32, clear: &mut [bool; Segments::LANES]) {
+        if self.layers & mask != 0 {
+            self.shape.misses_segments(segments, clear);
+        }
     }
 
     /// The exact test of this collider against a probe moving along `origin + t dir`.
@@ -193,6 +202,21 @@ pub trait Scene {
         (0..self.len()).all(|k| {
             (self.layers(k) & probe.mask == 0) | (self.distance_lower_bound(k, &region) > 0.0)
         })
+    }
+
+    /// [`Scene::misses`] for every lane of `segments` (probes of layer mask `mask`), and-ed
+    /// into `clear`: lane `j` stays `true` only if it was and its probe misses every object.
+    /// The answers are `misses`'s, bit for bit. The default runs the lanes in turn;
+    /// collections override it to run each object over all lanes, which vectorises.
+    #[inline(always)]
+    fn misses_block(&self, segments: &Segments, mask: u32, clear: &mut [bool; Segments::LANES]) {
+        for (j, c) in clear.iter_mut().enumerate() {
+            let probe = Probe {
+                radius: segments.radius[j],
+                mask,
+            };
+            *c &= self.misses(segments.origin(j), segments.d(j), probe);
+        }
     }
 
     /// The cost of [`Scene::misses`] in instructions per particle, roughly: the sum of the
@@ -379,6 +403,12 @@ impl<S: Shape> Scene for [Collider<S>] {
         self.iter()
             .fold(true, |all, c| all & c.misses(origin, dir, probe))
     }
+    #[inline(always)]
+    fn misses_block(&self, segments: &Segments, mask: u32, clear: &mut [bool; Segments::LANES]) {
+        for c in self {
+            c.misses_block(segments, mask, clear);
+        }
+    }
     #[inline]
     fn screen_cost(&self) -> Option<u32> {
         self.iter().try_fold(2u32, |sum, c| {
@@ -469,6 +499,12 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
         self.iter()
             .fold(true, |all, c| all & c.misses(origin, dir, probe))
     }
+    #[inline(always)]
+    fn misses_block(&self, segments: &Segments, mask: u32, clear: &mut [bool; Segments::LANES]) {
+        for c in self {
+            c.misses_block(segments, mask, clear);
+        }
+    }
     #[inline]
     fn screen_cost(&self) -> Option<u32> {
         self.as_slice().screen_cost()
@@ -553,6 +589,10 @@ impl<T: Scene + ?Sized> Scene for &T {
     #[inline(always)]
     fn misses(&self, origin: Vec3, dir: Vec3, probe: Probe) -> bool {
         (**self).misses(origin, dir, probe)
+    }
+    #[inline(always)]
+    fn misses_block(&self, segments: &Segments, mask: u32, clear: &mut [bool; Segments::LANES]) {
+        (**self).misses_block(segments, mask, clear);
     }
     #[inline]
     fn screen_cost(&self) -> Option<u32> {
@@ -702,6 +742,10 @@ macro_rules! tuple_scene {
             #[inline(always)]
             fn misses(&self, origin: Vec3, dir: Vec3, probe: Probe) -> bool {
                 true $(& self.$idx.misses(origin, dir, probe))+
+            }
+            #[inline(always)]
+            fn misses_block(&self, segments: &Segments, mask: u32, clear: &mut [bool; Segments::LANES]) {
+                $(self.$idx.misses_block(segments, mask, clear);)+
             }
             #[inline]
             fn screen_cost(&self) -> Option<u32> {

@@ -261,6 +261,18 @@ pub trait Shape {
         self.distance_lower_bound(&crate::response::segment_region(origin, d, radius)) > 0.0
     }
 
+    /// [`Shape::misses_segment`] of every lane of `segments`, and-ed into `clear`: lane `j`
+    /// stays `true` only if it was and the shape misses that lane's segment. The default runs
+    /// the lanes in turn on the same expressions, so the answers are `misses_segment`'s bit
+    /// for bit; the lanes are independent, so where `misses_segment` is branch-free the loop
+    /// compiles to vector instructions (the direct strategy's screen runs through it).
+    #[inline(always)]
+    fn misses_segments(&self, segments: &Segments, clear: &mut [bool; Segments::LANES]) {
+        for (j, c) in clear.iter_mut().enumerate() {
+            *c &= self.misses_segment(segments.origin(j), segments.d(j), segments.radius[j]);
+        }
+    }
+
     /// The cost of [`Shape::misses_segment`] in instructions, roughly (a sphere's is about
     /// 20), or `None` if the screen is not cheap or rarely decides (the default). The
     /// [`Strategy::Auto`](crate::Strategy) choice adds them up over the scene.
@@ -321,9 +333,68 @@ impl<S: Shape + ?Sized> Shape for &S {
     fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
         (**self).misses_segment(origin, d, radius)
     }
+    #[inline(always)]
+    fn misses_segments(&self, segments: &Segments, clear: &mut [bool; Segments::LANES]) {
+        (**self).misses_segments(segments, clear);
+    }
     #[inline]
     fn screen_cost(&self) -> Option<u32> {
         (**self).screen_cost()
+    }
+}
+
+/// The segments of a block of [`Segments::LANES`] probes, as separate arrays: lane `j` moves
+/// from `(x[j], y[j], z[j])` along `(dx[j], dy[j], dz[j])`, `t ∈ [0, 1]`, with radius
+/// `radius[j]` (`>= 0`). The unit of [`Shape::misses_segments`] and
+/// [`Scene::misses_block`](crate::Scene::misses_block): one screen runs over all lanes at
+/// once, which the compiler turns into vector instructions. Unused lanes of a partial block
+/// hold any finite values; their answers are ignored. 196 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Segments {
+    /// Start points, x.
+    pub x: [f32; Segments::LANES],
+    /// Start points, y.
+    pub y: [f32; Segments::LANES],
+    /// Start points, z.
+    pub z: [f32; Segments::LANES],
+    /// Displacements, x.
+    pub dx: [f32; Segments::LANES],
+    /// Displacements, y.
+    pub dy: [f32; Segments::LANES],
+    /// Displacements, z.
+    pub dz: [f32; Segments::LANES],
+    /// Probe radii.
+    pub radius: [f32; Segments::LANES],
+}
+
+impl Segments {
+    /// Lanes of a block.
+    pub const LANES: usize = 8;
+
+    /// Lane `j`'s start point (`j < LANES`).
+    #[inline(always)]
+    #[must_use]
+    pub fn origin(&self, j: usize) -> Vec3 {
+        Vec3::new(self.x[j], self.y[j], self.z[j])
+    }
+
+    /// Lane `j`'s displacement (`j < LANES`).
+    #[inline(always)]
+    #[must_use]
+    pub fn d(&self, j: usize) -> Vec3 {
+        Vec3::new(self.dx[j], self.dy[j], self.dz[j])
+    }
+
+    /// Set lane `j` (`j < LANES`).
+    #[inline(always)]
+    pub fn set(&mut self, j: usize, origin: Vec3, d: Vec3, radius: f32) {
+        self.x[j] = origin.x;
+        self.y[j] = origin.y;
+        self.z[j] = origin.z;
+        self.dx[j] = d.x;
+        self.dy[j] = d.y;
+        self.dz[j] = d.z;
+        self.radius[j] = radius;
     }
 }
 
@@ -442,6 +513,11 @@ impl Shape for AnyShape {
     #[inline]
     fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
         any_dispatch!(self, s => s.misses_segment(origin, d, radius))
+    }
+    /// One `match` for the block.
+    #[inline]
+    fn misses_segments(&self, segments: &Segments, clear: &mut [bool; Segments::LANES]) {
+        any_dispatch!(self, s => s.misses_segments(segments, clear));
     }
     /// The shape's own screen cost plus the `match` (about 4).
     #[inline]
