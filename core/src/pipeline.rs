@@ -1595,7 +1595,7 @@ impl<
     }
 
     /// The direct strategy's exact path for particle `i`, which its screen did not clear:
-    /// counted, then tested against every object (left unchanged if not finite).
+    /// counted, then [`Pipeline::resolve_every`] (left unchanged if not finite).
     #[inline(never)]
     fn exhaustive<E: EventSink>(
         &self,
@@ -1605,16 +1605,61 @@ impl<
         stats: &mut StepStats,
         events: &mut E,
     ) {
-        let (Some(p), Some(v)) = (particles.position.get(i), particles.velocity.get(i)) else {
+        let Some(body) = particles.body(i) else {
             return;
         };
         stats.particles += 1;
-        if !(p.is_finite() && v.is_finite()) {
+        if !(body.position.is_finite() && body.velocity.is_finite()) {
             stats.invalid += 1;
             return;
         }
         stats.exhaustive += 1;
-        self.finish_with(frame, ExactWork::FALLBACK, particles, i, stats, events);
+        self.resolve_every(frame, body, stats, events);
+    }
+
+    /// The direct strategy's exact test and response of one particle: every object, as the
+    /// reference tests; after a bounce, every object again unless the scene's screen clears
+    /// the rest of the step (no table is read: the reference's hits, fewer tests).
+    #[inline]
+    fn resolve_every<E: EventSink>(
+        &self,
+        frame: &Frame,
+        body: Body<'_>,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) {
+        let probe = body.probe;
+        let scene = &self.scene;
+        let r = resolve(
+            scene,
+            &self.movers,
+            Subject {
+                position: *body.position,
+                velocity: *body.velocity,
+                life: body.life,
+                probe,
+                index: body.index,
+            },
+            frame.dt,
+            Plan {
+                first: FirstTest::All,
+                movers: true,
+                // After a bounce, the scene's own screen (no table): most rebounds clear it.
+                later: |p, d| {
+                    if scene.misses(p, d, probe) {
+                        FirstTest::Nothing
+                    } else {
+                        FirstTest::All
+                    }
+                },
+                movers_later: |p, d| self.movers_reach(p, d),
+            },
+            self.settings.max_bounces,
+            events,
+        );
+        *body.position = r.position;
+        *body.velocity = r.velocity;
+        r.record(stats);
     }
 
     /// The exact test and response of particle `i`, which [`Pipeline::classify`] returned as
@@ -1645,7 +1690,11 @@ impl<
         let Some(body) = particles.body(i) else {
             return;
         };
-        self.finish_body(frame, work, body, stats, events);
+        if self.direct && work.is_fallback() {
+            self.resolve_every(frame, body, stats, events);
+        } else {
+            self.finish_body(frame, work, body, stats, events);
+        }
     }
 
     /// [`Pipeline::finish_with`] on one particle's state.
@@ -1701,11 +1750,7 @@ impl<
         );
         *body.position = r.position;
         *body.velocity = r.velocity;
-        stats.object_tests += u64::from(r.tests);
-        stats.hits += u64::from(r.hits);
-        stats.collisions += u64::from(r.hits > 0);
-        stats.killed += u64::from(r.fate == crate::Fate::Killed);
-        stats.stuck += u64::from(r.fate == crate::Fate::Stuck);
+        r.record(stats);
     }
 
     /// The static objects a segment from `p` along `d` can reach, by its position cell's

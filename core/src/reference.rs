@@ -13,7 +13,7 @@ use crate::pipeline::check_dt;
 use crate::response::{resolve, FirstTest, Plan, Subject};
 use crate::scene::Scene;
 use crate::stats::StepStats;
-use crate::{Fate, StepError};
+use crate::StepError;
 
 /// Advance every particle by `dt`, testing every particle against every object.
 /// O(particles × objects), allocation-free. Non-finite particles are left unchanged and
@@ -280,9 +280,5 @@ pub(crate) fn exact_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSin
     );
     *body.position = r.position;
     *body.velocity = r.velocity;
-    stats.object_tests += u64::from(r.tests);
-    stats.hits += u64::from(r.hits);
-    stats.collisions += u64::from(r.hits > 0);
-    stats.killed += u64::from(r.fate == Fate::Killed);
-    stats.stuck += u64::from(r.fate == Fate::Stuck);
+    r.record(stats);
 }

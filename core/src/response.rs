@@ -327,6 +327,18 @@ pub(crate) struct Resolved {
     pub fate: Fate,
 }
 
+impl Resolved {
+    /// Count this particle's exact tests, hits and fate in `stats`.
+    #[inline]
+    pub(crate) fn record(&self, stats: &mut crate::stats::StepStats) {
+        stats.object_tests += u64::from(self.tests);
+        stats.hits += u64::from(self.hits);
+        stats.collisions += u64::from(self.hits > 0);
+        stats.killed += u64::from(self.fate == Fate::Killed);
+        stats.stuck += u64::from(self.fate == Fate::Stuck);
+    }
+}
+
 /// The push-out distance at `x`: see the module docs.
 #[inline]
 #[must_use]
