@@ -14,3 +14,9 @@ pub mod game;
 pub mod room;
 pub mod scenario;
 pub mod terrain;
+
+/// `docs/performance.md`, whose code blocks check the figures it quotes from this crate's
+/// scenes and the core's storage (a quoted number that drifts from the code fails the tests).
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/performance.md")]
+pub struct PerformanceDoctests;
