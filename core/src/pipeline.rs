@@ -294,8 +294,8 @@ impl Settings {
     /// Default: off with conservative culling, on with sampled culling (the paper's method,
     /// whose cones the sampling needs). `pentagrid ablate` measured the grid with and without
     /// the cells on seven scenes in conservative mode, and the cells made no scene faster
-    /// (the time without them over the time with them was 0.50 to 1.03, README's "What each
-    /// layer buys"), so the conservative default leaves them off.
+    /// (the time without them over the time with them was 0.50 to 1.03: `docs/ablation.md`
+    /// in the repository), so the conservative default leaves them off.
     ///
     /// ```
     /// use pentagrid::Settings;
