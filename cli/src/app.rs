@@ -72,11 +72,13 @@ pub enum Command {
     Paper(PaperArgs),
     /// Run a scene file.
     ///
-    /// The file (TOML) sets the shapes (sphere, plane, box, obb) with their response, the
-    /// emitters (plume), the grid (size, bounds, direction window, conversion, table
-    /// sizes), the culling settings, the number of frames and dt; an invalid file is
-    /// reported with the field and line, and nothing is written. Prints Table 1 for the
-    /// scene and writes into --out: frames.csv (one row per frame, the columns of
+    /// The file (TOML) sets the objects with their response (sphere, plane, box, obb,
+    /// capsule, cylinder, heightfield, mesh, csg and the moving kinematic objects; a sphere,
+    /// box or obb with inverted = true is a container), the emitters (plume), the grid (size,
+    /// bounds, direction window, conversion, table sizes), the culling settings (mode, rays,
+    /// error factor, bounces, nearest-object shortcut, strategy), the number of frames and
+    /// dt; an invalid file is reported with the field and line, and nothing is written.
+    /// Prints Table 1 for the scene and writes into --out: frames.csv (one row per frame, the columns of
     /// table1.csv), phases.csv, report.json, fig4.png and the renders the file's camera.snapshots
     /// list asks for (fig5-frameN.png).
     #[command(after_long_help = AFTER_HELP)]

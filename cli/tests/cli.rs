@@ -482,6 +482,38 @@ fn missing_scene_file_and_bad_options_exit_2() {
     assert!(!out.exists());
 }
 
+/// The object tables of the scene-file format: the `[[name]]` headers of the annotated
+/// example in `cli/src/scene_file.rs`'s module documentation, without the emitters.
+fn object_tables() -> Vec<String> {
+    include_str!("../src/scene_file.rs")
+        .lines()
+        .filter_map(|l| l.strip_prefix("//! [["))
+        .filter_map(|l| l.split_once("]]"))
+        .map(|(name, _)| name.to_string())
+        .filter(|name| name != "plume")
+        .collect()
+}
+
+#[test]
+fn scene_file_docs_list_every_table() {
+    let doc = include_str!("../../docs/scene-files.md");
+    for table in object_tables() {
+        assert!(
+            doc.contains(&format!("`[[{table}]]`")),
+            "docs/scene-files.md does not list [[{table}]]"
+        );
+    }
+    for size in pentagrid_cli::scene_file::SUPPORTED_GRIDS {
+        let quoted = format!("{size:?}").replace(' ', "");
+        assert!(
+            doc.contains(&format!("`{quoted}`")),
+            "docs/scene-files.md does not list the grid {quoted}"
+        );
+    }
+    let turn = format!("at most {} rad per step", pentagrid_cli::scene_file::MAX_TURN);
+    assert!(doc.contains(&turn), "docs/scene-files.md does not say {turn}");
+}
+
 #[test]
 fn help_explains_every_option() {
     let o = pentagrid(&["paper", "--help"]);
@@ -509,6 +541,14 @@ fn help_explains_every_option() {
     for opt in ["SCENE", "--frames", "--threads", "--out", "--quiet"] {
         assert!(text.contains(opt), "{opt} missing from:\n{text}");
     }
+    // Every object table of the format (the `[[...]]` headers of the module documentation's
+    // annotated example, emitters aside) is named, and containers are mentioned.
+    let tables = object_tables();
+    assert_eq!(tables.len(), 10, "{tables:?}");
+    for table in &tables {
+        assert!(text.contains(table.as_str()), "{table} missing from:\n{text}");
+    }
+    assert!(text.contains("inverted"), "containers missing from:\n{text}");
     let o = pentagrid(&["--help"]);
     assert!(o.status.success());
     assert!(stdout(&o).contains("paper") && stdout(&o).contains("run"));
