@@ -138,3 +138,8 @@ pub struct ReadmeDoctests;
 #[cfg(doctest)]
 #[doc = include_str!("../../docs/embedding.md")]
 pub struct EmbeddingDoctests;
+
+/// `docs/how-it-works.md`'s check of the figures it quotes, run as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/how-it-works.md")]
+pub struct HowItWorksDoctests;
