@@ -143,3 +143,8 @@ pub struct EmbeddingDoctests;
 #[cfg(doctest)]
 #[doc = include_str!("../../docs/how-it-works.md")]
 pub struct HowItWorksDoctests;
+
+/// `docs/shapes.md`'s examples, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/shapes.md")]
+pub struct ShapesDoctests;
