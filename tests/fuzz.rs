@@ -19,7 +19,7 @@
 //!   sampled: every particle whose bits differ is one the reference saw collide.
 //!
 //! Seeded (fixed ChaCha seed), so every run tries the same inputs. The number of cases is
-//! `PENTAGRID_FUZZ_CASES` (default 512); see the README's "Fuzzing" paragraph for a long run.
+//! `PENTAGRID_FUZZ_CASES` (default 512); see `docs/robustness.md`, "Fuzzing", for a long run.
 
 use glam::{Quat, Vec3};
 use pentagrid::shape::{AnyShape, Capsule, Cuboid, Cylinder, HalfSpace, Obb, Sphere};

@@ -7,7 +7,7 @@
 //!
 //! It depends on Bevy's `bevy_app`, `bevy_ecs`, `bevy_tasks` and `bevy_time` with their
 //! default features off (no reflection, rendering or windowing), and on the glam the Bevy
-//! release uses (the workspace's README, *glam*), so a `bevy::math::Vec3` is a
+//! release uses (`docs/embedding.md`, *glam*), so a `bevy::math::Vec3` is a
 //! [`glam::Vec3`](pentagrid::glam::Vec3) here.
 //!
 //! ## What it adds
