@@ -510,8 +510,14 @@ fn scene_file_docs_list_every_table() {
             "docs/scene-files.md does not list the grid {quoted}"
         );
     }
-    let turn = format!("at most {} rad per step", pentagrid_cli::scene_file::MAX_TURN);
-    assert!(doc.contains(&turn), "docs/scene-files.md does not say {turn}");
+    let turn = format!(
+        "at most {} rad per step",
+        pentagrid_cli::scene_file::MAX_TURN
+    );
+    assert!(
+        doc.contains(&turn),
+        "docs/scene-files.md does not say {turn}"
+    );
 }
 
 #[test]
@@ -546,9 +552,15 @@ fn help_explains_every_option() {
     let tables = object_tables();
     assert_eq!(tables.len(), 10, "{tables:?}");
     for table in &tables {
-        assert!(text.contains(table.as_str()), "{table} missing from:\n{text}");
+        assert!(
+            text.contains(table.as_str()),
+            "{table} missing from:\n{text}"
+        );
     }
-    assert!(text.contains("inverted"), "containers missing from:\n{text}");
+    assert!(
+        text.contains("inverted"),
+        "containers missing from:\n{text}"
+    );
     let o = pentagrid(&["--help"]);
     assert!(o.status.success());
     assert!(stdout(&o).contains("paper") && stdout(&o).contains("run"));
