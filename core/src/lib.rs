@@ -133,3 +133,18 @@ pub use glam;
 #[cfg(doctest)]
 #[doc = include_str!("../../README.md")]
 pub struct ReadmeDoctests;
+
+/// `docs/embedding.md`'s examples, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/embedding.md")]
+pub struct EmbeddingDoctests;
+
+/// `docs/how-it-works.md`'s check of the figures it quotes, run as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/how-it-works.md")]
+pub struct HowItWorksDoctests;
+
+/// `docs/shapes.md`'s examples, compiled and run as doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/shapes.md")]
+pub struct ShapesDoctests;
