@@ -1,15 +1,17 @@
-//! Containers (`Inverted<Cuboid>`, `Inverted<Sphere>`, `Inverted<Obb>`): the outside of a
-//! box, a ball or an oriented box is the solid, particles live inside.
+//! Containers (`Inverted<Cuboid>`, `Inverted<Sphere>`, `Inverted<Obb>`, `Inverted<Capsule>`):
+//! the outside of a box, a ball, an oriented box or a capsule is the solid, particles live
+//! inside.
 //!
 //! - **the no-miss guarantee**: for random segments and radii, at offsets up to 1e5, the
 //!   screen (`misses_segment`) never clears a segment the sphere cast hits, a cast that
 //!   finds nothing leaves the rounded end point inside, and every hit is well formed;
 //! - the accelerated pipeline in conservative mode, grid and direct strategies, gives the
 //!   reference's bits on container scenes (points and balls);
-//! - **0 escapes**: 100,000 fast particles for 1,000 steps in a box container and in a
-//!   spherical one (conservative culling, grid and direct strategies, 2 threads): every
+//! - **0 escapes**: 100,000 fast particles for 1,000 steps in a box container, a spherical
+//!   one and a capsule (conservative culling, grid and direct strategies, 2 threads): every
 //!   particle ends every step inside the interior (`Inverted::holds`);
-//! - exit points and normals of rays from inside a box, a sphere and an oriented box agree
+//! - exit points and normals of rays from inside a box, a sphere, an oriented box and a
+//!   capsule agree
 //!   with parry3d's `cast_ray_and_get_normal` with `solid = false`;
 //! - a particle that starts outside a container is turned back towards it (or stopped by a
 //!   stick), and reaches the interior;
@@ -19,7 +21,7 @@
 use glam::{Quat, Vec3};
 use parry3d::math::{Pose, Rotation as PRot, Vector as PVec};
 use parry3d::query::{Ray, RayCast};
-use pentagrid::shape::{Cuboid, Inverted, Obb, RayHit, Shape, Sphere};
+use pentagrid::shape::{Capsule, Cuboid, Inverted, Obb, RayHit, Shape, Sphere};
 use pentagrid::{
     reference, Aabb, Collider, Conversion, DirectionWindow, Fate, Grid, HitEvent, Particles,
     Pipeline, Response, Settings, Strategy,
@@ -45,6 +47,12 @@ fn tank() -> Inverted<Cuboid> {
 
 fn vessel() -> Inverted<Sphere> {
     Inverted::new(Sphere::new(Vec3::splat(SIZE * 0.5), SIZE * 0.5).unwrap())
+}
+
+fn pill() -> Inverted<Capsule> {
+    let c = Vec3::splat(SIZE * 0.5);
+    let axis = Vec3::new(1.0, 0.6, -0.4).normalize() * 2.5;
+    Inverted::new(Capsule::new(c - axis, c + axis, SIZE * 0.45).unwrap())
 }
 
 fn crate_box() -> Inverted<Obb> {
@@ -163,13 +171,24 @@ fn the_screen_never_clears_a_segment_the_cast_hits() {
                 Inverted::new(Obb::oriented(at, Vec3::new(2.0, 1.0, 1.5) * scale, rot).unwrap());
             let ob = Aabb::new(at - Vec3::splat(2.0 * scale), at + Vec3::splat(2.0 * scale));
             let o = screen_cases("obb", &obb, |p, r| obb.holds(p, r), &ob, 40_000, &mut rng);
+            let axis = rot * Vec3::new(1.5, 0.0, 0.0) * scale;
+            let pill = Inverted::new(Capsule::new(at - axis, at + axis, 1.5 * scale).unwrap());
+            let pb = Aabb::new(at - Vec3::splat(3.0 * scale), at + Vec3::splat(3.0 * scale));
+            let c = screen_cases(
+                "capsule",
+                &pill,
+                |p, r| pill.holds(p, r),
+                &pb,
+                40_000,
+                &mut rng,
+            );
             println!(
                 "offset {offset:e}, scale {scale}: (screened, hits) box {r:?}, sphere {s:?}, \
-                 obb {o:?} of 40000 each"
+                 obb {o:?}, capsule {c:?} of 40000 each"
             );
             // The screen decides most segments inside (they are short and well inside).
-            assert!(r.0 > 1000 && s.0 > 1000 && o.0 > 1000);
-            assert!(r.1 > 1000 && s.1 > 1000 && o.1 > 1000);
+            assert!(r.0 > 1000 && s.0 > 1000 && o.0 > 1000 && c.0 > 1000);
+            assert!(r.1 > 1000 && s.1 > 1000 && o.1 > 1000 && c.1 > 1000);
         }
     }
 }
@@ -199,6 +218,9 @@ fn rays_from_inside_exit_where_parry_says() {
         let boxed = Inverted::new(Cuboid::new(c, h).unwrap());
         let obb = Inverted::new(Obb::oriented(c, h, rot).unwrap());
         let ball = Inverted::new(Sphere::new(c, radius).unwrap());
+        let axis = rot * Vec3::new(h.x, 0.0, 0.0);
+        let pill = Inverted::new(Capsule::new(c - axis, c + axis, radius).unwrap());
+        let p_pill = parry3d::shape::Capsule::new(pv(c - axis), pv(c + axis), radius);
         let p_box = parry3d::shape::Cuboid::new(pv(h));
         let p_ball = parry3d::shape::Ball::new(radius);
         let at = Pose::from_translation(pv(c));
@@ -211,7 +233,7 @@ fn rays_from_inside_exit_where_parry_says() {
                 rng.symmetric(0.95),
             );
             let d = unit_vector(&mut rng) * log_uniform(&mut rng, 0.1, 10.0);
-            let cases: [Case<'_>; 3] = [
+            let cases: [Case<'_>; 4] = [
                 {
                     let o = c + u * h;
                     let p = p_box.cast_ray_and_get_normal(&at, &Ray::new(pv(o), pv(d)), 1e9, false);
@@ -228,6 +250,18 @@ fn rays_from_inside_exit_where_parry_says() {
                     let p =
                         p_ball.cast_ray_and_get_normal(&at, &Ray::new(pv(o), pv(d)), 1e9, false);
                     (&ball, o, p.map(|x| (x.time_of_impact, gv(x.normal))))
+                },
+                {
+                    // Inside: along the segment, then off it by less than the radius.
+                    let off = unit_vector(&mut rng) * radius * 0.9 * rng.unit();
+                    let o = c + axis * u.x + off;
+                    let p = p_pill.cast_ray_and_get_normal(
+                        &Pose::IDENTITY,
+                        &Ray::new(pv(o), pv(d)),
+                        1e9,
+                        false,
+                    );
+                    (&pill, o, p.map(|x| (x.time_of_impact, gv(x.normal))))
                 },
             ];
             for (k, (shape, o, theirs)) in cases.into_iter().enumerate() {
@@ -340,6 +374,7 @@ fn conservative_grid_and_direct_give_the_reference_bits() {
             agrees("box", tank(), strategy, radius, 60);
             agrees("sphere", vessel(), strategy, radius, 60);
             agrees("obb", crate_box(), strategy, radius, 60);
+            agrees("capsule", pill(), strategy, radius, 60);
         }
     }
 }
@@ -431,6 +466,20 @@ fn no_particle_escapes_a_spherical_container() {
     }
 }
 
+#[test]
+fn no_particle_escapes_a_capsule_container() {
+    let c = pill();
+    for strategy in [Strategy::Direct, Strategy::Grid] {
+        let (outside, hits, s) = escapes(c, |p| c.holds(p, 0.0), strategy);
+        println!(
+            "capsule container, {strategy:?}: 100000 particles x 1000 steps, {hits} hits, \
+             {outside} particle-steps ended outside; {s:.1} s"
+        );
+        assert!(hits > 1_000_000);
+        assert_eq!(outside, 0);
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // Starting outside
 
@@ -505,7 +554,12 @@ fn a_particle_outside_is_turned_back_in() {
 /// The distance from `p` to the solid (the outside of the interior), in f64: 0 outside.
 fn solid_distance(
     kind: usize,
-    shape: (&Inverted<Cuboid>, &Inverted<Sphere>, &Inverted<Obb>),
+    shape: (
+        &Inverted<Cuboid>,
+        &Inverted<Sphere>,
+        &Inverted<Obb>,
+        &Inverted<Capsule>,
+    ),
     p: Vec3,
 ) -> f64 {
     let p = p.as_dvec3();
@@ -520,6 +574,13 @@ fn solid_distance(
         1 => {
             let s = shape.1.shape();
             (f64::from(s.radius()) - (p - s.center().as_dvec3()).length()).max(0.0)
+        }
+        3 => {
+            let c = shape.3.shape();
+            let (a, b) = (c.a().as_dvec3(), c.b().as_dvec3());
+            let ab = b - a;
+            let s = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+            (f64::from(c.radius()) - (p - (a + ab * s)).length()).max(0.0)
         }
         _ => {
             let o = shape.2.shape();
@@ -547,9 +608,11 @@ fn culling_bounds_are_below_the_distances() {
         let ball = Inverted::new(Sphere::new(at, 4.0).unwrap());
         let rot = random_rotation(&mut rng);
         let obb = Inverted::new(Obb::oriented(at, Vec3::new(5.0, 3.0, 4.0), rot).unwrap());
-        let shapes: [&dyn Shape; 3] = [&tank, &ball, &obb];
+        let axis = rot * Vec3::new(2.0, 0.0, 0.0);
+        let pill = Inverted::new(Capsule::new(at - axis, at + axis, 3.5).unwrap());
+        let shapes: [&dyn Shape; 4] = [&tank, &ball, &obb, &pill];
         for (kind, s) in shapes.iter().enumerate() {
-            let truth = |p: Vec3| solid_distance(kind, (&tank, &ball, &obb), p);
+            let truth = |p: Vec3| solid_distance(kind, (&tank, &ball, &obb, &pill), p);
             let slack = 1e-5 * f64::from(offset.max(1.0));
             for _ in 0..20_000 {
                 let p = at + Vec3::new(rng.symmetric(6.0), rng.symmetric(6.0), rng.symmetric(6.0));

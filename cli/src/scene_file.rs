@@ -44,7 +44,7 @@
 //! half_extents = [1, 0.5, 2]
 //! axis = [0, 1, 0]
 //! angle_deg = 30
-//! # inverted = false        # sphere, box, obb: true makes a container (below)
+//! # inverted = false        # sphere, box, obb, capsule: true makes a container (below)
 //!
 //! [[capsule]]               # the segment a-b grown by radius
 //! a = [-7, 1, 5]
@@ -136,7 +136,7 @@
 //!   particles collide only with objects sharing a layer with their `mask`. `[]` is no layer.
 //!
 //! # Shapes
-//! - `inverted = true` on a `[[sphere]]`, `[[box]]` or `[[obb]]` makes it a *container*
+//! - `inverted = true` on a `[[sphere]]`, `[[box]]`, `[[obb]]` or `[[capsule]]` makes it a *container*
 //!   ([`pentagrid::shape::Inverted`]): its outside is the solid and particles stay inside
 //!   (normals face inward). It keeps its place in the numbering of its kind. A container
 //!   cannot be a `[[csg]]` operand or a `[[kinematic]]` shape.
@@ -424,6 +424,7 @@ shape_spec!(CapsuleSpec {
     a: S<[f32; 3]>,
     b: S<[f32; 3]>,
     radius: S<f32>,
+    inverted: Option<S<bool>>,
 });
 
 shape_spec!(CylinderSpec {
@@ -510,6 +511,7 @@ impl SolidSpec {
             SolidSpec::Sphere(v) => v.inverted.as_ref(),
             SolidSpec::Cuboid(v) => v.inverted.as_ref(),
             SolidSpec::Obb(v) => v.inverted.as_ref(),
+            SolidSpec::Capsule(v) => v.inverted.as_ref(),
             _ => None,
         }
     }
@@ -1297,7 +1299,11 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         let v = s.get_ref();
         simple(
             name.clone(),
-            AnyShape::Capsule(capsule(cx, &name, v)?),
+            if is_inverted(v.inverted.as_ref()) {
+                AnyShape::InvertedCapsule(Inverted::new(capsule(cx, &name, v)?))
+            } else {
+                AnyShape::Capsule(capsule(cx, &name, v)?)
+            },
             v.material(),
         )?;
     }

@@ -573,7 +573,8 @@ fn features_toml_uses_every_table_and_hits_every_object() {
             AnyShape::Cylinder(_) => "cylinder",
             AnyShape::InvertedCuboid(_)
             | AnyShape::InvertedSphere(_)
-            | AnyShape::InvertedObb(_) => "container",
+            | AnyShape::InvertedObb(_)
+            | AnyShape::InvertedCapsule(_) => "container",
         })
         .collect();
     for kind in ["sphere", "plane", "box", "obb", "capsule", "cylinder"] {

@@ -1,7 +1,7 @@
 //! Containers: a closed convex shape turned inside out (see [`Inverted`]).
 
-use super::geom::{ball_roots_near, cast_radius, unit_or, unit_scale};
-use super::{Cuboid, HalfSpace, Obb, RayHit, Shape, Sphere};
+use super::geom::{ball_roots_near, cast_radius, closest_on_segment, unit_or, unit_scale};
+use super::{Capsule, Cuboid, HalfSpace, Obb, RayHit, Shape, Sphere};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use glam::{BVec3, Vec3};
@@ -79,8 +79,10 @@ use glam::{BVec3, Vec3};
 /// segment leave and come back between two inside end points, so its screen would have to be
 /// its full exact test; a [`HalfSpace`] is its own inverse (the plane with the normal
 /// flipped); and an [`Sdf`](super::Sdf) has no analytic exit. [`Inverted`] implements
-/// [`Shape`] for [`Cuboid`], [`Sphere`] and [`Obb`]; capsules and cylinders are convex too
-/// and erode to capsules and cylinders, but are not containers yet.
+/// [`Shape`] for [`Cuboid`], [`Sphere`], [`Obb`] and [`Capsule`] (its interior for a particle
+/// of radius `r`: closer than `R - r` to the segment, squared distances compared, which
+/// [`Inverted::holds`] exposes); cylinders are convex too and erode to cylinders, but are not
+/// containers yet.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inverted<S> {
     shape: S,
@@ -612,6 +614,211 @@ impl Shape for Inverted<Obb> {
     }
 
     /// `None`: no plane has the whole solid (the outside of the box) behind it.
+    #[inline]
+    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
+        let _ = region;
+        None
+    }
+}
+
+impl Inverted<Capsule> {
+    /// `R - r` and its square for a particle of radius `r`.
+    #[inline(always)]
+    fn inner(&self, r: f32) -> (f32, f32) {
+        let rad = self.shape.radius() - r;
+        (rad, rad * rad)
+    }
+
+    /// `x` minus its closest point on the capsule's segment, computed from `x - a` (so that
+    /// far from the origin it keeps the precision of the capsule's own size, as the exit
+    /// computation does).
+    #[inline(always)]
+    fn off_axis(&self, x: Vec3) -> Vec3 {
+        let a = self.shape.a();
+        let (_, q) = closest_on_segment(Vec3::ZERO, self.shape.b() - a, x - a);
+        (x - a) - q
+    }
+
+    /// Whether `x` is in the interior of radius `rad` (`rad2 = rad²`).
+    #[inline(always)]
+    fn inside(&self, x: Vec3, rad: f32, rad2: f32) -> bool {
+        (rad > 0.0) & (self.off_axis(x).length_squared() < rad2)
+    }
+
+    /// Whether a ball of `radius` (a negative or NaN one is a point) centred at `p` lies in
+    /// the interior: its centre closer than `R - radius > 0` to the segment, squared
+    /// distances compared.
+    #[inline]
+    #[must_use]
+    pub fn holds(&self, p: Vec3, radius: f32) -> bool {
+        let (rad, rad2) = self.inner(cast_radius(radius));
+        self.inside(p, rad, rad2)
+    }
+
+    /// The unit normal at `x` pointing towards the segment (on the segment itself, a fixed
+    /// direction across it).
+    #[inline]
+    fn inward(&self, x: Vec3) -> Vec3 {
+        let across = (self.shape.b() - self.shape.a())
+            .try_normalize()
+            .map_or(Vec3::NEG_Y, |e| e.any_orthonormal_vector());
+        unit_or(-self.off_axis(x), across)
+    }
+
+    /// The largest `t` (in units of `u`) at which `w + t u` (`w` the origin less `a`) is
+    /// in the interior of squared radius `rad2`: the interior is the union of the two end
+    /// balls and the finite cylinder between them, and it is convex, so a ray from inside
+    /// leaves it at the latest of the three pieces' exits. `None` if no piece is reached.
+    fn exit(&self, w: Vec3, u: Vec3, rad2: f32) -> Option<f32> {
+        let e = self.shape.b() - self.shape.a();
+        let mut best: Option<f32> = None;
+        let mut keep = |t: f32| {
+            if t.is_finite() {
+                best = Some(best.map_or(t, |b: f32| b.max(t)));
+            }
+        };
+        if let Some((_, t1)) = ball_roots_near(w, u, rad2) {
+            keep(t1);
+        }
+        if let Some((_, t1)) = ball_roots_near(w - e, u, rad2) {
+            keep(t1);
+        }
+        let l2 = e.length_squared();
+        if l2 > 0.0 && l2.is_finite() {
+            // The infinite cylinder (the components across the axis) within the slab.
+            let (sw, su) = (w.dot(e) / l2, u.dot(e) / l2);
+            let (wp, up) = (w - e * sw, u - e * su);
+            let side = match ball_roots_near(wp, up, rad2) {
+                Some(roots) => Some(roots),
+                None => (wp.length_squared() < rad2).then_some((f32::NEG_INFINITY, f32::INFINITY)),
+            };
+            let slab = if su != 0.0 {
+                let (t0, t1) = ((0.0 - sw) / su, (1.0 - sw) / su);
+                Some((t0.min(t1), t0.max(t1)))
+            } else {
+                ((0.0..=1.0).contains(&sw)).then_some((f32::NEG_INFINITY, f32::INFINITY))
+            };
+            if let (Some((c0, c1)), Some((s0, s1))) = (side, slab) {
+                let (lo, hi) = (c0.max(s0), c1.min(s1));
+                if lo <= hi {
+                    keep(hi);
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Shape for Inverted<Capsule> {
+    #[inline]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        self.cast_local_sphere(origin, dir, max_toi, 0.0)
+    }
+
+    /// The capsule of radius `R - radius` (the erosion of a capsule by a ball) with the ray
+    /// query: the exit is the latest of its pieces' exits (the two end balls, the cylinder
+    /// between them), on the direction scaled to a unit largest component. A negative or NaN
+    /// `radius` is 0; one of `R` or more leaves no interior.
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
+        let (rad, rad2) = self.inner(cast_radius(radius));
+        if !self.inside(origin, rad, rad2) {
+            return Some(RayHit {
+                toi: 0.0,
+                normal: self.inward(origin),
+            });
+        }
+        let end = origin + dir * max_toi;
+        if max_toi.is_finite() && self.inside(end, rad, rad2) {
+            return None; // both ends inside a convex set: the common case
+        }
+        let exit = unit_scale(dir).and_then(|(u, m)| {
+            let t1 = self.exit(origin - self.shape.a(), u, rad2)?;
+            let t = (t1 / m).max(0.0);
+            (t <= max_toi && t.is_finite()).then(|| RayHit {
+                toi: t,
+                normal: self.inward(origin + dir * t),
+            })
+        });
+        if exit.is_some() || !max_toi.is_finite() {
+            return exit;
+        }
+        Some(RayHit {
+            toi: max_toi,
+            normal: self.inward(end),
+        })
+    }
+
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        true
+    }
+
+    /// The ray query's own first rejection: both end points in the shrunk capsule, on the
+    /// same expressions.
+    #[inline(always)]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        let (rad, rad2) = self.inner(cast_radius(radius));
+        (rad > 0.0)
+            & (self.off_axis(origin).length_squared() < rad2)
+            & (self.off_axis(origin + d).length_squared() < rad2)
+    }
+
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        Some(40)
+    }
+
+    #[inline]
+    fn local_aabb(&self) -> Aabb {
+        Aabb::EVERYTHING
+    }
+
+    /// `R` minus the distance from the segment to the region's farthest corner (the
+    /// distance to a segment is convex, so its largest value over a box is at a corner),
+    /// lowered by `1e-5 · (R + that distance + the segment's length)`; 0 if the region
+    /// reaches the wall.
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        let far2 = (0..8)
+            .map(|i| self.off_axis(region.corner(i)).length_squared())
+            .fold(0.0f32, |m, x| if x > m || x.is_nan() { x } else { m });
+        let far = libm::sqrtf(far2);
+        let r = self.shape.radius();
+        let len = (self.shape.b() - self.shape.a()).length();
+        let gap = (r - far) - (r + far + len) * MARGIN;
+        if gap > 0.0 {
+            gap
+        } else {
+            0.0
+        }
+    }
+
+    /// The apex's distance to the solid ([`Shape::point_distance_bound`], at least 0): every
+    /// solid point, in the cone or not, is that far.
+    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+        let d = self.point_distance_bound(cone.apex);
+        Some(if d > 0.0 { d } else { 0.0 })
+    }
+
+    /// `R` minus `p`'s distance to the segment, lowered by `1e-5 · (that distance + R + the
+    /// segment's length)`.
+    #[inline]
+    fn point_distance_bound(&self, p: Vec3) -> f32 {
+        let w = self.off_axis(p).length();
+        let r = self.shape.radius();
+        let len = (self.shape.b() - self.shape.a()).length();
+        (r - w) - (w + r + len) * MARGIN
+    }
+
+    /// `None`: no plane has the whole solid (the outside of the capsule) behind it.
     #[inline]
     fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
         let _ = region;

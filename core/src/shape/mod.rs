@@ -445,6 +445,8 @@ pub enum AnyShape {
     InvertedSphere(Inverted<Sphere>),
     /// An oriented box-shaped container.
     InvertedObb(Inverted<Obb>),
+    /// A capsule-shaped container.
+    InvertedCapsule(Inverted<Capsule>),
 }
 
 macro_rules! any_dispatch {
@@ -459,6 +461,7 @@ macro_rules! any_dispatch {
             AnyShape::InvertedCuboid($s) => $e,
             AnyShape::InvertedSphere($s) => $e,
             AnyShape::InvertedObb($s) => $e,
+            AnyShape::InvertedCapsule($s) => $e,
         }
     };
 }
