@@ -1,6 +1,6 @@
-//! Containers (`Inverted<Cuboid>`, `Inverted<Sphere>`, `Inverted<Obb>`, `Inverted<Capsule>`):
-//! the outside of a box, a ball, an oriented box or a capsule is the solid, particles live
-//! inside.
+//! Containers (`Inverted<Cuboid>`, `Inverted<Sphere>`, `Inverted<Obb>`, `Inverted<Capsule>`,
+//! `Inverted<Cylinder>`): the outside of a box, a ball, an oriented box, a capsule or a
+//! cylinder is the solid, particles live inside.
 //!
 //! - **the no-miss guarantee**: for random segments and radii, at offsets up to 1e5, the
 //!   screen (`misses_segment`) never clears a segment the sphere cast hits, a cast that
@@ -8,11 +8,12 @@
 //! - the accelerated pipeline in conservative mode, grid and direct strategies, gives the
 //!   reference's bits on container scenes (points and balls);
 //! - **0 escapes**: 100,000 fast particles for 1,000 steps in a box container, a spherical
-//!   one and a capsule (conservative culling, grid and direct strategies, 2 threads): every
+//!   one, a capsule and a cylinder (conservative culling, grid and direct strategies, 2
+//!   threads): every
 //!   particle ends every step inside the interior (`Inverted::holds`);
 //! - exit points and normals of rays from inside a box, a sphere, an oriented box and a
-//!   capsule agree
-//!   with parry3d's `cast_ray_and_get_normal` with `solid = false`;
+//!   capsule agree with parry3d's `cast_ray_and_get_normal` with `solid = false`, and from
+//!   inside a cylinder with an f64 bisection of the exit;
 //! - a particle that starts outside a container is turned back towards it (or stopped by a
 //!   stick), and reaches the interior;
 //! - the culling bounds (point, region, cone, approach rate) never exceed the true
@@ -21,7 +22,7 @@
 use glam::{Quat, Vec3};
 use parry3d::math::{Pose, Rotation as PRot, Vector as PVec};
 use parry3d::query::{Ray, RayCast};
-use pentagrid::shape::{Capsule, Cuboid, Inverted, Obb, RayHit, Shape, Sphere};
+use pentagrid::shape::{Capsule, Cuboid, Cylinder, Inverted, Obb, RayHit, Shape, Sphere};
 use pentagrid::{
     reference, Aabb, Collider, Conversion, DirectionWindow, Fate, Grid, HitEvent, Particles,
     Pipeline, Response, Settings, Strategy,
@@ -53,6 +54,12 @@ fn pill() -> Inverted<Capsule> {
     let c = Vec3::splat(SIZE * 0.5);
     let axis = Vec3::new(1.0, 0.6, -0.4).normalize() * 2.5;
     Inverted::new(Capsule::new(c - axis, c + axis, SIZE * 0.45).unwrap())
+}
+
+fn drum() -> Inverted<Cylinder> {
+    let c = Vec3::splat(SIZE * 0.5);
+    let axis = Vec3::new(-0.3, 1.0, 0.5).normalize() * 4.0;
+    Inverted::new(Cylinder::new(c - axis, c + axis, SIZE * 0.4).unwrap())
 }
 
 fn crate_box() -> Inverted<Obb> {
@@ -182,18 +189,66 @@ fn the_screen_never_clears_a_segment_the_cast_hits() {
                 40_000,
                 &mut rng,
             );
+            let drum = Inverted::new(Cylinder::new(at - axis, at + axis, 1.5 * scale).unwrap());
+            let y = screen_cases(
+                "cylinder",
+                &drum,
+                |p, r| drum.holds(p, r),
+                &pb,
+                40_000,
+                &mut rng,
+            );
             println!(
                 "offset {offset:e}, scale {scale}: (screened, hits) box {r:?}, sphere {s:?}, \
-                 obb {o:?}, capsule {c:?} of 40000 each"
+                 obb {o:?}, capsule {c:?}, cylinder {y:?} of 40000 each"
             );
             // The screen decides most segments inside (they are short and well inside).
-            assert!(r.0 > 1000 && s.0 > 1000 && o.0 > 1000 && c.0 > 1000);
-            assert!(r.1 > 1000 && s.1 > 1000 && o.1 > 1000 && c.1 > 1000);
+            assert!(r.0 > 1000 && s.0 > 1000 && o.0 > 1000 && c.0 > 1000 && y.0 > 1000);
+            assert!(r.1 > 1000 && s.1 > 1000 && o.1 > 1000 && c.1 > 1000 && y.1 > 1000);
         }
     }
 }
 
-/// A container, a ray origin and parry's exit (time, normal).
+/// Where the ray `o + t d` leaves the cylinder of axis `a`–`b` and `radius`, from inside:
+/// the time bisected in f64 on the inside test, and the inward normal of the wall it leaves
+/// through (the side or a cap).
+fn cylinder_exit(a: Vec3, b: Vec3, radius: f32, o: Vec3, d: Vec3) -> (f32, Vec3) {
+    let (a, b, o, d) = (a.as_dvec3(), b.as_dvec3(), o.as_dvec3(), d.as_dvec3());
+    let (e, len, r) = ((b - a).normalize(), (b - a).length(), f64::from(radius));
+    let frame = |x: glam::DVec3| {
+        let along = (x - a).dot(e);
+        (along, (x - a) - e * along)
+    };
+    let inside = |x: glam::DVec3| {
+        let (along, across) = frame(x);
+        along > 0.0 && along < len && across.length() < r
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    while inside(o + d * hi) {
+        hi *= 2.0;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if inside(o + d * mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let (along, across) = frame(o + d * lo);
+    let gaps = [r - across.length(), along, len - along];
+    let normal = if gaps[1] <= gaps[0] && gaps[1] <= gaps[2] {
+        e
+    } else if gaps[2] <= gaps[0] {
+        -e
+    } else {
+        -across.normalize()
+    };
+    (lo as f32, normal.as_vec3())
+}
+
+/// A container, a ray origin and the expected exit (time, normal): parry's, or the f64
+/// bisection's for a cylinder.
 type Case<'a> = (&'a dyn Shape, Vec3, Option<(f32, Vec3)>);
 
 #[test]
@@ -221,6 +276,7 @@ fn rays_from_inside_exit_where_parry_says() {
         let axis = rot * Vec3::new(h.x, 0.0, 0.0);
         let pill = Inverted::new(Capsule::new(c - axis, c + axis, radius).unwrap());
         let p_pill = parry3d::shape::Capsule::new(pv(c - axis), pv(c + axis), radius);
+        let drum = Inverted::new(Cylinder::new(c - axis, c + axis, radius).unwrap());
         let p_box = parry3d::shape::Cuboid::new(pv(h));
         let p_ball = parry3d::shape::Ball::new(radius);
         let at = Pose::from_translation(pv(c));
@@ -233,7 +289,7 @@ fn rays_from_inside_exit_where_parry_says() {
                 rng.symmetric(0.95),
             );
             let d = unit_vector(&mut rng) * log_uniform(&mut rng, 0.1, 10.0);
-            let cases: [Case<'_>; 4] = [
+            let cases: [Case<'_>; 5] = [
                 {
                     let o = c + u * h;
                     let p = p_box.cast_ray_and_get_normal(&at, &Ray::new(pv(o), pv(d)), 1e9, false);
@@ -263,6 +319,20 @@ fn rays_from_inside_exit_where_parry_says() {
                     );
                     (&pill, o, p.map(|x| (x.time_of_impact, gv(x.normal))))
                 },
+                {
+                    // Inside: along the axis, then across it by less than the radius. parry's
+                    // cylinder put one exit from inside a flat cylinder (0.46 long, radius
+                    // 3.2) 7.6 times too far, where this bisection agrees with ours; the exit
+                    // is bisected in f64 instead.
+                    let e = axis.normalize();
+                    let across = unit_vector(&mut rng).reject_from(e);
+                    let o = c + axis * u.y + across.normalize_or_zero() * radius * 0.9 * rng.unit();
+                    (
+                        &drum,
+                        o,
+                        Some(cylinder_exit(c - axis, c + axis, radius, o, d)),
+                    )
+                },
             ];
             for (k, (shape, o, theirs)) in cases.into_iter().enumerate() {
                 let ours = shape.cast_local_ray(o, d, f32::INFINITY).unwrap();
@@ -281,7 +351,7 @@ fn rays_from_inside_exit_where_parry_says() {
             }
         }
     }
-    println!("{compared} exits compared with parry3d");
+    println!("{compared} exits compared (parry3d; f64 bisection for cylinders)");
 }
 
 // ---------------------------------------------------------------------------------------
@@ -375,6 +445,7 @@ fn conservative_grid_and_direct_give_the_reference_bits() {
             agrees("sphere", vessel(), strategy, radius, 60);
             agrees("obb", crate_box(), strategy, radius, 60);
             agrees("capsule", pill(), strategy, radius, 60);
+            agrees("cylinder", drum(), strategy, radius, 60);
         }
     }
 }
@@ -459,6 +530,20 @@ fn no_particle_escapes_a_spherical_container() {
         let (outside, hits, s) = escapes(b, |p| b.holds(p, 0.0), strategy);
         println!(
             "sphere container, {strategy:?}: 100000 particles x 1000 steps, {hits} hits, \
+             {outside} particle-steps ended outside; {s:.1} s"
+        );
+        assert!(hits > 1_000_000);
+        assert_eq!(outside, 0);
+    }
+}
+
+#[test]
+fn no_particle_escapes_a_cylindrical_container() {
+    let c = drum();
+    for strategy in [Strategy::Direct, Strategy::Grid] {
+        let (outside, hits, s) = escapes(c, |p| c.holds(p, 0.0), strategy);
+        println!(
+            "cylinder container, {strategy:?}: 100000 particles x 1000 steps, {hits} hits, \
              {outside} particle-steps ended outside; {s:.1} s"
         );
         assert!(hits > 1_000_000);
@@ -559,6 +644,7 @@ fn solid_distance(
         &Inverted<Sphere>,
         &Inverted<Obb>,
         &Inverted<Capsule>,
+        &Inverted<Cylinder>,
     ),
     p: Vec3,
 ) -> f64 {
@@ -581,6 +667,18 @@ fn solid_distance(
             let ab = b - a;
             let s = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
             (f64::from(c.radius()) - (p - (a + ab * s)).length()).max(0.0)
+        }
+        4 => {
+            let c = shape.4.shape();
+            let (a, b) = (c.a().as_dvec3(), c.b().as_dvec3());
+            let e = (b - a).normalize();
+            let w = p - a;
+            let along = w.dot(e);
+            let across = (w - e * along).length();
+            (f64::from(c.radius()) - across)
+                .min(along)
+                .min((b - a).length() - along)
+                .max(0.0)
         }
         _ => {
             let o = shape.2.shape();
@@ -610,9 +708,10 @@ fn culling_bounds_are_below_the_distances() {
         let obb = Inverted::new(Obb::oriented(at, Vec3::new(5.0, 3.0, 4.0), rot).unwrap());
         let axis = rot * Vec3::new(2.0, 0.0, 0.0);
         let pill = Inverted::new(Capsule::new(at - axis, at + axis, 3.5).unwrap());
-        let shapes: [&dyn Shape; 4] = [&tank, &ball, &obb, &pill];
+        let drum = Inverted::new(Cylinder::new(at - axis, at + axis, 3.5).unwrap());
+        let shapes: [&dyn Shape; 5] = [&tank, &ball, &obb, &pill, &drum];
         for (kind, s) in shapes.iter().enumerate() {
-            let truth = |p: Vec3| solid_distance(kind, (&tank, &ball, &obb, &pill), p);
+            let truth = |p: Vec3| solid_distance(kind, (&tank, &ball, &obb, &pill, &drum), p);
             let slack = 1e-5 * f64::from(offset.max(1.0));
             for _ in 0..20_000 {
                 let p = at + Vec3::new(rng.symmetric(6.0), rng.symmetric(6.0), rng.symmetric(6.0));

@@ -44,7 +44,7 @@
 //! half_extents = [1, 0.5, 2]
 //! axis = [0, 1, 0]
 //! angle_deg = 30
-//! # inverted = false        # sphere, box, obb, capsule: true makes a container (below)
+//! # inverted = false        # sphere, box, obb, capsule, cylinder: true makes a container
 //!
 //! [[capsule]]               # the segment a-b grown by radius
 //! a = [-7, 1, 5]
@@ -136,8 +136,9 @@
 //!   particles collide only with objects sharing a layer with their `mask`. `[]` is no layer.
 //!
 //! # Shapes
-//! - `inverted = true` on a `[[sphere]]`, `[[box]]`, `[[obb]]` or `[[capsule]]` makes it a *container*
-//!   ([`pentagrid::shape::Inverted`]): its outside is the solid and particles stay inside
+//! - `inverted = true` on a `[[sphere]]`, `[[box]]`, `[[obb]]`, `[[capsule]]` or
+//!   `[[cylinder]]` makes it a *container* ([`pentagrid::shape::Inverted`]): its outside is
+//!   the solid and particles stay inside
 //!   (normals face inward). It keeps its place in the numbering of its kind. A container
 //!   cannot be a `[[csg]]` operand or a `[[kinematic]]` shape.
 //! - `[[heightfield]]`: `heights` holds `dims[0] × dims[1]` samples, row-major with rows along
@@ -431,6 +432,7 @@ shape_spec!(CylinderSpec {
     a: S<[f32; 3]>,
     b: S<[f32; 3]>,
     radius: S<f32>,
+    inverted: Option<S<bool>>,
 });
 
 shape_spec!(HeightFieldSpec {
@@ -512,6 +514,7 @@ impl SolidSpec {
             SolidSpec::Cuboid(v) => v.inverted.as_ref(),
             SolidSpec::Obb(v) => v.inverted.as_ref(),
             SolidSpec::Capsule(v) => v.inverted.as_ref(),
+            SolidSpec::Cylinder(v) => v.inverted.as_ref(),
             _ => None,
         }
     }
@@ -1312,7 +1315,11 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         let v = s.get_ref();
         simple(
             name.clone(),
-            AnyShape::Cylinder(cylinder(cx, &name, v)?),
+            if is_inverted(v.inverted.as_ref()) {
+                AnyShape::InvertedCylinder(Inverted::new(cylinder(cx, &name, v)?))
+            } else {
+                AnyShape::Cylinder(cylinder(cx, &name, v)?)
+            },
             v.material(),
         )?;
     }

@@ -574,7 +574,8 @@ fn features_toml_uses_every_table_and_hits_every_object() {
             AnyShape::InvertedCuboid(_)
             | AnyShape::InvertedSphere(_)
             | AnyShape::InvertedObb(_)
-            | AnyShape::InvertedCapsule(_) => "container",
+            | AnyShape::InvertedCapsule(_)
+            | AnyShape::InvertedCylinder(_) => "container",
         })
         .collect();
     for kind in ["sphere", "plane", "box", "obb", "capsule", "cylinder"] {

@@ -68,6 +68,18 @@ impl Cylinder {
         })
     }
 
+    /// Unit axis from `a` to `b`.
+    #[inline]
+    pub(crate) fn unit_axis(&self) -> Vec3 {
+        self.axis
+    }
+
+    /// Distance from `a` to `b`.
+    #[inline]
+    pub(crate) fn length(&self) -> f32 {
+        self.length
+    }
+
     /// Centre of the first cap.
     #[inline]
     #[must_use]

@@ -1,7 +1,7 @@
 //! Containers: a closed convex shape turned inside out (see [`Inverted`]).
 
 use super::geom::{ball_roots_near, cast_radius, closest_on_segment, unit_or, unit_scale};
-use super::{Capsule, Cuboid, HalfSpace, Obb, RayHit, Shape, Sphere};
+use super::{Capsule, Cuboid, Cylinder, HalfSpace, Obb, RayHit, Shape, Sphere};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use glam::{BVec3, Vec3};
@@ -81,8 +81,8 @@ use glam::{BVec3, Vec3};
 /// flipped); and an [`Sdf`](super::Sdf) has no analytic exit. [`Inverted`] implements
 /// [`Shape`] for [`Cuboid`], [`Sphere`], [`Obb`] and [`Capsule`] (its interior for a particle
 /// of radius `r`: closer than `R - r` to the segment, squared distances compared, which
-/// [`Inverted::holds`] exposes); cylinders are convex too and erode to cylinders, but are not
-/// containers yet.
+/// [`Inverted::holds`] exposes) and [`Cylinder`] (closer than `R - r` to the axis and more
+/// than `r` inside both caps).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inverted<S> {
     shape: S,
@@ -819,6 +819,215 @@ impl Shape for Inverted<Capsule> {
     }
 
     /// `None`: no plane has the whole solid (the outside of the capsule) behind it.
+    #[inline]
+    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
+        let _ = region;
+        None
+    }
+}
+
+/// A point relative to a cylinder's axis: its distance along the axis from `a`, and its
+/// offset across it.
+#[derive(Clone, Copy)]
+struct AxisFrame {
+    along: f32,
+    across: Vec3,
+}
+
+impl Inverted<Cylinder> {
+    /// `x` in the axis frame, from `x - a`.
+    #[inline(always)]
+    fn frame(&self, x: Vec3) -> AxisFrame {
+        let e = self.shape.unit_axis();
+        let w = x - self.shape.a();
+        let along = w.dot(e);
+        AxisFrame {
+            along,
+            across: w - e * along,
+        }
+    }
+
+    /// The interior's bounds for a particle of radius `r`: `R - r`, its square, and the
+    /// caps' distances along the axis, `r` and `L - r`.
+    #[inline(always)]
+    fn inner(&self, r: f32) -> (f32, f32, f32, f32) {
+        let rad = self.shape.radius() - r;
+        (rad, rad * rad, r, self.shape.length() - r)
+    }
+
+    /// Whether `x` is in the interior of bounds `inner`.
+    #[inline(always)]
+    fn inside(&self, x: Vec3, (rad, rad2, lo, hi): (f32, f32, f32, f32)) -> bool {
+        let f = self.frame(x);
+        (rad > 0.0) & (f.along > lo) & (f.along < hi) & (f.across.length_squared() < rad2)
+    }
+
+    /// Whether a ball of `radius` (a negative or NaN one is a point) centred at `p` lies in
+    /// the interior: closer than `R - radius > 0` to the axis (squared distances compared)
+    /// and more than `radius` inside both caps.
+    #[inline]
+    #[must_use]
+    pub fn holds(&self, p: Vec3, radius: f32) -> bool {
+        self.inside(p, self.inner(cast_radius(radius)))
+    }
+
+    /// A unit normal across the axis pointing from `across` back to the axis.
+    #[inline]
+    fn to_axis(&self, across: Vec3) -> Vec3 {
+        unit_or(-across, self.shape.unit_axis().any_orthonormal_vector())
+    }
+
+    /// The inward normal of the wall `x` is furthest behind (or nearest to): the side, or
+    /// the cap at `a` (`+axis`) or at `b` (`-axis`).
+    fn inward(&self, x: Vec3, (rad, _, lo, hi): (f32, f32, f32, f32)) -> Vec3 {
+        let f = self.frame(x);
+        let side = f.across.length() - rad;
+        let (bottom, top) = (lo - f.along, f.along - hi);
+        let e = self.shape.unit_axis();
+        if bottom >= side && bottom >= top {
+            e
+        } else if top >= side {
+            -e
+        } else {
+            self.to_axis(f.across)
+        }
+    }
+}
+
+impl Shape for Inverted<Cylinder> {
+    #[inline]
+    fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
+        self.cast_local_sphere(origin, dir, max_toi, 0.0)
+    }
+
+    /// The cylinder of radius `R - radius` with both caps moved in by `radius` (the erosion
+    /// of a cylinder by a ball) with the ray query: the exit is the earlier of the side's far
+    /// root and the cap slab's exit, on the direction scaled to a unit largest component. A
+    /// negative or NaN `radius` is 0; one of `R` or more, or of half the length or more,
+    /// leaves no interior.
+    fn cast_local_sphere(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_toi: f32,
+        radius: f32,
+    ) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
+        let inner = self.inner(cast_radius(radius));
+        if !self.inside(origin, inner) {
+            return Some(RayHit {
+                toi: 0.0,
+                normal: self.inward(origin, inner),
+            });
+        }
+        let end = origin + dir * max_toi;
+        if max_toi.is_finite() && self.inside(end, inner) {
+            return None; // both ends inside a convex set: the common case
+        }
+        let (_, rad2, lo, hi) = inner;
+        let e = self.shape.unit_axis();
+        let exit = unit_scale(dir).and_then(|(u, m)| {
+            let f = self.frame(origin);
+            let au = u.dot(e);
+            let up = u - e * au;
+            let slab = if au > 0.0 {
+                (hi - f.along) / au
+            } else if au < 0.0 {
+                (lo - f.along) / au
+            } else {
+                f32::INFINITY
+            };
+            let side = ball_roots_near(f.across, up, rad2).map_or(f32::INFINITY, |(_, t1)| t1);
+            let (t1, cap) = if slab < side {
+                (slab, true)
+            } else {
+                (side, false)
+            };
+            let t = (t1 / m).max(0.0);
+            (t <= max_toi && t.is_finite()).then(|| RayHit {
+                toi: t,
+                normal: if cap {
+                    if au > 0.0 {
+                        -e
+                    } else {
+                        e
+                    }
+                } else {
+                    self.to_axis(self.frame(origin + dir * t).across)
+                },
+            })
+        });
+        if exit.is_some() || !max_toi.is_finite() {
+            return exit;
+        }
+        Some(RayHit {
+            toi: max_toi,
+            normal: self.inward(end, inner),
+        })
+    }
+
+    #[inline]
+    fn supports_radius(&self) -> bool {
+        true
+    }
+
+    /// The ray query's own first rejection: both end points in the shrunk cylinder, on the
+    /// same expressions.
+    #[inline(always)]
+    fn misses_segment(&self, origin: Vec3, d: Vec3, radius: f32) -> bool {
+        let inner = self.inner(cast_radius(radius));
+        self.inside(origin, inner) & self.inside(origin + d, inner)
+    }
+
+    #[inline]
+    fn screen_cost(&self) -> Option<u32> {
+        Some(40)
+    }
+
+    #[inline]
+    fn local_aabb(&self) -> Aabb {
+        Aabb::EVERYTHING
+    }
+
+    /// The least of the region's corners' [`Shape::point_distance_bound`]s, 0 if one is
+    /// outside: the distance to the outside of a convex set is concave inside it, so its
+    /// least value over a box inside is at a corner.
+    fn distance_lower_bound(&self, region: &Aabb) -> f32 {
+        let least = (0..8)
+            .map(|i| self.point_distance_bound(region.corner(i)))
+            .fold(
+                f32::INFINITY,
+                |m, x| if x < m || x.is_nan() { x } else { m },
+            );
+        if least > 0.0 {
+            least
+        } else {
+            0.0
+        }
+    }
+
+    /// The apex's distance to the solid ([`Shape::point_distance_bound`], at least 0): every
+    /// solid point, in the cone or not, is that far.
+    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+        let d = self.point_distance_bound(cone.apex);
+        Some(if d > 0.0 { d } else { 0.0 })
+    }
+
+    /// The least of `R` minus the distance to the axis and the distances to both caps'
+    /// planes, lowered by `1e-5 · (|p - a| + R + L)`.
+    #[inline]
+    fn point_distance_bound(&self, p: Vec3) -> f32 {
+        let f = self.frame(p);
+        let (r, len) = (self.shape.radius(), self.shape.length());
+        let across = f.across.length();
+        let gap = (r - across).min(f.along).min(len - f.along);
+        let gap = if gap.is_nan() { f32::NEG_INFINITY } else { gap };
+        gap - ((p - self.shape.a()).length() + r + len) * MARGIN
+    }
+
+    /// `None`: no plane has the whole solid (the outside of the cylinder) behind it.
     #[inline]
     fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
         let _ = region;

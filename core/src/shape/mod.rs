@@ -447,6 +447,8 @@ pub enum AnyShape {
     InvertedObb(Inverted<Obb>),
     /// A capsule-shaped container.
     InvertedCapsule(Inverted<Capsule>),
+    /// A cylindrical container.
+    InvertedCylinder(Inverted<Cylinder>),
 }
 
 macro_rules! any_dispatch {
@@ -462,6 +464,7 @@ macro_rules! any_dispatch {
             AnyShape::InvertedSphere($s) => $e,
             AnyShape::InvertedObb($s) => $e,
             AnyShape::InvertedCapsule($s) => $e,
+            AnyShape::InvertedCylinder($s) => $e,
         }
     };
 }
