@@ -636,16 +636,19 @@ fn a_particle_outside_is_turned_back_in() {
 // ---------------------------------------------------------------------------------------
 // Culling bounds
 
+/// One container of each kind, in the order of `solid_distance`'s `kind`.
+type Containers<'a> = (
+    &'a Inverted<Cuboid>,
+    &'a Inverted<Sphere>,
+    &'a Inverted<Obb>,
+    &'a Inverted<Capsule>,
+    &'a Inverted<Cylinder>,
+);
+
 /// The distance from `p` to the solid (the outside of the interior), in f64: 0 outside.
 fn solid_distance(
     kind: usize,
-    shape: (
-        &Inverted<Cuboid>,
-        &Inverted<Sphere>,
-        &Inverted<Obb>,
-        &Inverted<Capsule>,
-        &Inverted<Cylinder>,
-    ),
+    shape: Containers<'_>,
     p: Vec3,
 ) -> f64 {
     let p = p.as_dvec3();

@@ -873,7 +873,7 @@ impl Inverted<Cylinder> {
 
     /// A unit normal across the axis pointing from `across` back to the axis.
     #[inline]
-    fn to_axis(&self, across: Vec3) -> Vec3 {
+    fn towards_axis(&self, across: Vec3) -> Vec3 {
         unit_or(-across, self.shape.unit_axis().any_orthonormal_vector())
     }
 
@@ -889,7 +889,7 @@ impl Inverted<Cylinder> {
         } else if top >= side {
             -e
         } else {
-            self.to_axis(f.across)
+            self.towards_axis(f.across)
         }
     }
 }
@@ -955,7 +955,7 @@ impl Shape for Inverted<Cylinder> {
                         e
                     }
                 } else {
-                    self.to_axis(self.frame(origin + dir * t).across)
+                    self.towards_axis(self.frame(origin + dir * t).across)
                 },
             })
         });
