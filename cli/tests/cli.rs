@@ -485,13 +485,20 @@ fn missing_scene_file_and_bad_options_exit_2() {
 /// The object tables of the scene-file format: the `[[name]]` headers of the annotated
 /// example in `cli/src/scene_file.rs`'s module documentation, without the emitters.
 fn object_tables() -> Vec<String> {
-    include_str!("../src/scene_file.rs")
+    let mut tables: Vec<String> = Vec::new();
+    for name in include_str!("../src/scene_file.rs")
         .lines()
         .filter_map(|l| l.strip_prefix("//! [["))
         .filter_map(|l| l.split_once("]]"))
         .map(|(name, _)| name.to_string())
         .filter(|name| name != "plume")
-        .collect()
+    {
+        // A table may appear twice in the example (a box and a trigger box).
+        if !tables.contains(&name) {
+            tables.push(name);
+        }
+    }
+    tables
 }
 
 #[test]
