@@ -44,7 +44,7 @@
 //! half_extents = [1, 0.5, 2]
 //! axis = [0, 1, 0]
 //! angle_deg = 30
-//! # inverted = false        # sphere, box, obb: true makes a container (below)
+//! # inverted = false        # sphere, box, obb, capsule, cylinder: true makes a container
 //!
 //! [[capsule]]               # the segment a-b grown by radius
 //! a = [-7, 1, 5]
@@ -59,6 +59,11 @@
 //! radius = 0.8
 //! response = "stick"
 //! layers = [1]              # collision layers, bit indices 0 to 31; default: every layer
+//!
+//! [[box]]                   # a trigger zone: particles pass, entries are reported
+//! min = [-2, 8, -2]
+//! max = [2, 10, 2]
+//! trigger = true            # every shape and [[kinematic]]: no response (see "Responses")
 //!
 //! [[heightfield]]           # terrain, solid from its surface down to `depth` below the lowest sample
 //! origin = [-10, 0, 2]      # sample (0, 0); the heights are offsets from origin's y
@@ -134,10 +139,18 @@
 //!   speed, units per second; `0 <= min <= max`, `max` may be `inf`) kills the particle;
 //! - `layers`: the object's collision layers as bit indices (`[0, 3]`), 0 to 31; an emitter's
 //!   particles collide only with objects sharing a layer with their `mask`. `[]` is no layer.
+//! - `trigger = true` (default `false`): the object is a *trigger*
+//!   ([`pentagrid::Response::trigger`]): particles pass through it untouched, with the bits
+//!   of the same scene without it, and each entry from outside is reported (an event of fate
+//!   `Passed`, counted in the step's `trigger_hits`, not in its hits). A trigger takes no
+//!   other response key but `layers`; any shape table and `[[kinematic]]` may be one (a
+//!   `[[csg]]` operand or a kinematic object's `shape` may not: the key belongs on the
+//!   table, as every response key).
 //!
 //! # Shapes
-//! - `inverted = true` on a `[[sphere]]`, `[[box]]` or `[[obb]]` makes it a *container*
-//!   ([`pentagrid::shape::Inverted`]): its outside is the solid and particles stay inside
+//! - `inverted = true` on a `[[sphere]]`, `[[box]]`, `[[obb]]`, `[[capsule]]` or
+//!   `[[cylinder]]` makes it a *container* ([`pentagrid::shape::Inverted`]): its outside is
+//!   the solid and particles stay inside
 //!   (normals face inward). It keeps its place in the numbering of its kind. A container
 //!   cannot be a `[[csg]]` operand or a `[[kinematic]]` shape.
 //! - `[[heightfield]]`: `heights` holds `dims[0] × dims[1]` samples, row-major with rows along
@@ -343,6 +356,7 @@ struct Material<'s> {
     lifetime_loss: Option<&'s S<f32>>,
     kill_speed: Option<&'s S<[f32; 2]>>,
     layers: Option<&'s S<Vec<S<i64>>>>,
+    trigger: Option<&'s S<bool>>,
 }
 
 impl Material<'_> {
@@ -357,6 +371,7 @@ impl Material<'_> {
             ("lifetime_loss", f(self.lifetime_loss)),
             ("kill_speed", self.kill_speed.map(S::span)),
             ("layers", self.layers.map(S::span)),
+            ("trigger", self.trigger.map(S::span)),
         ]
         .into_iter()
         .find_map(|(k, s)| s.map(|s| (k, s)))
@@ -377,6 +392,7 @@ macro_rules! shape_spec {
             lifetime_loss: Option<S<f32>>,
             kill_speed: Option<S<[f32; 2]>>,
             layers: Option<S<Vec<S<i64>>>>,
+            trigger: Option<S<bool>>,
         }
 
         impl $name {
@@ -389,6 +405,7 @@ macro_rules! shape_spec {
                     lifetime_loss: self.lifetime_loss.as_ref(),
                     kill_speed: self.kill_speed.as_ref(),
                     layers: self.layers.as_ref(),
+                    trigger: self.trigger.as_ref(),
                 }
             }
         }
@@ -424,12 +441,14 @@ shape_spec!(CapsuleSpec {
     a: S<[f32; 3]>,
     b: S<[f32; 3]>,
     radius: S<f32>,
+    inverted: Option<S<bool>>,
 });
 
 shape_spec!(CylinderSpec {
     a: S<[f32; 3]>,
     b: S<[f32; 3]>,
     radius: S<f32>,
+    inverted: Option<S<bool>>,
 });
 
 shape_spec!(HeightFieldSpec {
@@ -510,6 +529,8 @@ impl SolidSpec {
             SolidSpec::Sphere(v) => v.inverted.as_ref(),
             SolidSpec::Cuboid(v) => v.inverted.as_ref(),
             SolidSpec::Obb(v) => v.inverted.as_ref(),
+            SolidSpec::Capsule(v) => v.inverted.as_ref(),
+            SolidSpec::Cylinder(v) => v.inverted.as_ref(),
             _ => None,
         }
     }
@@ -1297,7 +1318,11 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         let v = s.get_ref();
         simple(
             name.clone(),
-            AnyShape::Capsule(capsule(cx, &name, v)?),
+            if is_inverted(v.inverted.as_ref()) {
+                AnyShape::InvertedCapsule(Inverted::new(capsule(cx, &name, v)?))
+            } else {
+                AnyShape::Capsule(capsule(cx, &name, v)?)
+            },
             v.material(),
         )?;
     }
@@ -1306,7 +1331,11 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         let v = s.get_ref();
         simple(
             name.clone(),
-            AnyShape::Cylinder(cylinder(cx, &name, v)?),
+            if is_inverted(v.inverted.as_ref()) {
+                AnyShape::InvertedCylinder(Inverted::new(cylinder(cx, &name, v)?))
+            } else {
+                AnyShape::Cylinder(cylinder(cx, &name, v)?)
+            },
             v.material(),
         )?;
     }
@@ -1717,6 +1746,27 @@ fn csg_node(cx: &Ctx<'_>, name: &str, c: &CsgSpec) -> Result<Solid, SceneError> 
 
 /// The response and layers of a table's response keys (see the module docs).
 fn material(cx: &Ctx<'_>, name: &str, m: Material<'_>) -> Result<(Response, u32), SceneError> {
+    let layers = match m.layers {
+        None => u32::MAX,
+        Some(l) => bit_set(cx, l, &format!("{name}.layers"))?,
+    };
+    if m.trigger.is_some_and(|t| *t.get_ref()) {
+        // A trigger has no response: only its layers apply.
+        let refused = Material {
+            layers: None,
+            trigger: None,
+            ..m
+        };
+        if let Some((key, span)) = refused.first_set() {
+            return Err(cx.at(
+                Some(span),
+                Some(format!("{name}.{key}")),
+                "a trigger has no response: only `layers` applies (this object has trigger = true)"
+                    .to_string(),
+            ));
+        }
+        return Ok((Response::trigger(), layers));
+    }
     let contact = m.response.map_or(ContactSpec::Bounce, |c| *c.get_ref());
     let only = |v: Option<&S<f32>>, key: &str, applies: &str| match v {
         Some(v) => Err(cx.field(
@@ -1806,10 +1856,6 @@ fn material(cx: &Ctx<'_>, name: &str, m: Material<'_>) -> Result<(Response, u32)
             )
         })?;
     }
-    let layers = match m.layers {
-        None => u32::MAX,
-        Some(l) => bit_set(cx, l, &format!("{name}.layers"))?,
-    };
     Ok((r, layers))
 }
 
