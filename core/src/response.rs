@@ -89,7 +89,7 @@
 //!
 //! The cost: for a scene without triggers, one test of the winning hit's contact per hit
 //! (callgrind counted 0.1% to 0.9% more instructions a step on the game, paper and
-//! containment scenes, 2.8% on containment's brute force: the README's figures); for a
+//! containment scenes, 2.8% on containment's brute force: docs/features.md); for a
 //! segment whose earliest hit is a trigger's, one more pass over the
 //! segment's candidate objects per entry plus one. A particle inside a trigger that moves
 //! deeper in (away from the nearest face) takes that path every step, as its hit at `t = 0`

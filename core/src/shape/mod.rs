@@ -348,7 +348,11 @@ impl<S: Shape + ?Sized> Shape for &S {
 /// `radius[j]` (`>= 0`). The unit of [`Shape::misses_segments`] and
 /// [`Scene::misses_block`](crate::Scene::misses_block): one screen runs over all lanes at
 /// once, which the compiler turns into vector instructions. Unused lanes of a partial block
-/// hold any finite values; their answers are ignored. 196 bytes.
+/// hold any values; their answers are ignored. 224 bytes:
+///
+/// ```
+/// assert_eq!(core::mem::size_of::<pentagrid::shape::Segments>(), 224);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Segments {
     /// Start points, x.
