@@ -6,7 +6,7 @@
 //! segments each shape's screen cleared, to show the screen test decides something.
 
 use glam::{Quat, Vec3};
-use pentagrid::shape::{AnyShape, Cuboid, HalfSpace, Obb, Segments, Shape, Sphere};
+use pentagrid::shape::{AnyShape, Cuboid, HalfSpace, Inverted, Obb, Segments, Shape, Sphere};
 use pentagrid::{
     direct, reference, Aabb, Collider, Conversion, DirectionWindow, EventSink, Gravity, Grid,
     HitEvent, Kinematic, NoEvents, OnMiss, Outcome, Particles, Pipeline, Probe, Response, Scene,
@@ -104,6 +104,10 @@ fn screens_never_clear_a_hit() {
         check_screen("sphere", &sphere, c, 1.5, seed);
         let plane = HalfSpace::new(c, Vec3::new(0.3, 1.0, -0.2)).expect("valid plane");
         check_screen("half-space", &plane, c, 1.5, seed);
+        let wall = HalfSpace::new(c, Vec3::NEG_Z).expect("valid plane");
+        check_screen("half-space, axis normal", &wall, c, 1.5, seed);
+        let room = Inverted::new(Cuboid::new(c, Vec3::new(2.0, 1.5, 2.5)).expect("valid box"));
+        check_screen("inverted box", &room, c, 1.5, seed);
         let cuboid = Cuboid::new(c, Vec3::new(1.0, 0.2, 2.0)).expect("valid box");
         check_screen("cuboid", &cuboid, c, 1.5, seed);
         let mut rng = Rng::new(seed);
@@ -131,10 +135,25 @@ fn block_screens_are_the_lane_screens() {
         )
         .with_layers(1 << k)
     });
-    let planes = [Collider::new(
-        HalfSpace::new(Vec3::new(0.0, -1.0, 0.0), Vec3::Y).expect("valid plane"),
-        response,
-    )];
+    // An axis normal (one coordinate per end), a negative axis one and an oblique one (the
+    // dot products).
+    let planes = [
+        Collider::new(
+            HalfSpace::new(Vec3::new(0.0, -1.0, 0.0), Vec3::Y).expect("valid plane"),
+            response,
+        ),
+        Collider::new(
+            HalfSpace::new(Vec3::new(3.5, 0.0, 0.0), Vec3::NEG_X).expect("valid plane"),
+            response,
+        )
+        .with_layers(0b1),
+        Collider::new(
+            HalfSpace::new(Vec3::new(0.0, 0.0, -1.5), Vec3::new(0.3, 0.2, 1.0))
+                .expect("valid plane"),
+            response,
+        )
+        .with_layers(0b10),
+    ];
     let boxes = [Collider::new(
         Cuboid::new(Vec3::new(2.0, 1.0, 0.0), Vec3::new(0.5, 0.3, 0.8)).expect("valid box"),
         response,

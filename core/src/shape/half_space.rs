@@ -1,7 +1,7 @@
 //! Solid half-space (an infinite plane with a solid side).
 
 use super::geom::cast_radius;
-use super::{finite3, RayHit, Shape};
+use super::{finite3, RayHit, Segments, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use crate::ShapeError;
@@ -163,6 +163,24 @@ impl Shape for HalfSpace {
         let s0 = self.normal.dot(origin) - offset;
         let s1 = self.normal.dot(origin + d) - offset;
         (s0 > 0.0) & (s1 > 0.0)
+    }
+
+    /// [`HalfSpace::misses_segment`] over the lanes with no branch: the grown offset is
+    /// `offset + r` in every lane (with `r = 0` that is `offset` or, for `offset = -0`,
+    /// `+0`, which changes only the sign of a zero `s`, not `s > 0`), so the answers are the
+    /// lane screen's for every lane, and the loop compiles to vector instructions.
+    #[inline(always)]
+    fn misses_segments(&self, s: &Segments, clear: &mut [bool; Segments::LANES]) {
+        let n = self.normal;
+        for (j, clear) in clear.iter_mut().enumerate() {
+            let r = s.radius[j];
+            let offset = self.offset + if r > 0.0 { r } else { 0.0 };
+            let (x, y, z) = (s.x[j], s.y[j], s.z[j]);
+            let s0 = ((n.x * x + n.y * y) + n.z * z) - offset;
+            let (ex, ey, ez) = (x + s.dx[j], y + s.dy[j], z + s.dz[j]);
+            let s1 = ((n.x * ex + n.y * ey) + n.z * ez) - offset;
+            *clear &= (s0 > 0.0) & (s1 > 0.0);
+        }
     }
 
     #[inline]

@@ -1,7 +1,7 @@
 //! Solid sphere.
 
 use super::geom::cast_radius;
-use super::{finite3, RayHit, Shape};
+use super::{finite3, RayHit, Segments, Shape};
 use crate::aabb::Aabb;
 use crate::cone::Cone;
 use crate::ShapeError;
@@ -176,6 +176,33 @@ impl Shape for Sphere {
         let end = ((origin + d) - self.center).length_squared() - r2;
         let a = d.length_squared();
         (c > 0.0) & (end > 0.0) & ((b >= 0.0) | (a.is_finite() & ((b * b < a * c) | (-b > a))))
+    }
+
+    /// [`Sphere::misses_segment`] over the lanes with no branch (`radius + 0` is `radius`,
+    /// so the grown radius is the lane screen's in every lane, and so are the answers), which
+    /// compiles to vector instructions.
+    #[inline(always)]
+    fn misses_segments(&self, s: &Segments, clear: &mut [bool; Segments::LANES]) {
+        let c = self.center;
+        for (j, clear) in clear.iter_mut().enumerate() {
+            let r = s.radius[j];
+            let rad = self.radius + if r > 0.0 { r } else { 0.0 };
+            let r2 = rad * rad;
+            let (wx, wy, wz) = (s.x[j] - c.x, s.y[j] - c.y, s.z[j] - c.z);
+            let (dx, dy, dz) = (s.dx[j], s.dy[j], s.dz[j]);
+            let cc = ((wx * wx + wy * wy) + wz * wz) - r2;
+            let b = (wx * dx + wy * dy) + wz * dz;
+            let (ex, ey, ez) = (
+                (s.x[j] + dx) - c.x,
+                (s.y[j] + dy) - c.y,
+                (s.z[j] + dz) - c.z,
+            );
+            let end = ((ex * ex + ey * ey) + ez * ez) - r2;
+            let a = (dx * dx + dy * dy) + dz * dz;
+            let finite = (a.to_bits() & 0x7F80_0000) != 0x7F80_0000;
+            *clear &=
+                (cc > 0.0) & (end > 0.0) & ((b >= 0.0) | (finite & ((b * b < a * cc) | (-b > a))));
+        }
     }
 
     #[inline]
