@@ -126,7 +126,11 @@ impl Digest {
             screened,
             exhaustive,
             trigger_hits,
+            carried,
         } = *s;
+        // The golden runs carry no free balls (tests/clearance.rs checks that balls leave
+        // the bits alone); hashing a zero would move every golden.
+        assert_eq!(carried, 0, "a golden run carried free balls");
         for x in [
             particles,
             invalid,

@@ -87,6 +87,7 @@ extern crate std;
 extern crate alloc;
 
 pub mod aabb;
+pub mod clearance;
 pub mod cone;
 pub mod direct;
 pub mod direction;
@@ -107,6 +108,7 @@ pub mod stats;
 pub mod storage;
 
 pub use aabb::Aabb;
+pub use clearance::{ClearanceKey, FreeBall};
 pub use direction::{Conversion, Spherical};
 pub use error::{ConfigError, ShapeError, StepError};
 pub use events::{EventBuffer, EventSink, HitEvent, NoEvents};

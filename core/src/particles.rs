@@ -11,6 +11,7 @@
 //! - a remaining lifetime per particle, in seconds ([`Particles::with_life`]), which contacts
 //!   shorten and kills set to zero ([`crate::Response`]).
 
+use crate::clearance::{Balls, ClearanceKey, FreeBall};
 use crate::StepError;
 use glam::Vec3;
 
@@ -36,6 +37,7 @@ pub struct Particles<'a> {
     radius: Radius<'a>,
     mask: u32,
     life: Option<&'a mut [f32]>,
+    balls: Balls<'a>,
     base: usize,
 }
 
@@ -61,6 +63,7 @@ impl<'a> Particles<'a> {
             radius: Radius::Uniform(0.0),
             mask: u32::MAX,
             life: None,
+            balls: Balls::None,
             base: 0,
         })
     }
@@ -140,6 +143,40 @@ impl<'a> Particles<'a> {
         }
         self.life = Some(life);
         Ok(self)
+    }
+
+    /// A [free ball](crate::clearance) per particle, carried from step to step, and the key
+    /// of the tables they were built from (keep both with the particles; start from
+    /// [`FreeBall::UNKNOWN`] and [`ClearanceKey::NONE`]). The grid strategy's first pass
+    /// moves a particle that stays inside its ball without reading the position table; the
+    /// bits are those of the same step without balls. A step by a pipeline of another key
+    /// forgets the balls first. [`StepError::LengthMismatch`] if the length differs.
+    pub fn with_clearance(
+        mut self,
+        balls: &'a mut [FreeBall],
+        key: &'a mut ClearanceKey,
+    ) -> Result<Self, StepError> {
+        if balls.len() != self.position.len() {
+            return Err(StepError::LengthMismatch);
+        }
+        self.balls = Balls::Unchecked { balls, key };
+        Ok(self)
+    }
+
+    /// Tie the view's balls to the pipeline of `key` (forgetting them if another built
+    /// them): before the view is split, so that the parts carry them.
+    pub(crate) fn check_balls(&mut self, key: ClearanceKey) {
+        self.balls.check(key);
+    }
+
+    /// The view's checked balls, if any, and its positions and velocities.
+    #[inline(always)]
+    pub(crate) fn with_balls(&mut self) -> (Option<&mut [FreeBall]>, &mut [Vec3], &mut [Vec3]) {
+        (
+            self.balls.checked(),
+            &mut *self.position,
+            &mut *self.velocity,
+        )
     }
 
     /// Number of particles.
@@ -228,6 +265,7 @@ impl<'a> Particles<'a> {
             radius,
             mask,
             life,
+            balls,
             base,
         } = self;
         let (pa, pb) = position.split_at_mut(mid);
@@ -246,6 +284,7 @@ impl<'a> Particles<'a> {
             }
             None => (None, None),
         };
+        let (ba, bb) = balls.split(mid);
         (
             Particles {
                 position: pa,
@@ -253,6 +292,7 @@ impl<'a> Particles<'a> {
                 radius: ra,
                 mask,
                 life: la,
+                balls: ba,
                 base,
             },
             Particles {
@@ -261,6 +301,7 @@ impl<'a> Particles<'a> {
                 radius: rb,
                 mask,
                 life: lb,
+                balls: bb,
                 base: base + mid,
             },
         )
@@ -284,6 +325,7 @@ impl<'a> Particles<'a> {
             radius,
             mask: self.mask,
             life,
+            balls: self.balls.range_mut(start, end),
             base: self.base + start,
         }
     }
@@ -305,6 +347,7 @@ impl<'a> Particles<'a> {
             radius,
             mask,
             life,
+            balls: Balls::None,
             base,
         }
     }

@@ -93,6 +93,7 @@
 //! in particle order, and the split API ([`Pipeline::step_one`], [`Pipeline::insert_cell`])
 //! lets a parallel driver reproduce that order exactly, hence the same bits.
 
+use crate::clearance::{ClearanceKey, FreeBall, KeyHasher};
 use crate::cone::Cone;
 use crate::events::{EventSink, NoEvents};
 use crate::forces::Forces;
@@ -501,6 +502,8 @@ pub struct Pipeline<
     aged_at: u32,
     /// Whether the step uses the direct strategy ([`crate::direct`]) instead of the tables.
     direct: bool,
+    /// The tables' key for free balls ([`crate::clearance`]).
+    key: ClearanceKey,
 }
 
 /// Squared distance bound, lowered by a relative 1e-5 against rounding in `|d|`.
@@ -623,6 +626,7 @@ impl<
             stamp: 0,
             aged_at: 0,
             direct: false,
+            key: ClearanceKey::NONE,
         };
         p.direct = match settings.strategy {
             Strategy::Grid => false,
@@ -652,6 +656,22 @@ impl<
                 nearest: nearest as u16,
             };
         }
+        p.key = {
+            let mut h = KeyHasher::new();
+            let b = *p.grid.bounds();
+            for w in [b.min, b.max] {
+                for c in w.to_array() {
+                    h.word(c.to_bits());
+                }
+            }
+            for n in [NX, NY, NZ] {
+                h.word(n as u32);
+            }
+            for e in p.positions.iter() {
+                h.word(e.near_sq.to_bits());
+            }
+            h.finish()
+        };
         p.fill_planes();
         p.point_pad = {
             // 1e-5 of the largest position in the grid and of its diagonal: far more than
@@ -738,6 +758,21 @@ impl<
         }
     }
 
+    /// The key of this pipeline's tables for [free balls](crate::clearance): a digest of the
+    /// grid's bounds and dimensions and of the position table.
+    #[inline]
+    pub fn clearance_key(&self) -> ClearanceKey {
+        self.key
+    }
+
+    /// Tie the view's [free balls](crate::clearance) to this pipeline (forgetting them if
+    /// another pipeline's tables built them). The whole-view steps do it themselves; a
+    /// parallel driver calls it once, with [`Pipeline::check`], before it splits the view,
+    /// since the parts of a view not tied yet carry no balls.
+    pub fn prepare(&self, particles: &mut Particles<'_>) {
+        particles.check_balls(self.key);
+    }
+
     /// Cell-table slots in use and capacity.
     #[inline]
     pub fn cells_used(&self) -> (usize, usize) {
@@ -803,6 +838,7 @@ impl<
     ) -> Result<StepStats, StepError> {
         particles.check(self.settings.max_radius)?;
         let frame = self.begin_frame(dt)?;
+        particles.check_balls(self.key);
         let mut stats = StepStats::default();
         let n = particles.len();
         let mut near = [(0u32, Vec3::ZERO); CHUNK];
@@ -888,6 +924,7 @@ impl<
         mut missing: F,
         events: &mut E,
     ) {
+        particles.check_balls(self.key);
         let n = particles.len();
         let mut near = [(0u32, Vec3::ZERO); CHUNK];
         let mut start = 0;
@@ -941,15 +978,53 @@ impl<
         }
         let end = chunk.len().min(CHUNK);
         let mut count = 0usize;
-        if self.movers.is_empty() {
+        let base = chunk.base();
+        let (balls, positions, velocities) = chunk.with_balls();
+        if let Some(balls) = balls.filter(|b| self.movers.is_empty() && b.len() >= end) {
+            // The same pass, a particle inside its free ball moved without the table; a
+            // particle the table clears gets a new ball (crate::clearance).
+            let grid = self.grid.cell_mapper();
+            let table: &[PositionEntry] = self.positions;
+            let dt = frame.dt;
+            let mut carried = 0u64;
+            for (j, ((pos, vel), ball)) in positions[..end]
+                .iter_mut()
+                .zip(&mut velocities[..end])
+                .zip(&mut balls[..end])
+                .enumerate()
+            {
+                let p = *pos;
+                let v = forces.velocity(base + j, p, *vel, dt);
+                if !G::NONE {
+                    *vel = v;
+                }
+                let d = v * dt;
+                let e = p + d;
+                let far = if ball.holds(p, e) {
+                    carried += 1;
+                    true
+                } else {
+                    let (inside, pc) = grid.cell(p);
+                    let near_sq = table.get(pc as usize).map_or(-1.0, |c| c.near_sq);
+                    let far = inside & (d.length_squared() < near_sq);
+                    if far {
+                        *ball = FreeBall::new(p, near_sq);
+                    }
+                    far
+                };
+                *pos = e;
+                near[count & (CHUNK - 1)] = (j as u32, p);
+                count += usize::from(!far);
+            }
+            stats.carried += carried;
+        } else if self.movers.is_empty() {
             // Local copies: the stores into the particles could otherwise alias them.
             let grid = self.grid.cell_mapper();
             let table: &[PositionEntry] = self.positions;
             let dt = frame.dt;
-            let base = chunk.base();
-            for (j, (pos, vel)) in chunk.position[..end]
+            for (j, (pos, vel)) in positions[..end]
                 .iter_mut()
-                .zip(&mut chunk.velocity[..end])
+                .zip(&mut velocities[..end])
                 .enumerate()
             {
                 let p = *pos;
@@ -970,10 +1045,9 @@ impl<
                 count += usize::from(!far);
             }
         } else {
-            let base = chunk.base();
-            for (j, (pos, vel)) in chunk.position[..end]
+            for (j, (pos, vel)) in positions[..end]
                 .iter_mut()
-                .zip(&mut chunk.velocity[..end])
+                .zip(&mut velocities[..end])
                 .enumerate()
             {
                 let p = *pos;

@@ -17,6 +17,9 @@ pub struct StepStats {
     /// Particles whose travel this step is shorter than the distance from their position cell
     /// to every object (at rest included): moved without any test.
     pub far: u64,
+    /// Of the `far` particles, those their [free ball](crate::clearance) cleared (no table
+    /// read); 0 for particles without balls.
+    pub carried: u64,
     /// Particles whose travel reaches only the nearest object of their position cell: tested
     /// exactly against that object alone (see [`crate::Settings::with_nearest_shortcut`]).
     pub nearest_only: u64,
@@ -111,6 +114,7 @@ impl StepStats {
         self.particles += other.particles;
         self.invalid += other.invalid;
         self.far += other.far;
+        self.carried += other.carried;
         self.nearest_only += other.nearest_only;
         self.plane_culled += other.plane_culled;
         self.culled += other.culled;

@@ -192,6 +192,51 @@ fn main() {
                 let stats = pipeline.step(&mut Particles::new(&mut p, &mut v).unwrap(), game::DT);
                 println!("first step ({:?}): {stats:?}", pipeline.strategy());
             }
+            if let "running" | "carried" = variant {
+                // The running effect: recycle, gravity and the step, frame after frame from
+                // the snapshot; the last `steps` frames are timed (after 30 to settle), with
+                // free balls carried from frame to frame or without them.
+                let mut st = game::particles(&scene, game::PARTICLES, game::PARTICLE_SEED);
+                let mut rng = pentagrid_scenarios::scenario::Rng::new(7);
+                let gravity = pentagrid::GravityOn {
+                    gravity: game::GRAVITY,
+                    range: st.fountain.clone(),
+                };
+                let mut balls = vec![pentagrid::FreeBall::UNKNOWN; st.len()];
+                let mut key = pentagrid::ClearanceKey::NONE;
+                let mut times = Vec::new();
+                let mut carried = 0;
+                for frame in 0..30 + steps {
+                    st.recycle(&mut rng);
+                    let (p, v) = (&mut st.position, &mut st.velocity);
+                    let mut parts = Particles::new(p, v).expect("equal lengths");
+                    if variant == "carried" {
+                        parts = parts.with_clearance(&mut balls, &mut key).expect("lengths");
+                    }
+                    let t = Instant::now();
+                    let mut stats = None;
+                    timed_step(
+                        &mut |ps: &mut Particles<'_>| {
+                            stats = pipeline
+                                .step_with(ps, game::DT, &gravity, &mut pentagrid::NoEvents)
+                                .ok();
+                        },
+                        &mut parts,
+                    );
+                    if frame >= 30 {
+                        times.push(t.elapsed().as_secs_f64() * 1e3);
+                        carried += stats.map_or(0, |s| s.carried);
+                    }
+                }
+                times.sort_by(f64::total_cmp);
+                let ms = times[times.len() / 2];
+                println!(
+                    "running game, {variant}: median {ms:.3} ms per frame, {:.2} ns per particle, carried {:.1}%",
+                    ms * 1e6 / st.len() as f64,
+                    100.0 * carried as f64 / (st.len() * steps) as f64
+                );
+                return;
+            }
             match variant {
                 "brute" => run(
                     |ps| ignore(reference::step(&scene, ps, game::DT, 4)),

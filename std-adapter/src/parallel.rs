@@ -348,6 +348,8 @@ impl ParallelStepper {
         G: Forces + Sync,
     {
         pipeline.check(particles)?;
+        // Free balls tied to the pipeline before the split, so that the parts carry them.
+        pipeline.prepare(particles);
         let start = Instant::now();
         let frame = pipeline.begin_frame(dt)?;
         if self.mode == StepMode::Phased && !G::NONE {
