@@ -33,11 +33,11 @@ use crate::report::thousands;
 use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::{
-    integrate, reference, Conversion, GravityOn, NoEvents, PaperStorage, Particles, Pipeline,
-    Settings, SoaParticles, StepStats, Strategy,
+    integrate, reference, ClearanceKey, Conversion, FreeBall, GravityOn, NoEvents, PaperStorage,
+    Particles, Pipeline, Settings, SoaParticles, StepError, StepStats, Strategy,
 };
 use pentagrid_scenarios::game::{self, GameState, Rock, Tables};
-use pentagrid_scenarios::scenario::paper;
+use pentagrid_scenarios::scenario::{paper, Rng};
 use pentagrid_scenarios::{containment, terrain};
 use pentagrid_std::parallel::{reference_step, ParallelStepper};
 use std::cell::Cell;
@@ -424,6 +424,128 @@ where
     accelerated(pipeline, stepper, particles, dt, parallel)
 }
 
+/// Frames of the running game before the timed ones (the effect settles, the free balls are
+/// built), in a full and a quick run alike.
+pub const RUNNING_WARM_FRAMES: usize = 30;
+
+/// The running game: the effect recycling its particles frame after frame (gravity in the
+/// step's pass, [`GravityOn`]), stepped by two twin pipelines, one carrying
+/// [free balls](pentagrid::clearance) from frame to frame and one without, and the fused
+/// floor on a copy of each frame's state. After [`RUNNING_WARM_FRAMES`], `samples` frames are
+/// timed (CPU time per thread, as [`measure`]); the twins must keep the same bits every
+/// frame (an error otherwise). Prints the medians and
+/// `running game: carried_vs_plain=X.XX carried_vs_floor=X.XX carried=P%`.
+fn running_game<S: Scene + Sync + ?Sized>(
+    scene: &S,
+    options: &BenchOptions,
+    say: &mut dyn FnMut(&str),
+) -> Result<(), String> {
+    let parallel = options.threads > 1;
+    let grid = game::grid(Conversion::Fast);
+    let (mut t_plain, mut t_carried) = (game::tables(), game::tables());
+    let mut plain = Pipeline::new(grid, scene, Settings::default(), t_plain.as_storage())
+        .map_err(|e| e.to_string())?;
+    let mut carried = Pipeline::new(grid, scene, Settings::default(), t_carried.as_storage())
+        .map_err(|e| e.to_string())?;
+    let mut a = game::particles(scene, options.game_particles, game::PARTICLE_SEED);
+    let mut b = game::particles(scene, options.game_particles, game::PARTICLE_SEED);
+    let (mut ra, mut rb) = (Rng::new(0x5EED), Rng::new(0x5EED));
+    let gravity = GravityOn {
+        gravity: game::GRAVITY,
+        range: a.fountain.clone(),
+    };
+    let fountain = a.fountain.clone();
+    let mut balls = vec![FreeBall::UNKNOWN; b.len()];
+    let mut key = ClearanceKey::NONE;
+    let (mut s_plain, mut s_carried) = (ParallelStepper::new(), ParallelStepper::new());
+    let threads = options.threads.max(1) as f64;
+    let n = a.len().max(1) as f64;
+    let timed = |f: &mut dyn FnMut() -> Result<StepStats, StepError>| {
+        let cpu = cpu_ns();
+        let start = Instant::now();
+        let r = f();
+        let wall = start.elapsed().as_secs_f64() * 1.0e9;
+        let t = cpu
+            .zip(cpu_ns())
+            .map_or(wall, |(x, y)| y.saturating_sub(x) as f64 / threads);
+        r.map(|s| (s, t / n)).map_err(|e| e.to_string())
+    };
+    let (mut t_p, mut t_c, mut t_f) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut share, mut far) = (0u64, 0u64);
+    for frame in 0..RUNNING_WARM_FRAMES + options.samples.max(1) {
+        a.recycle(&mut ra);
+        b.recycle(&mut rb);
+        let (mut fp, mut fv) = (a.position.clone(), a.velocity.clone());
+        let (_, tp) = timed(&mut || {
+            let mut parts = a.particles();
+            if parallel {
+                s_plain
+                    .step_with_forces(&mut plain, &mut parts, game::DT, &gravity)
+                    .map(|r| r.stats)
+            } else {
+                plain.step_with(&mut parts, game::DT, &gravity, &mut NoEvents)
+            }
+        })?;
+        let (sc, tc) = timed(&mut || {
+            let mut parts = Particles::new(&mut b.position, &mut b.velocity)?
+                .with_clearance(&mut balls, &mut key)?;
+            if parallel {
+                s_carried
+                    .step_with_forces(&mut carried, &mut parts, game::DT, &gravity)
+                    .map(|r| r.stats)
+            } else {
+                carried.step_with(&mut parts, game::DT, &gravity, &mut NoEvents)
+            }
+        })?;
+        let (_, tf) = timed(&mut || {
+            let mut parts = Particles::new(&mut fp, &mut fv)?;
+            baseline::chunked(&mut parts, parallel, |p, v, base| {
+                floor::fused_floor(p, v, base, &fountain, game::DT)
+            });
+            Ok(StepStats::default())
+        })?;
+        if a.position != b.position || a.velocity != b.velocity {
+            return Err(format!(
+                "running game, frame {frame}: the free balls changed the bits"
+            ));
+        }
+        if frame >= RUNNING_WARM_FRAMES {
+            t_p.push(tp);
+            t_c.push(tc);
+            t_f.push(tf);
+            share += sc.carried;
+            far += sc.far;
+        }
+    }
+    let (p, c, f) = (median(&mut t_p), median(&mut t_c), median(&mut t_f));
+    say(&format!(
+        "running game ({} particles, {} frames timed after {RUNNING_WARM_FRAMES}, recycling, \
+         gravity in the step's pass), median CPU time per thread, ns per particle per frame",
+        thousands(a.len() as u64),
+        options.samples.max(1)
+    ));
+    say(&format!("  {:<44} {p:>6.2} ns", "accelerated frame"));
+    say(&format!(
+        "  {:<44} {c:>6.2} ns",
+        "accelerated frame, free balls carried"
+    ));
+    say(&format!(
+        "  {:<44} {f:>6.2} ns",
+        "fused floor (forces + Euler, one pass)"
+    ));
+    say(&format!(
+        "  the same bits every frame; {:.1}% of the far particles cleared by their ball",
+        100.0 * share as f64 / far.max(1) as f64
+    ));
+    say(&format!(
+        "running game: carried_vs_plain={:.2} carried_vs_floor={:.2} carried={:.1}%",
+        p / c,
+        c / f,
+        100.0 * share as f64 / far.max(1) as f64
+    ));
+    Ok(())
+}
+
 /// Brute force, in parallel chunks when `parallel`; returns the particles that collided.
 fn brute<S: Scene + Sync + ?Sized>(
     scene: &S,
@@ -791,6 +913,8 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
             thousands(tables_step.bytes() as u64),
             tables_step.bytes() as f64 / game_times.particles.max(1) as f64
         ));
+
+        running_game(&scene, options, say)?;
 
         // Dense: the game's objects, every particle close to one. Its particles occupy more
         // cells than the game's tables hold.
