@@ -84,7 +84,10 @@ pub struct GravityOn {
 impl Forces for GravityOn {
     #[inline(always)]
     fn velocity(&self, index: usize, _: Vec3, velocity: Vec3, dt: f32) -> Vec3 {
-        if self.range.contains(&index) {
+        // `range.contains(&index)` in one comparison (an empty or reversed range holds
+        // nothing either way).
+        let span = self.range.end.saturating_sub(self.range.start);
+        if index.wrapping_sub(self.range.start) < span {
             velocity + self.gravity * dt
         } else {
             velocity

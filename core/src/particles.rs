@@ -169,6 +169,12 @@ impl<'a> Particles<'a> {
         self.balls.check(key);
     }
 
+    /// Particle `i`'s checked ball, if the view has balls.
+    #[inline(always)]
+    pub(crate) fn ball_mut(&mut self, i: usize) -> Option<&mut FreeBall> {
+        self.balls.checked().and_then(|b| b.get_mut(i))
+    }
+
     /// The view's checked balls, if any, and its positions and velocities.
     #[inline(always)]
     pub(crate) fn with_balls(&mut self) -> (Option<&mut [FreeBall]>, &mut [Vec3], &mut [Vec3]) {

@@ -1013,8 +1013,12 @@ impl<
                     far
                 };
                 *pos = e;
-                near[count & (CHUNK - 1)] = (j as u32, p);
-                count += usize::from(!far);
+                // Nearly every particle is far here: a branch that is almost never taken
+                // costs less than the branch-free record of every particle.
+                if !far {
+                    near[count & (CHUNK - 1)] = (j as u32, p);
+                    count += 1;
+                }
             }
             stats.carried += carried;
         } else if self.movers.is_empty() {
@@ -1172,9 +1176,37 @@ impl<
             mask: chunk.mask(),
         };
         match self.near_shortcut(frame, p, v, probe, stats) {
-            Near::Moved(e) => chunk.position[i] = e,
+            Near::Moved(e) => {
+                chunk.position[i] = e;
+                if self.movers.is_empty() {
+                    if let Some(ball) = chunk.ball_mut(i) {
+                        *ball = self.near_ball(p);
+                    }
+                }
+            }
             rest => self.listed_rest(frame, rest, chunk, i, stats, missing, events),
         }
+    }
+
+    /// A free ball around `p` (a point of the grid whose cell's nearest object alone is
+    /// within reach, [`crate::clearance`]): its radius is the point's own distance bound to
+    /// that object, grown by the largest particle radius, and at most the cell's bound to
+    /// every other object (so no object reaches into it). A particle beside an object but
+    /// moving along or away from it then skips the second pass until it leaves the ball.
+    /// One [`Scene::distance_lower_bound`] of a point.
+    #[inline]
+    fn near_ball(&self, p: Vec3) -> FreeBall {
+        let (inside, pc) = self.grid.position_cell_unchecked(p);
+        let Some(cell) = self.positions.get(pc as usize).filter(|_| inside) else {
+            return FreeBall::UNKNOWN;
+        };
+        let d = self
+            .scene
+            .distance_lower_bound(usize::from(cell.nearest), &crate::Aabb::new(p, p));
+        let d = if d.is_nan() { 0.0 } else { d.max(0.0) };
+        let r = self.settings.max_radius;
+        let grown = if r > 0.0 { (d - r).max(0.0) } else { d };
+        FreeBall::new(p, bound_sq(grown).min(cell.second_sq))
     }
 
     /// The cheap part of the second pass for a listed particle at `p` with velocity `v`: if

@@ -227,6 +227,9 @@ fn main() {
                         times.push(t.elapsed().as_secs_f64() * 1e3);
                         carried += stats.map_or(0, |s| s.carried);
                     }
+                    if frame == 30 {
+                        println!("frame 30: {stats:?}");
+                    }
                 }
                 times.sort_by(f64::total_cmp);
                 let ms = times[times.len() / 2];
