@@ -210,6 +210,99 @@ fn box_cast(
     })
 }
 
+/// The geometry of a curved container (a sphere, a capsule, a cylinder): what the shape
+/// states, for the end-point rule's scaffolding that [`Curved::curved_cast`] keeps once for
+/// all three.
+trait Curved {
+    /// The interior's bounds for a particle of one radius.
+    type Interior: Copy;
+    /// What the exit time knows of the wall the ray leaves through.
+    type Wall;
+
+    /// The interior's bounds for a particle of radius `r` (`r >= 0`).
+    fn inner(&self, r: f32) -> Self::Interior;
+
+    /// Whether `x` is in the interior of bounds `inner` (the expressions
+    /// [`Inverted::holds`] exposes).
+    fn inside(&self, x: Vec3, inner: Self::Interior) -> bool;
+
+    /// The inward unit normal of the wall `x` is nearest to or furthest behind.
+    fn inward(&self, x: Vec3, inner: Self::Interior) -> Vec3;
+
+    /// For `origin` in the interior and `u` the ray's direction scaled to a unit largest
+    /// component ([`unit_scale`]): the time, in units of `u`, at which the ray leaves the
+    /// interior (`None` if it never does), and the wall it leaves through.
+    fn leave(&self, origin: Vec3, u: Vec3, inner: Self::Interior) -> Option<(f32, Self::Wall)>;
+
+    /// The inward unit normal at the exit point `x` through `wall`.
+    fn exit_normal(&self, x: Vec3, wall: Self::Wall) -> Vec3;
+
+    /// The ray query of the container shrunk by `radius` (a negative or NaN one is 0), with
+    /// the ray semantics of the [type docs](Inverted): a NaN or negative `max_toi` never
+    /// hits; an origin outside the interior hits at `t = 0` with its inward normal; a finite
+    /// `max_toi` whose end point `origin + dir * max_toi` is inside too does not hit (both
+    /// ends inside a convex set); otherwise the exit if it is within `max_toi`, else, for a
+    /// finite `max_toi`, a hit at `max_toi` with the end point's inward normal.
+    #[inline(always)]
+    fn curved_cast(&self, origin: Vec3, dir: Vec3, max_toi: f32, radius: f32) -> Option<RayHit> {
+        if !(max_toi >= 0.0) {
+            return None; // a NaN or negative limit: no hit (the ray semantics)
+        }
+        let inner = self.inner(cast_radius(radius));
+        if !self.inside(origin, inner) {
+            // In the wall or beyond it (or NaN): the t = 0 hit of a start inside the solid.
+            return Some(RayHit {
+                toi: 0.0,
+                normal: self.inward(origin, inner),
+            });
+        }
+        let end = origin + dir * max_toi;
+        if max_toi.is_finite() && self.inside(end, inner) {
+            return None; // both ends inside a convex set: the common case
+        }
+        let exit = unit_scale(dir).and_then(|(u, m)| {
+            let (t1, wall) = self.leave(origin, u, inner)?;
+            let t = (t1 / m).max(0.0);
+            (t <= max_toi && t.is_finite()).then(|| RayHit {
+                toi: t,
+                normal: self.exit_normal(origin + dir * t, wall),
+            })
+        });
+        if exit.is_some() || !max_toi.is_finite() {
+            return exit;
+        }
+        Some(RayHit {
+            toi: max_toi,
+            normal: self.inward(end, inner),
+        })
+    }
+}
+
+/// The culling bounds the curved containers share, as the [type docs](Inverted) give them:
+/// the cone bound is the apex's own point bound (at least 0), and no plane separates the
+/// solid (`$solid` names what the solid is the outside of).
+macro_rules! curved_bounds {
+    ($solid:literal) => {
+        /// The apex's distance to the solid ([`Shape::point_distance_bound`], at least 0):
+        /// every solid point, in the cone or not, is that far.
+        fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
+            let d = self.point_distance_bound(cone.apex);
+            Some(if d > 0.0 { d } else { 0.0 })
+        }
+
+        #[doc = concat!(
+                    "`None`: no plane has the whole solid (the outside of the ",
+                    $solid,
+                    ") behind it."
+                )]
+        #[inline]
+        fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
+            let _ = region;
+            None
+        }
+    };
+}
+
 impl Inverted<Cuboid> {
     /// The interior's corners for a particle of radius `r` (see the [type docs](Inverted)).
     #[inline(always)]
@@ -358,6 +451,27 @@ impl Shape for Inverted<Cuboid> {
 }
 
 impl Inverted<Sphere> {
+    /// Whether a ball of `radius` (a negative or NaN one is a point) centred at `p` lies in
+    /// the interior: `|p - c|² < (R - radius)²` with `R - radius > 0`.
+    #[inline]
+    #[must_use]
+    pub fn holds(&self, p: Vec3, radius: f32) -> bool {
+        self.inside(p, self.inner(cast_radius(radius)))
+    }
+
+    /// The unit normal at `x` pointing towards the centre (`-Y` at the centre itself).
+    #[inline]
+    fn towards_center(&self, x: Vec3) -> Vec3 {
+        unit_or(self.shape.center() - x, Vec3::NEG_Y)
+    }
+}
+
+impl Curved for Inverted<Sphere> {
+    /// `R - r` and its square.
+    type Interior = (f32, f32);
+    /// The sphere has one wall.
+    type Wall = ();
+
     /// `R - r` and its square for a particle of radius `r`.
     #[inline(always)]
     fn inner(&self, r: f32) -> (f32, f32) {
@@ -367,23 +481,26 @@ impl Inverted<Sphere> {
 
     /// Whether `x` is in the interior of radius `rad` (`rad2 = rad²`).
     #[inline(always)]
-    fn inside(&self, x: Vec3, rad: f32, rad2: f32) -> bool {
+    fn inside(&self, x: Vec3, (rad, rad2): (f32, f32)) -> bool {
         (rad > 0.0) & ((x - self.shape.center()).length_squared() < rad2)
     }
 
-    /// Whether a ball of `radius` (a negative or NaN one is a point) centred at `p` lies in
-    /// the interior: `|p - c|² < (R - radius)²` with `R - radius > 0`.
     #[inline]
-    #[must_use]
-    pub fn holds(&self, p: Vec3, radius: f32) -> bool {
-        let (rad, rad2) = self.inner(cast_radius(radius));
-        self.inside(p, rad, rad2)
+    fn inward(&self, x: Vec3, _: (f32, f32)) -> Vec3 {
+        self.towards_center(x)
     }
 
-    /// The unit normal at `x` pointing towards the centre (`-Y` at the centre itself).
+    /// The far root of `|w + t u|² = (R - r)²`, `w` the origin less the centre.
+    #[inline(always)]
+    fn leave(&self, origin: Vec3, u: Vec3, (_, rad2): (f32, f32)) -> Option<(f32, ())> {
+        let w = origin - self.shape.center();
+        let (_, t1) = ball_roots_near(w, u, rad2)?;
+        Some((t1, ()))
+    }
+
     #[inline]
-    fn inward(&self, x: Vec3) -> Vec3 {
-        unit_or(self.shape.center() - x, Vec3::NEG_Y)
+    fn exit_normal(&self, x: Vec3, (): ()) -> Vec3 {
+        self.towards_center(x)
     }
 }
 
@@ -404,36 +521,7 @@ impl Shape for Inverted<Sphere> {
         max_toi: f32,
         radius: f32,
     ) -> Option<RayHit> {
-        if !(max_toi >= 0.0) {
-            return None; // a NaN or negative limit: no hit (the ray semantics)
-        }
-        let (rad, rad2) = self.inner(cast_radius(radius));
-        if !self.inside(origin, rad, rad2) {
-            return Some(RayHit {
-                toi: 0.0,
-                normal: self.inward(origin),
-            });
-        }
-        let end = origin + dir * max_toi;
-        if max_toi.is_finite() && self.inside(end, rad, rad2) {
-            return None; // both ends inside a convex set: the common case
-        }
-        let exit = unit_scale(dir).and_then(|(u, m)| {
-            let w = origin - self.shape.center();
-            let (_, t1) = ball_roots_near(w, u, rad2)?;
-            let t = (t1 / m).max(0.0);
-            (t <= max_toi && t.is_finite()).then(|| RayHit {
-                toi: t,
-                normal: self.inward(origin + dir * t),
-            })
-        });
-        if exit.is_some() || !max_toi.is_finite() {
-            return exit;
-        }
-        Some(RayHit {
-            toi: max_toi,
-            normal: self.inward(end),
-        })
+        self.curved_cast(origin, dir, max_toi, radius)
     }
 
     #[inline]
@@ -476,13 +564,6 @@ impl Shape for Inverted<Sphere> {
         }
     }
 
-    /// The apex's distance to the solid ([`Shape::point_distance_bound`], at least 0): every
-    /// solid point, in the cone or not, is that far.
-    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
-        let d = self.point_distance_bound(cone.apex);
-        Some(if d > 0.0 { d } else { 0.0 })
-    }
-
     /// `R - |p - c|`, lowered by `1e-5 · (|p - c| + R)`.
     #[inline]
     fn point_distance_bound(&self, p: Vec3) -> f32 {
@@ -491,12 +572,7 @@ impl Shape for Inverted<Sphere> {
         (r - w) - (w + r) * MARGIN
     }
 
-    /// `None`: no plane has the whole solid (the outside of the ball) behind it.
-    #[inline]
-    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
-        let _ = region;
-        None
-    }
+    curved_bounds!("ball");
 }
 
 impl Inverted<Obb> {
@@ -622,13 +698,6 @@ impl Shape for Inverted<Obb> {
 }
 
 impl Inverted<Capsule> {
-    /// `R - r` and its square for a particle of radius `r`.
-    #[inline(always)]
-    fn inner(&self, r: f32) -> (f32, f32) {
-        let rad = self.shape.radius() - r;
-        (rad, rad * rad)
-    }
-
     /// `x` minus its closest point on the capsule's segment, computed from `x - a` (so that
     /// far from the origin it keeps the precision of the capsule's own size, as the exit
     /// computation does).
@@ -639,26 +708,19 @@ impl Inverted<Capsule> {
         (x - a) - q
     }
 
-    /// Whether `x` is in the interior of radius `rad` (`rad2 = rad²`).
-    #[inline(always)]
-    fn inside(&self, x: Vec3, rad: f32, rad2: f32) -> bool {
-        (rad > 0.0) & (self.off_axis(x).length_squared() < rad2)
-    }
-
     /// Whether a ball of `radius` (a negative or NaN one is a point) centred at `p` lies in
     /// the interior: its centre closer than `R - radius > 0` to the segment, squared
     /// distances compared.
     #[inline]
     #[must_use]
     pub fn holds(&self, p: Vec3, radius: f32) -> bool {
-        let (rad, rad2) = self.inner(cast_radius(radius));
-        self.inside(p, rad, rad2)
+        self.inside(p, self.inner(cast_radius(radius)))
     }
 
     /// The unit normal at `x` pointing towards the segment (on the segment itself, a fixed
     /// direction across it).
     #[inline]
-    fn inward(&self, x: Vec3) -> Vec3 {
+    fn towards_segment(&self, x: Vec3) -> Vec3 {
         let across = (self.shape.b() - self.shape.a())
             .try_normalize()
             .map_or(Vec3::NEG_Y, |e| e.any_orthonormal_vector());
@@ -669,6 +731,7 @@ impl Inverted<Capsule> {
     /// in the interior of squared radius `rad2`: the interior is the union of the two end
     /// balls and the finite cylinder between them, and it is convex, so a ray from inside
     /// leaves it at the latest of the three pieces' exits. `None` if no piece is reached.
+    #[inline]
     fn exit(&self, w: Vec3, u: Vec3, rad2: f32) -> Option<f32> {
         let e = self.shape.b() - self.shape.a();
         let mut best: Option<f32> = None;
@@ -709,6 +772,42 @@ impl Inverted<Capsule> {
     }
 }
 
+impl Curved for Inverted<Capsule> {
+    /// `R - r` and its square.
+    type Interior = (f32, f32);
+    /// The capsule's wall is one smooth surface.
+    type Wall = ();
+
+    /// `R - r` and its square for a particle of radius `r`.
+    #[inline(always)]
+    fn inner(&self, r: f32) -> (f32, f32) {
+        let rad = self.shape.radius() - r;
+        (rad, rad * rad)
+    }
+
+    /// Whether `x` is in the interior of radius `rad` (`rad2 = rad²`).
+    #[inline(always)]
+    fn inside(&self, x: Vec3, (rad, rad2): (f32, f32)) -> bool {
+        (rad > 0.0) & (self.off_axis(x).length_squared() < rad2)
+    }
+
+    #[inline]
+    fn inward(&self, x: Vec3, _: (f32, f32)) -> Vec3 {
+        self.towards_segment(x)
+    }
+
+    /// The latest of the pieces' exits (`exit`), `w` the origin less `a`.
+    #[inline(always)]
+    fn leave(&self, origin: Vec3, u: Vec3, (_, rad2): (f32, f32)) -> Option<(f32, ())> {
+        Some((self.exit(origin - self.shape.a(), u, rad2)?, ()))
+    }
+
+    #[inline]
+    fn exit_normal(&self, x: Vec3, (): ()) -> Vec3 {
+        self.towards_segment(x)
+    }
+}
+
 impl Shape for Inverted<Capsule> {
     #[inline]
     fn cast_local_ray(&self, origin: Vec3, dir: Vec3, max_toi: f32) -> Option<RayHit> {
@@ -726,35 +825,7 @@ impl Shape for Inverted<Capsule> {
         max_toi: f32,
         radius: f32,
     ) -> Option<RayHit> {
-        if !(max_toi >= 0.0) {
-            return None; // a NaN or negative limit: no hit (the ray semantics)
-        }
-        let (rad, rad2) = self.inner(cast_radius(radius));
-        if !self.inside(origin, rad, rad2) {
-            return Some(RayHit {
-                toi: 0.0,
-                normal: self.inward(origin),
-            });
-        }
-        let end = origin + dir * max_toi;
-        if max_toi.is_finite() && self.inside(end, rad, rad2) {
-            return None; // both ends inside a convex set: the common case
-        }
-        let exit = unit_scale(dir).and_then(|(u, m)| {
-            let t1 = self.exit(origin - self.shape.a(), u, rad2)?;
-            let t = (t1 / m).max(0.0);
-            (t <= max_toi && t.is_finite()).then(|| RayHit {
-                toi: t,
-                normal: self.inward(origin + dir * t),
-            })
-        });
-        if exit.is_some() || !max_toi.is_finite() {
-            return exit;
-        }
-        Some(RayHit {
-            toi: max_toi,
-            normal: self.inward(end),
-        })
+        self.curved_cast(origin, dir, max_toi, radius)
     }
 
     #[inline]
@@ -801,13 +872,6 @@ impl Shape for Inverted<Capsule> {
         }
     }
 
-    /// The apex's distance to the solid ([`Shape::point_distance_bound`], at least 0): every
-    /// solid point, in the cone or not, is that far.
-    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
-        let d = self.point_distance_bound(cone.apex);
-        Some(if d > 0.0 { d } else { 0.0 })
-    }
-
     /// `R` minus `p`'s distance to the segment, lowered by `1e-5 · (that distance + R + the
     /// segment's length)`.
     #[inline]
@@ -818,12 +882,7 @@ impl Shape for Inverted<Capsule> {
         (r - w) - (w + r + len) * MARGIN
     }
 
-    /// `None`: no plane has the whole solid (the outside of the capsule) behind it.
-    #[inline]
-    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
-        let _ = region;
-        None
-    }
+    curved_bounds!("capsule");
 }
 
 /// A point relative to a cylinder's axis: its distance along the axis from `a`, and its
@@ -847,21 +906,6 @@ impl Inverted<Cylinder> {
         }
     }
 
-    /// The interior's bounds for a particle of radius `r`: `R - r`, its square, and the
-    /// caps' distances along the axis, `r` and `L - r`.
-    #[inline(always)]
-    fn inner(&self, r: f32) -> (f32, f32, f32, f32) {
-        let rad = self.shape.radius() - r;
-        (rad, rad * rad, r, self.shape.length() - r)
-    }
-
-    /// Whether `x` is in the interior of bounds `inner`.
-    #[inline(always)]
-    fn inside(&self, x: Vec3, (rad, rad2, lo, hi): (f32, f32, f32, f32)) -> bool {
-        let f = self.frame(x);
-        (rad > 0.0) & (f.along > lo) & (f.along < hi) & (f.across.length_squared() < rad2)
-    }
-
     /// Whether a ball of `radius` (a negative or NaN one is a point) centred at `p` lies in
     /// the interior: closer than `R - radius > 0` to the axis (squared distances compared)
     /// and more than `radius` inside both caps.
@@ -875,6 +919,28 @@ impl Inverted<Cylinder> {
     #[inline]
     fn towards_axis(&self, across: Vec3) -> Vec3 {
         unit_or(-across, self.shape.unit_axis().any_orthonormal_vector())
+    }
+}
+
+impl Curved for Inverted<Cylinder> {
+    /// `R - r`, its square, and the caps' distances along the axis.
+    type Interior = (f32, f32, f32, f32);
+    /// The cap left through (its inward normal), or `None` for the side.
+    type Wall = Option<Vec3>;
+
+    /// The interior's bounds for a particle of radius `r`: `R - r`, its square, and the
+    /// caps' distances along the axis, `r` and `L - r`.
+    #[inline(always)]
+    fn inner(&self, r: f32) -> (f32, f32, f32, f32) {
+        let rad = self.shape.radius() - r;
+        (rad, rad * rad, r, self.shape.length() - r)
+    }
+
+    /// Whether `x` is in the interior of bounds `inner`.
+    #[inline(always)]
+    fn inside(&self, x: Vec3, (rad, rad2, lo, hi): (f32, f32, f32, f32)) -> bool {
+        let f = self.frame(x);
+        (rad > 0.0) & (f.along > lo) & (f.along < hi) & (f.across.length_squared() < rad2)
     }
 
     /// The inward normal of the wall `x` is furthest behind (or nearest to): the side, or
@@ -891,6 +957,39 @@ impl Inverted<Cylinder> {
         } else {
             self.towards_axis(f.across)
         }
+    }
+
+    /// The earlier of the side's far root and the cap slab's exit.
+    #[inline(always)]
+    fn leave(
+        &self,
+        origin: Vec3,
+        u: Vec3,
+        (_, rad2, lo, hi): (f32, f32, f32, f32),
+    ) -> Option<(f32, Option<Vec3>)> {
+        let e = self.shape.unit_axis();
+        let f = self.frame(origin);
+        let au = u.dot(e);
+        let up = u - e * au;
+        let slab = if au > 0.0 {
+            (hi - f.along) / au
+        } else if au < 0.0 {
+            (lo - f.along) / au
+        } else {
+            f32::INFINITY
+        };
+        let side = ball_roots_near(f.across, up, rad2).map_or(f32::INFINITY, |(_, t1)| t1);
+        Some(if slab < side {
+            // A cap's inward normal faces back along the motion along the axis.
+            (slab, Some(if au > 0.0 { -e } else { e }))
+        } else {
+            (side, None)
+        })
+    }
+
+    #[inline]
+    fn exit_normal(&self, x: Vec3, cap: Option<Vec3>) -> Vec3 {
+        cap.unwrap_or_else(|| self.towards_axis(self.frame(x).across))
     }
 }
 
@@ -912,60 +1011,7 @@ impl Shape for Inverted<Cylinder> {
         max_toi: f32,
         radius: f32,
     ) -> Option<RayHit> {
-        if !(max_toi >= 0.0) {
-            return None; // a NaN or negative limit: no hit (the ray semantics)
-        }
-        let inner = self.inner(cast_radius(radius));
-        if !self.inside(origin, inner) {
-            return Some(RayHit {
-                toi: 0.0,
-                normal: self.inward(origin, inner),
-            });
-        }
-        let end = origin + dir * max_toi;
-        if max_toi.is_finite() && self.inside(end, inner) {
-            return None; // both ends inside a convex set: the common case
-        }
-        let (_, rad2, lo, hi) = inner;
-        let e = self.shape.unit_axis();
-        let exit = unit_scale(dir).and_then(|(u, m)| {
-            let f = self.frame(origin);
-            let au = u.dot(e);
-            let up = u - e * au;
-            let slab = if au > 0.0 {
-                (hi - f.along) / au
-            } else if au < 0.0 {
-                (lo - f.along) / au
-            } else {
-                f32::INFINITY
-            };
-            let side = ball_roots_near(f.across, up, rad2).map_or(f32::INFINITY, |(_, t1)| t1);
-            let (t1, cap) = if slab < side {
-                (slab, true)
-            } else {
-                (side, false)
-            };
-            let t = (t1 / m).max(0.0);
-            (t <= max_toi && t.is_finite()).then(|| RayHit {
-                toi: t,
-                normal: if cap {
-                    if au > 0.0 {
-                        -e
-                    } else {
-                        e
-                    }
-                } else {
-                    self.towards_axis(self.frame(origin + dir * t).across)
-                },
-            })
-        });
-        if exit.is_some() || !max_toi.is_finite() {
-            return exit;
-        }
-        Some(RayHit {
-            toi: max_toi,
-            normal: self.inward(end, inner),
-        })
+        self.curved_cast(origin, dir, max_toi, radius)
     }
 
     #[inline]
@@ -1008,13 +1054,6 @@ impl Shape for Inverted<Cylinder> {
         }
     }
 
-    /// The apex's distance to the solid ([`Shape::point_distance_bound`], at least 0): every
-    /// solid point, in the cone or not, is that far.
-    fn cone_distance_bound(&self, cone: &Cone) -> Option<f32> {
-        let d = self.point_distance_bound(cone.apex);
-        Some(if d > 0.0 { d } else { 0.0 })
-    }
-
     /// The least of `R` minus the distance to the axis and the distances to both caps'
     /// planes, lowered by `1e-5 · (|p - a| + R + L)`.
     #[inline]
@@ -1027,10 +1066,5 @@ impl Shape for Inverted<Cylinder> {
         gap - ((p - self.shape.a()).length() + r + len) * MARGIN
     }
 
-    /// `None`: no plane has the whole solid (the outside of the cylinder) behind it.
-    #[inline]
-    fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
-        let _ = region;
-        None
-    }
+    curved_bounds!("cylinder");
 }
