@@ -93,7 +93,7 @@ fn segment(rng: &mut Rng, b: &Aabb) -> (Vec3, Vec3) {
 }
 
 /// Checks the contract on `n` random segments; returns (screened, hits).
-fn screen_cases<S: Shape>(
+fn screen_cases<S: Shape + ?Sized>(
     name: &str,
     s: &S,
     holds: impl Fn(Vec3, f32) -> bool,
@@ -145,6 +145,10 @@ fn screen_cases<S: Shape>(
     (screened, hits)
 }
 
+/// A container for [`screen_cases`]: its name, the shape, its interior test
+/// (`Inverted::holds`) and the box its segments are drawn around.
+type Screened<'a> = (&'a str, &'a dyn Shape, &'a dyn Fn(Vec3, f32) -> bool, Aabb);
+
 #[test]
 fn the_screen_never_clears_a_segment_the_cast_hits() {
     let mut rng = Rng::new(41);
@@ -154,57 +158,38 @@ fn the_screen_never_clears_a_segment_the_cast_hits() {
             let lo = at - Vec3::new(3.0, 2.0, 1.0) * scale;
             let hi = at + Vec3::new(1.0, 2.0, 3.0) * scale;
             let boxed = Inverted::new(Cuboid::from_corners(lo, hi).unwrap());
-            let b = Aabb::new(lo, hi);
-            let r = screen_cases(
-                "box",
-                &boxed,
-                |p, r| boxed.holds(p, r),
-                &b,
-                40_000,
-                &mut rng,
-            );
             let ball = Inverted::new(Sphere::new(at, 2.0 * scale).unwrap());
-            let bb = Aabb::new(at - Vec3::splat(2.0 * scale), at + Vec3::splat(2.0 * scale));
-            let s = screen_cases(
-                "sphere",
-                &ball,
-                |p, r| ball.holds(p, r),
-                &bb,
-                40_000,
-                &mut rng,
-            );
             let rot = random_rotation(&mut rng);
             let obb =
                 Inverted::new(Obb::oriented(at, Vec3::new(2.0, 1.0, 1.5) * scale, rot).unwrap());
-            let ob = Aabb::new(at - Vec3::splat(2.0 * scale), at + Vec3::splat(2.0 * scale));
-            let o = screen_cases("obb", &obb, |p, r| obb.holds(p, r), &ob, 40_000, &mut rng);
             let axis = rot * Vec3::new(1.5, 0.0, 0.0) * scale;
             let pill = Inverted::new(Capsule::new(at - axis, at + axis, 1.5 * scale).unwrap());
-            let pb = Aabb::new(at - Vec3::splat(3.0 * scale), at + Vec3::splat(3.0 * scale));
-            let c = screen_cases(
-                "capsule",
-                &pill,
-                |p, r| pill.holds(p, r),
-                &pb,
-                40_000,
-                &mut rng,
-            );
             let drum = Inverted::new(Cylinder::new(at - axis, at + axis, 1.5 * scale).unwrap());
-            let y = screen_cases(
-                "cylinder",
-                &drum,
-                |p, r| drum.holds(p, r),
-                &pb,
-                40_000,
-                &mut rng,
-            );
+            let near = Aabb::new(at - Vec3::splat(2.0 * scale), at + Vec3::splat(2.0 * scale));
+            let wide = Aabb::new(at - Vec3::splat(3.0 * scale), at + Vec3::splat(3.0 * scale));
+            let containers: [Screened<'_>; 5] = [
+                ("box", &boxed, &|p, r| boxed.holds(p, r), Aabb::new(lo, hi)),
+                ("sphere", &ball, &|p, r| ball.holds(p, r), near),
+                ("obb", &obb, &|p, r| obb.holds(p, r), near),
+                ("capsule", &pill, &|p, r| pill.holds(p, r), wide),
+                ("cylinder", &drum, &|p, r| drum.holds(p, r), wide),
+            ];
+            let counts = containers.map(|(name, shape, holds, b)| {
+                let counts = screen_cases(name, shape, holds, &b, 40_000, &mut rng);
+                (name, counts)
+            });
+            let line: Vec<String> = counts
+                .iter()
+                .map(|(name, counts)| format!("{name} {counts:?}"))
+                .collect();
             println!(
-                "offset {offset:e}, scale {scale}: (screened, hits) box {r:?}, sphere {s:?}, \
-                 obb {o:?}, capsule {c:?}, cylinder {y:?} of 40000 each"
+                "offset {offset:e}, scale {scale}: (screened, hits) {} of 40000 each",
+                line.join(", ")
             );
             // The screen decides most segments inside (they are short and well inside).
-            assert!(r.0 > 1000 && s.0 > 1000 && o.0 > 1000 && c.0 > 1000 && y.0 > 1000);
-            assert!(r.1 > 1000 && s.1 > 1000 && o.1 > 1000 && c.1 > 1000 && y.1 > 1000);
+            for (name, (screened, hits)) in counts {
+                assert!(screened > 1000 && hits > 1000, "{name}: {screened}, {hits}");
+            }
         }
     }
 }

@@ -291,10 +291,10 @@ macro_rules! curved_bounds {
         }
 
         #[doc = concat!(
-                    "`None`: no plane has the whole solid (the outside of the ",
-                    $solid,
-                    ") behind it."
-                )]
+                                    "`None`: no plane has the whole solid (the outside of the ",
+                                    $solid,
+                                    ") behind it."
+                                )]
         #[inline]
         fn separating_plane(&self, region: &Aabb) -> Option<super::Plane> {
             let _ = region;
