@@ -318,3 +318,80 @@ fn separate_arrays_are_checked() {
     let ok = pipeline.step_soa(&mut arrays.view(), 0.1).unwrap();
     assert_eq!(ok.accounted(), 3);
 }
+
+/// Both layouts build and check a group with the same rules: each bad radius, radii,
+/// lifetimes or radius above the pipeline's maximum gives the same error variant for a
+/// `Particles` view as for a `SoaParticles` one.
+#[test]
+fn both_layouts_reject_the_same_groups() {
+    let ground = [Collider::new(
+        HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
+        Response::default(),
+    )];
+    let grid = Grid::<8, 8, 8, 16, 8>::new(
+        Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
+        DirectionWindow::full(Vec3::Y).unwrap(),
+        Conversion::Precise,
+    )
+    .unwrap();
+    let mut tables = HeapStorage::new(512, 1024, 4096);
+    let settings = Settings::default().with_max_radius(0.25).unwrap();
+    let mut pipeline = Pipeline::new(grid, &ground, settings, tables.as_storage()).unwrap();
+    let (p, v) = (vec![Vec3::ONE; 3], vec![Vec3::NEG_Y; 3]);
+
+    /// What a group is given, one property at a time.
+    #[derive(Clone, Copy, Debug)]
+    enum Group<'r> {
+        Radius(f32),
+        Radii(&'r [f32]),
+        Life(usize),
+    }
+    let nan = f32::NAN;
+    let cases = [
+        Group::Radius(-1.0),
+        Group::Radius(nan),
+        Group::Radius(f32::INFINITY),
+        Group::Radius(0.5),
+        Group::Radius(0.25),
+        Group::Radii(&[0.1, 0.2]),
+        Group::Radii(&[0.1, nan, 0.2]),
+        Group::Radii(&[0.1, -0.5, 0.2]),
+        Group::Radii(&[0.1, 0.5, 0.2]),
+        Group::Radii(&[0.1, 0.25, 0.2]),
+        Group::Life(2),
+        Group::Life(4),
+        Group::Life(3),
+    ];
+    for case in cases {
+        let (mut ap, mut av) = (p.clone(), v.clone());
+        let mut arrays = Arrays::of(&p, &v);
+        let mut life = vec![1.0; 4];
+        let mut soa_life = life.clone();
+        let mut aos = || -> Result<StepStats, StepError> {
+            let parts = Particles::new(&mut ap, &mut av)?;
+            let mut parts = match case {
+                Group::Radius(r) => parts.with_radius(r)?,
+                Group::Radii(r) => parts.with_radii(r)?,
+                Group::Life(n) => parts.with_life(&mut life[..n])?,
+            };
+            pipeline.step(&mut parts, 0.1)
+        };
+        let aos = aos();
+        let mut soa = || -> Result<StepStats, StepError> {
+            let parts = arrays.view();
+            let mut parts = match case {
+                Group::Radius(r) => parts.with_radius(r)?,
+                Group::Radii(r) => parts.with_radii(r)?,
+                Group::Life(n) => parts.with_life(&mut soa_life[..n])?,
+            };
+            pipeline.step_soa(&mut parts, 0.1)
+        };
+        let soa = soa();
+        println!("{case:?}: {:?}", aos.map(|s| s.accounted()));
+        assert_eq!(
+            aos.map(|s| s.accounted()),
+            soa.map(|s| s.accounted()),
+            "{case:?}"
+        );
+    }
+}
