@@ -94,10 +94,7 @@ impl<'a> Particles<'a> {
 
     /// Every particle a ball of `radius` (finite, `>= 0`), or [`StepError::InvalidRadius`].
     pub fn with_radius(mut self, radius: f32) -> Result<Self, StepError> {
-        if !(radius.is_finite() && radius >= 0.0) {
-            return Err(StepError::InvalidRadius);
-        }
-        self.radius = Radius::Uniform(radius);
+        self.radius = uniform(radius)?;
         Ok(self)
     }
 
@@ -113,13 +110,7 @@ impl<'a> Particles<'a> {
     /// assert!(Particles::new(&mut p, &mut v).unwrap().with_radii(&[0.1, -1.0]).is_err());
     /// ```
     pub fn with_radii(mut self, radii: &'a [f32]) -> Result<Self, StepError> {
-        if radii.len() != self.position.len() {
-            return Err(StepError::LengthMismatch);
-        }
-        if !radii.iter().all(|r| r.is_finite() && *r >= 0.0) {
-            return Err(StepError::InvalidRadius);
-        }
-        self.radius = Radius::PerParticle(radii);
+        self.radius = per_particle(radii, self.position.len())?;
         Ok(self)
     }
 
@@ -135,10 +126,7 @@ impl<'a> Particles<'a> {
     /// them on contact (a particle with life `<= 0` is still stepped: recycling is the
     /// caller's). [`StepError::LengthMismatch`] if the length differs.
     pub fn with_life(mut self, life: &'a mut [f32]) -> Result<Self, StepError> {
-        if life.len() != self.position.len() {
-            return Err(StepError::LengthMismatch);
-        }
-        self.life = Some(life);
+        self.life = Some(lifetimes(life, self.position.len())?);
         Ok(self)
     }
 
@@ -317,25 +305,7 @@ impl<'a> Particles<'a> {
         if self.velocity.len() != n {
             return Err(StepError::LengthMismatch);
         }
-        if self.life.as_ref().is_some_and(|l| l.len() != n) {
-            return Err(StepError::LengthMismatch);
-        }
-        match self.radius {
-            Radius::Uniform(r) => {
-                if !(r <= max_radius) {
-                    return Err(StepError::RadiusAboveMax);
-                }
-            }
-            Radius::PerParticle(r) => {
-                if r.len() != n {
-                    return Err(StepError::LengthMismatch);
-                }
-                if !r.iter().all(|x| *x <= max_radius) {
-                    return Err(StepError::RadiusAboveMax);
-                }
-            }
-        }
-        Ok(())
+        check_group(n, &self.radius, self.life.as_deref(), max_radius)
     }
 
     /// Particle `i`'s state and properties, for the exact path.
@@ -358,6 +328,72 @@ impl<'a> Particles<'a> {
             index,
         })
     }
+}
+
+// The group's checks, whatever the layout of the positions and velocities: [`Particles`] and
+// [`crate::SoaParticles`] both build and check their groups with these, so each rule and
+// its error variant has one home.
+
+/// A uniform radius: finite and `>= 0`, or [`StepError::InvalidRadius`].
+#[inline]
+pub(crate) fn uniform(radius: f32) -> Result<Radius<'static>, StepError> {
+    if !(radius.is_finite() && radius >= 0.0) {
+        return Err(StepError::InvalidRadius);
+    }
+    Ok(Radius::Uniform(radius))
+}
+
+/// One radius for each of `n` particles: [`StepError::LengthMismatch`] for another length,
+/// then [`StepError::InvalidRadius`] unless each is finite and `>= 0` (O(n)).
+pub(crate) fn per_particle(radii: &[f32], n: usize) -> Result<Radius<'_>, StepError> {
+    if radii.len() != n {
+        return Err(StepError::LengthMismatch);
+    }
+    if !radii.iter().all(|r| r.is_finite() && *r >= 0.0) {
+        return Err(StepError::InvalidRadius);
+    }
+    Ok(Radius::PerParticle(radii))
+}
+
+/// One lifetime for each of `n` particles, or [`StepError::LengthMismatch`].
+#[inline]
+pub(crate) fn lifetimes(life: &mut [f32], n: usize) -> Result<&mut [f32], StepError> {
+    if life.len() != n {
+        return Err(StepError::LengthMismatch);
+    }
+    Ok(life)
+}
+
+/// The step's check of a group of `n` particles against a pipeline built for `max_radius`
+/// (after the positions and velocities are found to be `n` long): the lifetimes and
+/// per-particle radii `n` long ([`StepError::LengthMismatch`]), then every radius at most
+/// `max_radius` ([`StepError::RadiusAboveMax`]; O(n) for per-particle radii).
+#[inline]
+pub(crate) fn check_group(
+    n: usize,
+    radius: &Radius<'_>,
+    life: Option<&[f32]>,
+    max_radius: f32,
+) -> Result<(), StepError> {
+    if life.is_some_and(|l| l.len() != n) {
+        return Err(StepError::LengthMismatch);
+    }
+    match *radius {
+        Radius::Uniform(r) => {
+            if !(r <= max_radius) {
+                return Err(StepError::RadiusAboveMax);
+            }
+        }
+        Radius::PerParticle(r) => {
+            if r.len() != n {
+                return Err(StepError::LengthMismatch);
+            }
+            if !r.iter().all(|x| *x <= max_radius) {
+                return Err(StepError::RadiusAboveMax);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One particle's mutable state and its collision properties.

@@ -29,7 +29,7 @@
 use crate::events::EventSink;
 use crate::forces::Forces;
 use crate::kinematic::KinematicSet;
-use crate::particles::{Particles, Radius};
+use crate::particles::{self, Particles, Radius};
 use crate::pipeline::{Near, OnMiss, Pipeline};
 use crate::scene::Scene;
 use crate::stats::StepStats;
@@ -105,23 +105,14 @@ impl<'a> SoaParticles<'a> {
 
     /// Every particle a ball of `radius` (finite, `>= 0`), or [`StepError::InvalidRadius`].
     pub fn with_radius(mut self, radius: f32) -> Result<Self, StepError> {
-        if !(radius.is_finite() && radius >= 0.0) {
-            return Err(StepError::InvalidRadius);
-        }
-        self.radius = Radius::Uniform(radius);
+        self.radius = particles::uniform(radius)?;
         Ok(self)
     }
 
     /// One radius per particle (each finite and `>= 0`; O(n) check), or
     /// [`StepError::LengthMismatch`] / [`StepError::InvalidRadius`].
     pub fn with_radii(mut self, radii: &'a [f32]) -> Result<Self, StepError> {
-        if radii.len() != self.x.len() {
-            return Err(StepError::LengthMismatch);
-        }
-        if !radii.iter().all(|r| r.is_finite() && *r >= 0.0) {
-            return Err(StepError::InvalidRadius);
-        }
-        self.radius = Radius::PerParticle(radii);
+        self.radius = particles::per_particle(radii, self.x.len())?;
         Ok(self)
     }
 
@@ -134,10 +125,7 @@ impl<'a> SoaParticles<'a> {
 
     /// Remaining lifetimes, one per particle, as [`Particles::with_life`].
     pub fn with_life(mut self, life: &'a mut [f32]) -> Result<Self, StepError> {
-        if life.len() != self.x.len() {
-            return Err(StepError::LengthMismatch);
-        }
-        self.life = Some(life);
+        self.life = Some(particles::lifetimes(life, self.x.len())?);
         Ok(self)
     }
 
@@ -191,17 +179,10 @@ impl<'a> SoaParticles<'a> {
         ]
         .iter()
         .all(|&l| l == n);
-        if !equal || self.life.as_ref().is_some_and(|l| l.len() != n) {
+        if !equal {
             return Err(StepError::LengthMismatch);
         }
-        match self.radius {
-            Radius::Uniform(r) if !(r <= max_radius) => Err(StepError::RadiusAboveMax),
-            Radius::PerParticle(r) if r.len() != n => Err(StepError::LengthMismatch),
-            Radius::PerParticle(r) if !r.iter().all(|x| *x <= max_radius) => {
-                Err(StepError::RadiusAboveMax)
-            }
-            _ => Ok(()),
-        }
+        particles::check_group(n, &self.radius, self.life.as_deref(), max_radius)
     }
 }
 
