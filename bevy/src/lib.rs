@@ -74,8 +74,8 @@ use pentagrid::glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::shape::AnyShape;
 use pentagrid::{
-    Collider, ConfigError, Kinematic, KinematicSet, OnMiss, PaperGrid, PaperStorage, Particles,
-    Pipeline, Settings, StepError, StepStats,
+    ClearanceKey, Collider, ConfigError, FreeBall, Kinematic, KinematicSet, OnMiss, PaperGrid,
+    PaperStorage, Particles, Pipeline, Settings, StepError, StepStats,
 };
 
 /// The static scene's type in the pipeline: run-time colliders, allocated once.
@@ -180,6 +180,11 @@ pub struct ParticleBuffer {
     pub velocity: Vec<Vec3>,
     /// Their radius.
     pub radius: BufferRadius,
+    /// Each particle's free ball, carried from tick to tick ([`pentagrid::clearance`]):
+    /// resized with the buffer; entries that no longer match their particle stay true.
+    balls: Vec<FreeBall>,
+    /// The tables the balls were built from.
+    key: ClearanceKey,
 }
 
 impl ParticleBuffer {
@@ -190,6 +195,8 @@ impl ParticleBuffer {
             position,
             velocity,
             radius: BufferRadius::Point,
+            balls: Vec::new(),
+            key: ClearanceKey::NONE,
         }
     }
 
@@ -200,16 +207,25 @@ impl ParticleBuffer {
         self
     }
 
-    /// The core's view of the buffer. Errors: [`StepError::LengthMismatch`] and
+    /// The core's view of the buffer, with its free balls (the bits are those of a view
+    /// without them; a step moves a particle that stays inside its ball without reading the
+    /// position table). Errors: [`StepError::LengthMismatch`] and
     /// [`StepError::InvalidRadius`] (a negative or non-finite radius) as [`Particles`] reports
     /// them.
     pub fn particles(&mut self) -> Result<Particles<'_>, StepError> {
-        let p = Particles::new(&mut self.position, &mut self.velocity)?;
-        match &self.radius {
-            BufferRadius::Point => Ok(p),
-            BufferRadius::Uniform(r) => p.with_radius(*r),
-            BufferRadius::Each(r) => p.with_radii(r),
+        let n = self.position.len();
+        if self.balls.len() != n {
+            // Particles added or removed: the new entries know nothing; the others, matched
+            // to whichever particle now has their index, are still free of every object.
+            self.balls.resize(n, FreeBall::UNKNOWN);
         }
+        let p = Particles::new(&mut self.position, &mut self.velocity)?;
+        let p = match &self.radius {
+            BufferRadius::Point => p,
+            BufferRadius::Uniform(r) => p.with_radius(*r)?,
+            BufferRadius::Each(r) => p.with_radii(r)?,
+        };
+        p.with_clearance(&mut self.balls, &mut self.key)
     }
 }
 
@@ -439,6 +455,8 @@ impl TaskPoolStepper {
     {
         pipeline.check(particles)?;
         let frame = pipeline.begin_frame(dt)?;
+        // Free balls tied to the pipeline before the split, so that the parts carry them.
+        pipeline.prepare(particles);
         let count = particles.len().div_ceil(self.chunk);
         if self.chunks.len() < count {
             self.chunks.resize_with(count, Chunk::default);
