@@ -60,8 +60,10 @@ use glam::Vec3;
 
 /// A ball that holds no object of one pipeline's scene, each object grown by the pipeline's
 /// largest particle radius: a particle whose segment starts and ends inside it cannot touch
-/// anything. Centre in world units; 16 bytes. [`FreeBall::UNKNOWN`] holds nothing (every
-/// test fails), the value to start from.
+/// anything. Centre in world units; 16 bytes (`#[repr(C)]`: the centre's `x, y, z`, then
+/// the squared radius, four `f32`s). [`FreeBall::UNKNOWN`] holds nothing (every test fails),
+/// the value to start from; so does an all-zero ball (a radius of 0 holds no point), which
+/// lets a C caller start from zeroed memory.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct FreeBall {
@@ -121,8 +123,9 @@ impl Default for FreeBall {
 /// pipelines with the same key have the same table, so a ball true for one is true for the
 /// other; a digest collision between different tables (odds about 2^-64 a pair) is the one
 /// way a stale ball could be kept. Keep it next to the balls; [`ClearanceKey::NONE`] (the
-/// default) matches no pipeline.
+/// default) matches no pipeline. `#[repr(transparent)]` over a `u64` (0 is `NONE`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[repr(transparent)]
 pub struct ClearanceKey(pub(crate) u64);
 
 impl ClearanceKey {

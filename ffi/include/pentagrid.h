@@ -104,6 +104,13 @@ typedef struct PgPipelineConfig {
     PgStrategy strategy;
 } PgPipelineConfig;
 
+// One particle's free ball (opaque: four floats, the core's `FreeBall`). All zeros holds
+// nothing, the state to start from.
+typedef struct PgFreeBall {
+    // The ball: its centre's `x, y, z` and its squared radius.
+    float data[4];
+} PgFreeBall;
+
 // The particles of a step: arrays used in place during the call. Make one with
 // [`pg_particles`], which sets the defaults of the optional fields.
 typedef struct PgParticles {
@@ -120,6 +127,14 @@ typedef struct PgParticles {
     uint32_t mask;
     // NULL, or `count` remaining lifetimes in seconds (shortened or zeroed by contacts).
     float *life;
+    // NULL, or `count` free balls carried from step to step (keep them with the particles;
+    // zeroed memory is a valid start): a particle that stays inside its ball moves without
+    // a table read, with the bits of a step without balls (see the core's `clearance`
+    // module). Needs `clearance_key`.
+    struct PgFreeBall *balls;
+    // NULL when `balls` is; else the key of the tables the balls were built from, kept
+    // with them (0 to start): a step by another pipeline forgets the balls first.
+    uint64_t *clearance_key;
 } PgParticles;
 
 // How full a pipeline's tables are, and their size.
@@ -188,6 +203,10 @@ typedef struct PgStepStats {
     uint64_t screened;
     // Particles the direct strategy's screen did not clear: tested against every object.
     uint64_t exhaustive;
+    // Trigger entries (not counted in `hits` or `collisions`).
+    uint64_t trigger_hits;
+    // Of the `far` particles, those their free ball cleared (no table read).
+    uint64_t carried;
 } PgStepStats;
 
 // What became of a particle at a hit: one of the `PG_FATE_*` values.

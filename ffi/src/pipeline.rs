@@ -20,13 +20,13 @@ use crate::{
     PG_ERR_OVERLAP, PG_ERR_POISONED, PG_ERR_UNSUPPORTED_GRID, PG_MAX_EVENTS, PG_MAX_TABLE_ENTRIES,
 };
 use crate::{PgScene, PG_ERR_TOO_MANY_OBJECTS};
-use core::mem::{size_of, ManuallyDrop};
+use core::mem::{align_of, size_of, ManuallyDrop};
 use glam::Vec3;
 use pentagrid::shape::AnyShape;
 use pentagrid::{
-    Aabb, CellEntry, Collider, Conversion, Culling, DirectionWindow, EventBuffer, EventSink, Fate,
-    Grid, HitEvent, NoEvents, Particles, Pipeline, PlaneEntry, PoolEntry, PositionEntry, Settings,
-    StepError, StepStats, Storage, Strategy, MAX_OBJECTS,
+    Aabb, CellEntry, ClearanceKey, Collider, Conversion, Culling, DirectionWindow, EventBuffer,
+    EventSink, Fate, FreeBall, Grid, HitEvent, NoEvents, Particles, Pipeline, PlaneEntry,
+    PoolEntry, PositionEntry, Settings, StepError, StepStats, Storage, Strategy, MAX_OBJECTS,
 };
 
 /// How directions are binned: one of the `PG_CONVERSION_*` values.
@@ -209,7 +209,32 @@ pub struct PgParticles {
     pub mask: u32,
     /// NULL, or `count` remaining lifetimes in seconds (shortened or zeroed by contacts).
     pub life: *mut f32,
+    /// NULL, or `count` free balls carried from step to step (keep them with the particles;
+    /// zeroed memory is a valid start): a particle that stays inside its ball moves without
+    /// a table read, with the bits of a step without balls (see the core's `clearance`
+    /// module). Needs `clearance_key`.
+    pub balls: *mut PgFreeBall,
+    /// NULL when `balls` is; else the key of the tables the balls were built from, kept
+    /// with them (0 to start): a step by another pipeline forgets the balls first.
+    pub clearance_key: *mut u64,
 }
+
+/// One particle's free ball (opaque: four floats, the core's `FreeBall`). All zeros holds
+/// nothing, the state to start from.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PgFreeBall {
+    /// The ball: its centre's `x, y, z` and its squared radius.
+    pub data: [f32; 4],
+}
+
+// The cast of `PgFreeBall` arrays to the core's `FreeBall` relies on the same layout.
+const _: () = assert!(
+    size_of::<PgFreeBall>() == size_of::<FreeBall>()
+        && align_of::<PgFreeBall>() == align_of::<FreeBall>()
+        && size_of::<u64>() == size_of::<ClearanceKey>()
+        && align_of::<u64>() == align_of::<ClearanceKey>()
+);
 
 /// A particle view over `count` positions and velocities (`3 * count` floats each): points
 /// (radius 0), every layer, no lifetimes.
@@ -226,6 +251,8 @@ pub extern "C" fn pg_particles(
         radius: 0.0,
         mask: u32::MAX,
         life: core::ptr::null_mut(),
+        balls: core::ptr::null_mut(),
+        clearance_key: core::ptr::null_mut(),
     }
 }
 
@@ -281,6 +308,10 @@ pub struct PgStepStats {
     pub screened: u64,
     /// Particles the direct strategy's screen did not clear: tested against every object.
     pub exhaustive: u64,
+    /// Trigger entries (not counted in `hits` or `collisions`).
+    pub trigger_hits: u64,
+    /// Of the `far` particles, those their free ball cleared (no table read).
+    pub carried: u64,
 }
 
 impl From<StepStats> for PgStepStats {
@@ -309,6 +340,8 @@ impl From<StepStats> for PgStepStats {
             pool_held: s.pool_held,
             screened: s.screened,
             exhaustive: s.exhaustive,
+            trigger_hits: s.trigger_hits,
+            carried: s.carried,
         }
     }
 }
@@ -756,8 +789,9 @@ fn check_array<T, U>(p: *const U) -> Result<(), PgStatus> {
 ///
 /// # Safety
 /// Unless `v.count` is 0, `v.positions` and `v.velocities` must each be valid for reads and
-/// writes of `3 * v.count` floats, and `v.life` NULL or valid for `v.count` floats, for `'a`,
-/// and nothing else may access them meanwhile. (NULL, misalignment, overlap and an
+/// writes of `3 * v.count` floats, `v.life` NULL or valid for `v.count` floats, and
+/// `v.balls` NULL or valid for `v.count` balls with `v.clearance_key` valid for one `u64`,
+/// for `'a`, and nothing else may access them meanwhile. (NULL, misalignment, overlap and an
 /// implausible count are checked.)
 unsafe fn view<'a>(v: &PgParticles) -> Result<Particles<'a>, PgStatus> {
     let n = v.count;
@@ -800,6 +834,35 @@ unsafe fn view<'a>(v: &PgParticles) -> Result<Particles<'a>, PgStatus> {
         // SAFETY: as above, for `n` floats, disjoint from the other two arrays (checked).
         let life = unsafe { core::slice::from_raw_parts_mut(v.life, n) };
         parts = parts.with_life(life).map_err(step_status)?;
+    }
+    if n > 0 && !v.balls.is_null() {
+        check_array::<FreeBall, _>(v.balls)?;
+        check_array::<ClearanceKey, _>(v.clearance_key)?;
+        let (b, k) = (v.balls as usize, v.clearance_key as usize);
+        let (bytes, balls) = (n * size_of::<Vec3>(), n * size_of::<FreeBall>());
+        let (p, q, l) = (v.positions as usize, v.velocities as usize, v.life as usize);
+        let life = if v.life.is_null() { 0 } else { n * 4 };
+        if overlaps(b, balls, p, bytes)
+            || overlaps(b, balls, q, bytes)
+            || overlaps(b, balls, l, life)
+            || [(p, bytes), (q, bytes), (l, life), (b, balls)]
+                .iter()
+                .any(|&(a, la)| overlaps(k, 8, a, la))
+        {
+            return Err(PG_ERR_OVERLAP);
+        }
+        // SAFETY: non-NULL and aligned (checked), valid for `n` balls and one key for `'a`
+        // and not otherwise accessed (this function's contract), disjoint from the other
+        // arrays (checked); `PgFreeBall` has `FreeBall`'s layout and `u64` `ClearanceKey`'s
+        // (asserted at compile time), and every bit pattern is valid for both (floats and
+        // an integer).
+        let (balls, key) = unsafe {
+            (
+                core::slice::from_raw_parts_mut(v.balls.cast::<FreeBall>(), n),
+                &mut *v.clearance_key.cast::<ClearanceKey>(),
+            )
+        };
+        parts = parts.with_clearance(balls, key).map_err(step_status)?;
     }
     Ok(parts)
 }

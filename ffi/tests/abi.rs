@@ -885,3 +885,84 @@ fn handles_move_between_threads() {
     // SAFETY: a live scene.
     unsafe { pg_scene_free(scene) };
 }
+
+/// Free balls through the ABI: zeroed memory to start, the bits of the same steps without
+/// balls, `carried` counted, the key written; a ball array overlapping the positions, a
+/// misaligned one or a missing key is an error that changes nothing.
+#[test]
+fn free_balls_through_the_abi_keep_the_bits() {
+    let scene = mixed_scene();
+    let mut c = config();
+    c.strategy = PG_STRATEGY_GRID;
+    let with = new_pipeline(scene, &c).unwrap();
+    let without = new_pipeline(scene, &c).unwrap();
+    // SAFETY: a live scene, freed once; the pipelines hold their own copies.
+    unsafe { pg_scene_free(scene) };
+    let n = 3_000;
+    let (mut pa, mut va) = particles(n);
+    // Slow particles, so that balls last several steps.
+    for v in &mut va {
+        *v *= 0.05;
+    }
+    let (mut pb, mut vb) = (pa.clone(), va.clone());
+    let mut balls = vec![PgFreeBall::default(); n];
+    let mut key = 0u64;
+    let mut carried = 0;
+    for step in 0..20 {
+        let plain = pg_particles(floats(&mut pa), floats(&mut va), n);
+        let mut carrying = pg_particles(floats(&mut pb), floats(&mut vb), n);
+        carrying.balls = balls.as_mut_ptr();
+        carrying.clearance_key = &mut key;
+        let (mut sa, mut sb) = (PgStepStats::default(), PgStepStats::default());
+        // SAFETY: live pipelines; the arrays are valid for `n` particles and disjoint.
+        unsafe {
+            assert_eq!(
+                pg_pipeline_step(without, &plain, 1.0 / 60.0, &mut sa),
+                PG_OK
+            );
+            assert_eq!(
+                pg_pipeline_step(with, &carrying, 1.0 / 60.0, &mut sb),
+                PG_OK
+            );
+        }
+        assert_eq!(bits(&pa), bits(&pb), "step {step}");
+        assert_eq!(bits(&va), bits(&vb), "step {step}");
+        assert_eq!((sa.collisions, sa.hits), (sb.collisions, sb.hits));
+        assert_eq!(sa.carried, 0);
+        carried += sb.carried;
+    }
+    assert_ne!(key, 0, "the key was not written");
+    assert!(carried > 10_000, "balls were used: {carried}");
+
+    // Bad ball arrays: errors, nothing changed.
+    let before = (bits(&pb), bits(&vb));
+    let mut bad = pg_particles(floats(&mut pb), floats(&mut vb), n);
+    bad.balls = pb.as_mut_ptr().cast();
+    bad.clearance_key = &mut key;
+    // SAFETY: as above; the call must refuse the overlapping arrays before touching them.
+    assert_eq!(
+        unsafe { pg_pipeline_step(with, &bad, 1.0 / 60.0, null_mut()) },
+        PG_ERR_OVERLAP
+    );
+    bad.balls = balls.as_mut_ptr();
+    bad.clearance_key = null_mut();
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { pg_pipeline_step(with, &bad, 1.0 / 60.0, null_mut()) },
+        PG_ERR_NULL_POINTER
+    );
+    let mut raw = vec![0u8; n * 16 + 4];
+    bad.balls = raw.as_mut_ptr().wrapping_add(1).cast();
+    bad.clearance_key = &mut key;
+    // SAFETY: as above (a misaligned pointer is refused before any access).
+    assert_eq!(
+        unsafe { pg_pipeline_step(with, &bad, 1.0 / 60.0, null_mut()) },
+        PG_ERR_MISALIGNED
+    );
+    assert_eq!((bits(&pb), bits(&vb)), before);
+    // SAFETY: live pipelines, freed once.
+    unsafe {
+        pg_pipeline_free(with);
+        pg_pipeline_free(without);
+    }
+}
