@@ -755,6 +755,13 @@ fn run_config<
         if let Some(line) = lifetimes_line(&report) {
             say(&line);
         }
+        let entries: u64 = report.frames.iter().map(|f| f.counters.trigger_hits).sum();
+        if entries > 0 {
+            say(&format!(
+                "triggers: {} entries over the run (the particles passed on; not in collisions)",
+                thousands(entries)
+            ));
+        }
         say(&format!("wrote {}: {}", out.display(), written.join(", ")));
     }
     Ok(report.summary_line())
