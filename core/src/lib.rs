@@ -26,6 +26,9 @@
 //!   particles gave each object, summed from the events in any order to the same bits.
 //! - [`pipeline`]: the accelerated step; [`direct`]: the strategy for a few cheap objects,
 //!   no grid; [`reference`](mod@reference): brute force.
+//! - [`pairs`]: particle–particle collisions (balls of one set pushed apart and bounced off
+//!   each other), cell lists in caller storage, sums in fixed point: the same bits in any
+//!   order.
 //! - [`soa`]: particles kept as separate arrays (`x`, `y`, `z`, `vx`, ...), stepped in place
 //!   with a first pass in vector instructions.
 //! - [`storage`]: caller-owned tables; [`stats`]: what a step did.
@@ -96,6 +99,7 @@ pub mod forces;
 pub mod grid;
 pub mod impulse;
 pub mod kinematic;
+pub mod pairs;
 pub mod particles;
 pub mod pipeline;
 pub mod reference;
@@ -114,6 +118,7 @@ pub use forces::{Forces, Gravity, GravityOn};
 pub use grid::{DirectionWindow, Grid, PaperGrid};
 pub use impulse::{ColliderImpulse, ImpulseSink};
 pub use kinematic::{Kinematic, KinematicSet};
+pub use pairs::{FixedPairStorage, PairError, PairSettings, PairStats, PairStorage};
 pub use particles::Radius;
 pub use particles::{integrate, Particles};
 pub use pipeline::{

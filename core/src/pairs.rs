@@ -1,0 +1,933 @@
+//! Particle–particle collisions: balls of one set pushed apart and bounced off each other.
+//!
+//! The rest of the crate collides particles with a scene; this module collides them with each
+//! other, the paper's future work ("collisions ... between particles of the same system").
+//! Particles need a radius ([`Particles::with_radius`] or [`Particles::with_radii`]); two
+//! particles `i`, `j` are in *contact* when their centres are closer than `r_i + r_j`
+//! (squared distance against squared sum, strictly less), and — with [`step_masked`] — their
+//! masks share a bit. Points (radius 0) touch nothing but balls that reach their centre.
+//!
+//! # The step
+//! [`step`] moves no particle along its velocity: it resolves contacts in place. It runs
+//! *scans*; each scan finds every contact of the current state and, unless it is the last,
+//! computes for every contact, from that state alone (a Jacobi iteration, not Gauss–Seidel):
+//!
+//! - a **push-out** along the contact normal `n = (x_j - x_i) / |x_j - x_i|` (`+x` when the
+//!   centres coincide) of half the overlap `r_i + r_j - |x_j - x_i|` each, `i` backwards and
+//!   `j` forwards; a particle with `k` contacts moves by the mean of its `k` push-outs (so a
+//!   particle squeezed from all sides does not overshoot: this is what lets a granular pile
+//!   settle);
+//! - if the pair approaches (`v_n = (v_j - v_i) · n < 0`), an **impulse** of equal masses
+//!   with restitution `e`: `j_n = (1 + e) / 2 · (-v_n)`, `v_i -= j_n n`, `v_j += j_n n`
+//!   (the relative normal speed becomes `-e v_n`), and **Coulomb friction** along the
+//!   relative tangential velocity `v_t`: `j_t = min(μ j_n, |v_t| / 2)` (at most what stops
+//!   the sliding), equal and opposite. Velocity changes are summed over contacts, not
+//!   averaged, so that every pair's impulses cancel exactly.
+//!
+//! Then every particle gets its sums. The scans stop after [`PairSettings::with_iterations`]
+//! corrections, or earlier once a scan finds no contact or no overlap deeper than
+//! [`PairSettings::with_tolerance`] (after at least one correction, so touching pairs still
+//! get their impulse); the last scan only measures. **"No pair deeper than the tolerance"**
+//! therefore means: [`PairStats::max_overlap`], the deepest overlap of the final state among
+//! pairs that may collide, is at most the tolerance, or the iterations ran out first (then
+//! the stats say by how much). A scan costs one rebuild of the cell lists and one pass over
+//! the candidate pairs; a step costs `corrections + 1` scans.
+//!
+//! # Sums in fixed point: the same bits whatever the order
+//! Each contact's push-outs and velocity changes are computed in `f32` from the pair's state
+//! (the particle of lower index first, so the value does not depend on how the pair was
+//! found), converted to `f64`, scaled by `2^32` and truncated to `i64`; the two particles get
+//! exactly opposite integers and the integers are added. Integer addition is associative, so
+//! a particle's sums — and therefore the bits of the step — do not depend on the order in
+//! which pairs are visited: not on the number of cells, not on the capacity of the cell lists
+//! (the overflow below), not on how a parallel driver splits the work. Momentum is conserved
+//! exactly in the sums (every impulse has its exact negative) and to one `f32` rounding per
+//! particle and component when the sums are added to the velocities. The quantum is `2^-32`
+//! (2.3e-10 world units, or units per second); a sum is exact up to `2^31` in magnitude
+//! (each term saturates there).
+//!
+//! # The cell lists
+//! Contacts are found in a uniform grid of cubes of side `h` ([`PairSettings::with_cell_size`],
+//! at least `2 max r`, by default exactly that), rebuilt every scan, in caller storage
+//! ([`PairStorage`]): cell `(cx, cy, cz) = floor(x / h)` is folded onto a torus of `m³`
+//! *buckets* (`m` per axis, the largest with `m³ + 1 <=` the length of the start table, at
+//! least 3), bucket `(cx mod m) + m (cy mod m) + m² (cz mod m)`. A counting sort (stable:
+//! ascending particle index inside a bucket) writes the particles' indices bucket by bucket.
+//! Two particles in contact are at most `h` apart, so their cells differ by at most one on
+//! each axis and their buckets are equal or torus neighbours; with `m >= 3` the 26
+//! neighbours of a bucket are distinct, so each bucket is paired with itself and 13 forward
+//! neighbours and every candidate pair is visited exactly once. Cells far apart that fold
+//! onto the same bucket only add distance tests, never a wrong or a missed contact.
+//!
+//! # Overflow: never dropped
+//! The cell lists hold as many particles as their index table (`order`); the particles
+//! beyond (the finite particles from the first that does not fit, in index order) are
+//! *overflow*: each is tested against every other particle, in O(n), and their count is
+//! [`PairStats::overflow`]. Because the sums are order-free, a step with overflow gives the
+//! same bits as one with room (`tests/pairs.rs` checks it). The scratch table (one
+//! [`PairScratch`] per particle) cannot overflow: a shorter one is
+//! [`PairError::StorageTooSmall`], returned before anything is changed.
+//!
+//! # Bad input
+//! Particles with a NaN or infinite position or velocity component are left unchanged and
+//! take part in no contact ([`PairStats::skipped`]). Every particle handed to the step is
+//! counted once in `listed`, `overflow` or `skipped` ([`PairStats::accounted`]). Nothing
+//! panics: indices come from the sort, casts saturate, sums wrap.
+//!
+//! # Cost and storage sizing
+//! Per scan: O(n + m³) for the sort (two passes over the particles, one over the buckets),
+//! and one distance test per candidate pair (a pair in the same or a neighbouring bucket);
+//! with a bucket count around the particle count or more and `h = 2 r`, that is about 14
+//! bucket visits and a few tests per particle. Storage: 4 bytes per bucket (`m³ + 1`
+//! entries), 4 per listed particle, 56 per particle of scratch;
+//! [`FixedPairStorage`] is the no-heap form. For 100,000 particles: 64³ buckets (1 MiB),
+//! 400 KB of indices, 5.6 MB of scratch.
+//!
+//! # In one frame with the scene
+//! Two orders, one per push-out mode:
+//! - **free particles** (sprays, clouds): the scene step (the particles move by `v dt` and
+//!   bounce off the scene), then [`step`] with push-outs as positions (the default): the
+//!   frame ends with the pairs resolved to the tolerance;
+//! - **particles resting on the scene** (piles, grains in a container): [`step`] with
+//!   push-outs as velocities over the frame's `dt`
+//!   ([`PairSettings::with_push_velocity`]: contacts between the positions predicted a step
+//!   ahead), then the scene step, which moves the particles apart with its collision tests,
+//!   so that no push carries a particle into a wall. This is the order of the example below
+//!   and of `cargo run --release --example grains`.
+//!
+//! ```
+//! use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+//! use pentagrid::shape::{Cuboid, Inverted};
+//! use pentagrid::{direct, Collider, Gravity, NoEvents, Particles, Response};
+//! use glam::Vec3;
+//! // A tank and 1,000 grains of radius 0.05 dropped in a heap.
+//! let tank = [Collider::new(
+//!     Inverted::new(Cuboid::from_corners(Vec3::ZERO, Vec3::new(1.0, 4.0, 1.0))?),
+//!     Response::new(0.2, 0.3)?,
+//! )];
+//! let mut pos: Vec<Vec3> = (0..1000)
+//!     .map(|i| Vec3::new(0.1 + 0.08 * (i % 10) as f32, 0.1 + 0.08 * (i / 100) as f32,
+//!         0.1 + 0.08 * (i / 10 % 10) as f32))
+//!     .collect();
+//! let mut vel = vec![Vec3::ZERO; 1000];
+//! let dt = 1.0 / 60.0;
+//! let settings = PairSettings::new(0.1, 0.3)?.with_iterations(8).with_push_velocity(dt)?;
+//! let mut storage = HeapPairStorage::new(1000, 1000);
+//! let gravity = Gravity(Vec3::new(0.0, -9.81, 0.0));
+//! for _ in 0..60 {
+//!     let mut parts = Particles::new(&mut pos, &mut vel)?.with_radius(0.05)?;
+//!     let s = pairs::step(&mut parts, &settings, &mut storage.as_storage())?;
+//!     assert_eq!(s.accounted(), 1000);
+//!     direct::step_with(&tank, &mut parts, dt, 4, &gravity, &mut NoEvents)?;
+//! }
+//! // The pile rests in the tank: every grain inside it.
+//! assert!(pos.iter().all(|p| p.cmpgt(Vec3::ZERO).all() && p.cmplt(Vec3::new(1.0, 4.0, 1.0)).all()));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::particles::{Particles, Radius};
+use core::fmt;
+use glam::Vec3;
+
+/// The fixed-point scale of the sums: `2^32`.
+const SCALE: f64 = (1u64 << 32) as f64;
+
+/// `x` in fixed point: `x 2^32` truncated towards zero (saturating; NaN is 0).
+#[inline(always)]
+fn fixed(x: f32) -> i64 {
+    (f64::from(x) * SCALE) as i64
+}
+
+/// What the pair step cannot work with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PairError {
+    /// Restitution not finite or outside `[0, 1]`.
+    InvalidRestitution,
+    /// Friction not finite or negative.
+    InvalidFriction,
+    /// Tolerance not finite or negative.
+    InvalidTolerance,
+    /// Cell size not finite, negative, or below twice the largest radius.
+    InvalidCellSize,
+    /// The scratch table is shorter than the particles, or the start table has fewer than
+    /// 28 entries (27 buckets and the end).
+    StorageTooSmall,
+    /// The masks are not one per particle, or a view's slices differ in length.
+    LengthMismatch,
+    /// The time step of [`PairSettings::with_push_velocity`] is not finite and positive.
+    InvalidDt,
+}
+
+impl fmt::Display for PairError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            PairError::InvalidRestitution => {
+                "PairSettings::new: restitution must be finite and in [0, 1]"
+            }
+            PairError::InvalidFriction => "PairSettings::new: friction must be finite and >= 0",
+            PairError::InvalidTolerance => {
+                "PairSettings::with_tolerance: tolerance must be finite and >= 0"
+            }
+            PairError::InvalidCellSize => {
+                "pairs::step: the cell size must be finite and at least twice the largest radius"
+            }
+            PairError::StorageTooSmall => {
+                "pairs::step: the scratch table must hold every particle and the start table at least 28 entries"
+            }
+            PairError::InvalidDt => {
+                "PairSettings::with_push_velocity: the time step must be finite and > 0"
+            }
+            PairError::LengthMismatch => {
+                "pairs::step: the masks, positions and velocities must have one entry per particle"
+            }
+        })
+    }
+}
+
+impl core::error::Error for PairError {}
+
+/// How contacts respond, and how hard the step tries: see the [module docs](self).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairSettings {
+    restitution: f32,
+    friction: f32,
+    iterations: u32,
+    tolerance: f32,
+    cell: f32,
+    /// Push-outs as velocities over this time step (0: as positions).
+    push_dt: f32,
+}
+
+impl PairSettings {
+    /// Restitution `e` in `[0, 1]` (0: the pair stops approaching, 1: elastic) and Coulomb
+    /// friction `μ >= 0`; 4 corrections, tolerance 0 (every correction runs while a pair
+    /// overlaps), cells of twice the largest radius.
+    ///
+    /// ```
+    /// use pentagrid::pairs::{PairError, PairSettings};
+    /// assert!(PairSettings::new(0.5, 0.2).is_ok());
+    /// assert_eq!(PairSettings::new(1.5, 0.2), Err(PairError::InvalidRestitution));
+    /// assert_eq!(PairSettings::new(0.5, f32::NAN), Err(PairError::InvalidFriction));
+    /// ```
+    pub fn new(restitution: f32, friction: f32) -> Result<PairSettings, PairError> {
+        if !(0.0..=1.0).contains(&restitution) {
+            return Err(PairError::InvalidRestitution);
+        }
+        if !(friction >= 0.0 && friction.is_finite()) {
+            return Err(PairError::InvalidFriction);
+        }
+        Ok(PairSettings {
+            restitution,
+            friction,
+            iterations: 4,
+            tolerance: 0.0,
+            cell: 0.0,
+            push_dt: 0.0,
+        })
+    }
+
+    /// At most `iterations` corrections per step (0: the step only measures).
+    #[must_use]
+    pub fn with_iterations(mut self, iterations: u32) -> PairSettings {
+        self.iterations = iterations;
+        self
+    }
+
+    /// Stop correcting (after the first correction) once no overlap is deeper than
+    /// `tolerance` world units (finite, `>= 0`), or [`PairError::InvalidTolerance`].
+    pub fn with_tolerance(mut self, tolerance: f32) -> Result<PairSettings, PairError> {
+        if !(tolerance >= 0.0 && tolerance.is_finite()) {
+            return Err(PairError::InvalidTolerance);
+        }
+        self.tolerance = tolerance;
+        Ok(self)
+    }
+
+    /// Cells of side `size` world units (0: twice the step's largest radius). A size below
+    /// twice the largest radius is refused by the step ([`PairError::InvalidCellSize`]);
+    /// a larger one means fewer cells and more tests per cell. The bits do not depend on it.
+    #[must_use]
+    pub fn with_cell_size(mut self, size: f32) -> PairSettings {
+        self.cell = size;
+        self
+    }
+
+    /// Push-outs as velocities, on the positions a step of `dt` ahead: contacts are found
+    /// between the *predicted* positions `x + v dt` (`dt` the frame's time step, finite and
+    /// `> 0`, or [`PairError::InvalidDt`]), and a push-out `d` becomes `d / dt` added to the
+    /// velocity, so that the prediction moves by `d`. Positions are left alone: the scene
+    /// step that follows moves the particles apart *with its collision tests*, so a push
+    /// never carries a particle into a wall or out of a container — what a pile resting on
+    /// the scene needs. The stats' overlaps are those of the predicted positions.
+    pub fn with_push_velocity(mut self, dt: f32) -> Result<PairSettings, PairError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(PairError::InvalidDt);
+        }
+        self.push_dt = dt;
+        Ok(self)
+    }
+
+    /// The restitution.
+    #[must_use]
+    pub fn restitution(&self) -> f32 {
+        self.restitution
+    }
+
+    /// The friction coefficient.
+    #[must_use]
+    pub fn friction(&self) -> f32 {
+        self.friction
+    }
+
+    /// The largest number of corrections per step.
+    #[must_use]
+    pub fn iterations(&self) -> u32 {
+        self.iterations
+    }
+
+    /// The overlap below which corrections stop.
+    #[must_use]
+    pub fn tolerance(&self) -> f32 {
+        self.tolerance
+    }
+}
+
+/// One particle's sums of a scan (56 bytes): push-outs and velocity changes in fixed point,
+/// and its contact count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PairScratch {
+    dp: [i64; 3],
+    dv: [i64; 3],
+    contacts: u32,
+}
+
+impl PairScratch {
+    /// An empty entry, for initialising storage.
+    pub const EMPTY: PairScratch = PairScratch {
+        dp: [0; 3],
+        dv: [0; 3],
+        contacts: 0,
+    };
+}
+
+/// The pair step's tables, borrowed from the caller: see the [module docs](self).
+#[derive(Debug)]
+pub struct PairStorage<'a> {
+    starts: &'a mut [u32],
+    order: &'a mut [u32],
+    scratch: &'a mut [PairScratch],
+}
+
+impl<'a> PairStorage<'a> {
+    /// Storage from caller slices: `starts` (its length `L` gives `m³` buckets, `m` the
+    /// largest with `m³ + 1 <= L`; at least 28), `order` (the cell lists' capacity, in
+    /// particles) and `scratch` (at least one per particle). Their contents are overwritten.
+    #[must_use]
+    pub fn new(
+        starts: &'a mut [u32],
+        order: &'a mut [u32],
+        scratch: &'a mut [PairScratch],
+    ) -> PairStorage<'a> {
+        PairStorage {
+            starts,
+            order,
+            scratch,
+        }
+    }
+
+    /// Buckets per axis (`m`; 0 if the start table has fewer than 28 entries).
+    #[must_use]
+    pub fn buckets_per_axis(&self) -> usize {
+        side(self.starts.len())
+    }
+
+    /// Bytes the tables occupy.
+    #[must_use]
+    pub fn bytes(&self) -> usize {
+        core::mem::size_of_val(self.starts)
+            + core::mem::size_of_val(self.order)
+            + core::mem::size_of_val(self.scratch)
+    }
+}
+
+/// The largest `m` with `m³ + 1 <= len` (0 below 3).
+fn side(len: usize) -> usize {
+    let mut m = 0usize;
+    while (m + 1)
+        .checked_pow(3)
+        .is_some_and(|c| c.checked_add(1).is_some_and(|c| c <= len))
+    {
+        m += 1;
+    }
+    if m < 3 {
+        0
+    } else {
+        m
+    }
+}
+
+/// Fixed-capacity storage: `S` start entries (buckets + 1) and `N` particles (cell lists and
+/// scratch).
+#[derive(Debug)]
+pub struct FixedPairStorage<const S: usize, const N: usize> {
+    starts: [u32; S],
+    order: [u32; N],
+    scratch: [PairScratch; N],
+}
+
+impl<const S: usize, const N: usize> FixedPairStorage<S, N> {
+    /// Empty storage (a `const fn`, so it can initialise a `static`).
+    #[must_use]
+    pub const fn new() -> Self {
+        FixedPairStorage {
+            starts: [0; S],
+            order: [0; N],
+            scratch: [PairScratch::EMPTY; N],
+        }
+    }
+
+    /// Borrow as [`PairStorage`].
+    pub fn as_storage(&mut self) -> PairStorage<'_> {
+        PairStorage::new(&mut self.starts, &mut self.order, &mut self.scratch)
+    }
+
+    /// Bytes this storage occupies.
+    pub const BYTES: usize = S * 4 + N * 4 + N * core::mem::size_of::<PairScratch>();
+}
+
+impl<const S: usize, const N: usize> Default for FixedPairStorage<S, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Pair storage on the heap (feature `alloc`), sized at run time: about `buckets` buckets
+/// (rounded down to a cube, at least 27) and `particles` particles.
+///
+/// ```
+/// use pentagrid::pairs::HeapPairStorage;
+/// let mut s = HeapPairStorage::new(100_000, 100_000);
+/// assert_eq!(s.as_storage().buckets_per_axis(), 46);
+/// ```
+#[cfg(feature = "alloc")]
+#[derive(Debug)]
+pub struct HeapPairStorage {
+    starts: alloc::boxed::Box<[u32]>,
+    order: alloc::boxed::Box<[u32]>,
+    scratch: alloc::boxed::Box<[PairScratch]>,
+}
+
+#[cfg(feature = "alloc")]
+impl HeapPairStorage {
+    /// Tables for `particles` particles and about `buckets` buckets.
+    #[must_use]
+    pub fn new(buckets: usize, particles: usize) -> HeapPairStorage {
+        HeapPairStorage::with_capacity(buckets, particles, particles)
+    }
+
+    /// Tables whose cell lists hold only `listed` of the `particles` (the rest overflow).
+    #[must_use]
+    pub fn with_capacity(buckets: usize, listed: usize, particles: usize) -> HeapPairStorage {
+        HeapPairStorage {
+            starts: alloc::vec![0; buckets.max(27) + 1].into_boxed_slice(),
+            order: alloc::vec![0; listed].into_boxed_slice(),
+            scratch: alloc::vec![PairScratch::EMPTY; particles].into_boxed_slice(),
+        }
+    }
+
+    /// Borrow as [`PairStorage`].
+    pub fn as_storage(&mut self) -> PairStorage<'_> {
+        PairStorage::new(&mut self.starts, &mut self.order, &mut self.scratch)
+    }
+}
+
+/// What one pair step did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PairStats {
+    /// Particles handed to the step.
+    pub particles: u64,
+    /// Particles in the cell lists.
+    pub listed: u64,
+    /// Finite particles beyond the cell lists' capacity: tested against every other.
+    pub overflow: u64,
+    /// Particles with a NaN or infinite position or velocity component: unchanged.
+    pub skipped: u64,
+    /// Scans (corrections plus the final measurement).
+    pub scans: u32,
+    /// Corrections applied.
+    pub corrections: u32,
+    /// Distance tests, summed over the scans.
+    pub pairs_tested: u64,
+    /// Contacts found by the first scan (the state handed in).
+    pub contacts: u64,
+    /// Contacts left in the final state.
+    pub contacts_after: u64,
+    /// Deepest overlap of the state handed in (world units; 0 without contacts).
+    pub max_overlap_before: f32,
+    /// Deepest overlap of the final state.
+    pub max_overlap: f32,
+    /// Mean overlap over the final state's contacts (0 without contacts).
+    pub mean_overlap: f32,
+}
+
+impl PairStats {
+    /// `listed + overflow + skipped`: equal to `particles`.
+    #[must_use]
+    pub fn accounted(&self) -> u64 {
+        self.listed + self.overflow + self.skipped
+    }
+}
+
+/// Resolve the contacts of `particles` (every pair may collide): see the
+/// [module docs](self). Errors (nothing is changed): [`PairError::StorageTooSmall`],
+/// [`PairError::InvalidCellSize`], [`PairError::LengthMismatch`].
+pub fn step(
+    particles: &mut Particles<'_>,
+    settings: &PairSettings,
+    storage: &mut PairStorage<'_>,
+) -> Result<PairStats, PairError> {
+    run(particles, None, settings, storage, &mut |_, _, _| {})
+}
+
+/// [`step`] where particles `i` and `j` may collide only if `masks[i] & masks[j] != 0`
+/// (one mask per particle): several groups in one set of arrays, each with its bits (a
+/// group with mask `0b01` and one with `0b10` pass through each other; `0b11` meets both).
+///
+/// ```
+/// use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+/// use pentagrid::Particles;
+/// use glam::Vec3;
+/// let mut p = [Vec3::ZERO, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.2, 0.0, 0.0)];
+/// let mut v = [Vec3::ZERO; 3];
+/// let mut storage = HeapPairStorage::new(64, 3);
+/// let s = pairs::step_masked(&mut Particles::new(&mut p, &mut v)?.with_radius(0.1)?,
+///     &[0b01, 0b10, 0b01], &PairSettings::new(0.0, 0.0)?, &mut storage.as_storage())?;
+/// // 0-1 and 1-2 overlap but share no bit; 0 and 2 share one but only touch (0.2 apart,
+/// // radii 0.1 + 0.1: not closer than the sum).
+/// assert_eq!(s.contacts, 0);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn step_masked(
+    particles: &mut Particles<'_>,
+    masks: &[u32],
+    settings: &PairSettings,
+    storage: &mut PairStorage<'_>,
+) -> Result<PairStats, PairError> {
+    if masks.len() != particles.position.len() {
+        return Err(PairError::LengthMismatch);
+    }
+    run(particles, Some(masks), settings, storage, &mut |_, _, _| {})
+}
+
+/// Every contact of the current state, without changing it: `visit(i, j, overlap)` for each
+/// pair `i < j` in contact (masks as [`step_masked`], `None`: every pair may collide), in the
+/// cell lists' order (bucket by bucket, then the overflow). Cells as `settings`' (its
+/// response is not used). Returns the measurements as [`PairStats`] (one scan, no
+/// correction). Errors as [`step`].
+///
+/// ```
+/// use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+/// use pentagrid::Particles;
+/// use glam::Vec3;
+/// let mut p = [Vec3::ZERO, Vec3::new(5.0, 0.0, 0.0), Vec3::new(0.15, 0.0, 0.0)];
+/// let mut v = [Vec3::ZERO; 3];
+/// let mut found = Vec::new();
+/// let mut storage = HeapPairStorage::new(64, 3);
+/// pairs::contacts(&mut Particles::new(&mut p, &mut v)?.with_radius(0.1)?, None,
+///     &PairSettings::new(0.0, 0.0)?, &mut storage.as_storage(),
+///     |i, j, overlap| found.push((i, j, overlap)))?;
+/// assert_eq!(found.len(), 1);
+/// assert_eq!((found[0].0, found[0].1), (0, 2));
+/// assert!((found[0].2 - 0.05).abs() < 1e-6);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn contacts<F: FnMut(usize, usize, f32)>(
+    particles: &mut Particles<'_>,
+    masks: Option<&[u32]>,
+    settings: &PairSettings,
+    storage: &mut PairStorage<'_>,
+    mut visit: F,
+) -> Result<PairStats, PairError> {
+    if masks.is_some_and(|m| m.len() != particles.position.len()) {
+        return Err(PairError::LengthMismatch);
+    }
+    let measure_only = settings.with_iterations(0);
+    run(particles, masks, &measure_only, storage, &mut visit)
+}
+
+/// Whether both vectors are finite.
+#[inline(always)]
+fn finite(p: Vec3, v: Vec3) -> bool {
+    p.is_finite() && v.is_finite()
+}
+
+/// One scan's constant inputs.
+struct Scan<'s> {
+    pos: &'s [Vec3],
+    vel: &'s [Vec3],
+    radius: Radius<'s>,
+    masks: Option<&'s [u32]>,
+    restitution: f32,
+    friction: f32,
+    /// The prediction's time step (0: the positions themselves).
+    ahead: f32,
+}
+
+/// One scan's measurements.
+#[derive(Default)]
+struct Measure {
+    tested: u64,
+    contacts: u64,
+    max: f32,
+    sum: f64,
+}
+
+impl Scan<'_> {
+    /// Particle `i`'s position (predicted `ahead` seconds on).
+    #[inline(always)]
+    fn at(&self, i: usize) -> Option<Vec3> {
+        let p = *self.pos.get(i)?;
+        if self.ahead > 0.0 {
+            Some(p + *self.vel.get(i)? * self.ahead)
+        } else {
+            Some(p)
+        }
+    }
+
+    #[inline(always)]
+    fn radius(&self, i: usize) -> f32 {
+        match self.radius {
+            Radius::Uniform(r) => r,
+            Radius::PerParticle(r) => r.get(i).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// Test the pair `a`, `b` (in either order) and, if `out` is given, add its contact's
+    /// sums.
+    #[inline(always)]
+    fn pair<F: FnMut(usize, usize, f32)>(
+        &self,
+        a: usize,
+        b: usize,
+        m: &mut Measure,
+        out: Option<&mut [PairScratch]>,
+        visit: &mut F,
+    ) {
+        let (i, j) = if a < b { (a, b) } else { (b, a) };
+        if let Some(masks) = self.masks {
+            let (Some(mi), Some(mj)) = (masks.get(i), masks.get(j)) else {
+                return;
+            };
+            if mi & mj == 0 {
+                return;
+            }
+        }
+        let (Some(pi), Some(pj)) = (self.at(i), self.at(j)) else {
+            return;
+        };
+        m.tested += 1;
+        let d = pj - pi;
+        let d2 = d.dot(d);
+        let rs = self.radius(i) + self.radius(j);
+        if !(d2 < rs * rs) {
+            return;
+        }
+        let dist = libm::sqrtf(d2);
+        let n = if dist > 0.0 { d / dist } else { Vec3::X };
+        let overlap = rs - dist;
+        m.contacts += 1;
+        m.max = m.max.max(overlap);
+        m.sum += f64::from(overlap);
+        visit(i, j, overlap);
+        let Some(out) = out else {
+            return;
+        };
+        let (Some(&vi), Some(&vj)) = (self.vel.get(i), self.vel.get(j)) else {
+            return;
+        };
+        let push = n * (0.5 * overlap);
+        let vrel = vj - vi;
+        let vn = vrel.dot(n);
+        let mut dv = Vec3::ZERO;
+        if vn < 0.0 {
+            let jn = (1.0 + self.restitution) * 0.5 * -vn;
+            dv = n * jn;
+            let vt = vrel - n * vn;
+            let t = libm::sqrtf(vt.dot(vt));
+            if t > 0.0 {
+                let jt = (self.friction * jn).min(0.5 * t);
+                dv += vt * (jt / t);
+            }
+        }
+        // `j` gets `+push` and `+dv`, `i` their exact negatives.
+        let dp = [fixed(push.x), fixed(push.y), fixed(push.z)];
+        let dq = [fixed(dv.x), fixed(dv.y), fixed(dv.z)];
+        if let Some(s) = out.get_mut(j) {
+            for k in 0..3 {
+                s.dp[k] = s.dp[k].wrapping_add(dp[k]);
+                s.dv[k] = s.dv[k].wrapping_add(dq[k]);
+            }
+            s.contacts += 1;
+        }
+        if let Some(s) = out.get_mut(i) {
+            for k in 0..3 {
+                s.dp[k] = s.dp[k].wrapping_sub(dp[k]);
+                s.dv[k] = s.dv[k].wrapping_sub(dq[k]);
+            }
+            s.contacts += 1;
+        }
+    }
+}
+
+/// The torus bucket of `p` for cells of inverse side `inv`, `m` per axis.
+#[inline(always)]
+fn bucket(p: Vec3, inv: f32, m: i64) -> usize {
+    let c = |x: f32| (libm::floorf(x * inv) as i64).rem_euclid(m);
+    (c(p.x) + m * (c(p.y) + m * c(p.z))) as usize
+}
+
+/// The 13 forward neighbour offsets (of 26: one of each opposite pair).
+const FORWARD: [(i64, i64, i64); 13] = [
+    (1, 0, 0),
+    (-1, 1, 0),
+    (0, 1, 0),
+    (1, 1, 0),
+    (-1, -1, 1),
+    (0, -1, 1),
+    (1, -1, 1),
+    (-1, 0, 1),
+    (0, 0, 1),
+    (1, 0, 1),
+    (-1, 1, 1),
+    (0, 1, 1),
+    (1, 1, 1),
+];
+
+fn run<F: FnMut(usize, usize, f32)>(
+    particles: &mut Particles<'_>,
+    masks: Option<&[u32]>,
+    settings: &PairSettings,
+    storage: &mut PairStorage<'_>,
+    visit: &mut F,
+) -> Result<PairStats, PairError> {
+    let n = particles.position.len();
+    if particles.velocity.len() != n {
+        return Err(PairError::LengthMismatch);
+    }
+    if let Radius::PerParticle(r) = particles.radius() {
+        if r.len() != n {
+            return Err(PairError::LengthMismatch);
+        }
+    }
+    let m = side(storage.starts.len());
+    if m == 0 || storage.scratch.len() < n {
+        return Err(PairError::StorageTooSmall);
+    }
+    let max_r = particles.max_radius();
+    let h = if settings.cell == 0.0 {
+        2.0 * max_r
+    } else {
+        settings.cell
+    };
+    if !(h.is_finite() && h >= 2.0 * max_r) {
+        return Err(PairError::InvalidCellSize);
+    }
+    let mut stats = PairStats {
+        particles: n as u64,
+        ..PairStats::default()
+    };
+    // The listed particles: the finite ones below `limit`.
+    let cap = storage.order.len();
+    let mut limit = n;
+    let mut listed = 0usize;
+    for i in 0..n {
+        if finite(particles.position[i], particles.velocity[i]) {
+            if listed == cap {
+                limit = i;
+                break;
+            }
+            listed += 1;
+        }
+    }
+    for i in 0..n {
+        if !finite(particles.position[i], particles.velocity[i]) {
+            stats.skipped += 1;
+        } else if i >= limit {
+            stats.overflow += 1;
+        }
+    }
+    stats.listed = listed as u64;
+    if !(h > 0.0) {
+        // Every radius is 0: no contacts.
+        stats.scans = 1;
+        return Ok(stats);
+    }
+    let inv = 1.0 / h;
+    let buckets = m * m * m;
+    let scratch = &mut storage.scratch[..n];
+    loop {
+        let correct = stats.corrections < settings.iterations;
+        let measure = {
+            let scan = Scan {
+                pos: particles.position,
+                vel: particles.velocity,
+                radius: particles.radius(),
+                masks,
+                restitution: settings.restitution,
+                friction: settings.friction,
+                ahead: settings.push_dt,
+            };
+            if correct {
+                scratch.fill(PairScratch::EMPTY);
+            }
+            let out = if correct { Some(&mut *scratch) } else { None };
+            scan_all(
+                &scan,
+                storage.starts,
+                storage.order,
+                m,
+                buckets,
+                inv,
+                limit,
+                out,
+                visit,
+            )
+        };
+        if stats.scans == 0 {
+            stats.contacts = measure.contacts;
+            stats.max_overlap_before = measure.max;
+        }
+        stats.scans += 1;
+        stats.pairs_tested += measure.tested;
+        let velocity_push = settings.push_dt > 0.0;
+        let done = !correct
+            || measure.contacts == 0
+            || (stats.corrections > 0 && measure.max <= settings.tolerance);
+        if done {
+            stats.contacts_after = measure.contacts;
+            stats.max_overlap = measure.max;
+            stats.mean_overlap = if measure.contacts > 0 {
+                (measure.sum / measure.contacts as f64) as f32
+            } else {
+                0.0
+            };
+            return Ok(stats);
+        }
+        let dt = f64::from(settings.push_dt);
+        for ((p, v), s) in particles
+            .position
+            .iter_mut()
+            .zip(particles.velocity.iter_mut())
+            .zip(scratch.iter())
+        {
+            if s.contacts == 0 {
+                continue;
+            }
+            let c = f64::from(s.contacts);
+            let mean = |x: i64| (x as f64 / SCALE / c) as f32;
+            let sum = |x: i64| (x as f64 / SCALE) as f32;
+            if velocity_push {
+                let speed = |x: i64| (x as f64 / SCALE / c / dt) as f32;
+                let push = Vec3::new(speed(s.dp[0]), speed(s.dp[1]), speed(s.dp[2]));
+                *v += Vec3::new(sum(s.dv[0]), sum(s.dv[1]), sum(s.dv[2])) + push;
+            } else {
+                *p += Vec3::new(mean(s.dp[0]), mean(s.dp[1]), mean(s.dp[2]));
+                *v += Vec3::new(sum(s.dv[0]), sum(s.dv[1]), sum(s.dv[2]));
+            }
+        }
+        stats.corrections += 1;
+    }
+}
+
+/// Sort the listed particles into the buckets and test every candidate pair, listed pairs
+/// bucket by bucket, then every overflow particle against all others.
+#[allow(clippy::too_many_arguments)]
+fn scan_all<F: FnMut(usize, usize, f32)>(
+    scan: &Scan<'_>,
+    starts: &mut [u32],
+    order: &mut [u32],
+    m: usize,
+    buckets: usize,
+    inv: f32,
+    limit: usize,
+    mut out: Option<&mut [PairScratch]>,
+    visit: &mut F,
+) -> Measure {
+    let mut meas = Measure::default();
+    let n = scan.pos.len();
+    let mi = m as i64;
+    // Counting sort: counts, inclusive prefix sums, then placement from the back (so that a
+    // bucket's indices ascend).
+    let starts = &mut starts[..=buckets];
+    starts.fill(0);
+    for i in 0..limit {
+        let (p, v) = (scan.pos[i], scan.vel[i]);
+        if finite(p, v) {
+            let b = bucket(scan.at(i).unwrap_or(p), inv, mi);
+            starts[b] += 1;
+        }
+    }
+    let mut total = 0u32;
+    for s in starts[..buckets].iter_mut() {
+        total += *s;
+        *s = total;
+    }
+    starts[buckets] = total;
+    for i in (0..limit).rev() {
+        let (p, v) = (scan.pos[i], scan.vel[i]);
+        if finite(p, v) {
+            let b = bucket(scan.at(i).unwrap_or(p), inv, mi);
+            starts[b] -= 1;
+            if let Some(o) = order.get_mut(starts[b] as usize) {
+                *o = i as u32;
+            }
+        }
+    }
+    let range = |b: usize| -> (usize, usize) { (starts[b] as usize, starts[b + 1] as usize) };
+    for z in 0..mi {
+        for y in 0..mi {
+            for x in 0..mi {
+                let b = (x + mi * (y + mi * z)) as usize;
+                let (s0, s1) = range(b);
+                if s0 == s1 {
+                    continue;
+                }
+                let own = &order[s0..s1];
+                for (k, &a) in own.iter().enumerate() {
+                    for &c in &own[k + 1..] {
+                        scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
+                    }
+                }
+                for &(dx, dy, dz) in &FORWARD {
+                    let nb = ((x + dx).rem_euclid(mi)
+                        + mi * ((y + dy).rem_euclid(mi) + mi * (z + dz).rem_euclid(mi)))
+                        as usize;
+                    let (t0, t1) = range(nb);
+                    if t0 == t1 {
+                        continue;
+                    }
+                    let other = &order[t0..t1];
+                    for &a in own {
+                        for &c in other {
+                            scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Overflow: each against every other finite particle (a pair of two overflow particles
+    // once, from the lower index).
+    for i in limit..n {
+        if !finite(scan.pos[i], scan.vel[i]) {
+            continue;
+        }
+        for j in 0..n {
+            if j == i || (j >= limit && j < i) || !finite(scan.pos[j], scan.vel[j]) {
+                continue;
+            }
+            scan.pair(i, j, &mut meas, out.as_deref_mut(), visit);
+        }
+    }
+    meas
+}
