@@ -838,3 +838,69 @@ fn mixed_reference() {
         failures.join("\n  ")
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// Particle–particle collisions
+
+/// A pile of 3,000 balls dropped into an inverted box, 40 frames of `pairs::step` (push-outs
+/// as velocities, 4 corrections) then the direct scene step; every frame's pair counters and
+/// the final particles.
+const PAIRS_PILE: u64 = 0xF27F8DD84A1B2F34;
+
+#[test]
+fn pairs_pile() {
+    use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+    use pentagrid::shape::Inverted;
+    use pentagrid::{direct, Gravity, NoEvents};
+    let dt = 1.0 / 60.0;
+    let tank = [Collider::new(
+        Inverted::new(Cuboid::from_corners(Vec3::ZERO, Vec3::new(1.5, 3.0, 1.5)).unwrap()),
+        Response::new(0.3, 0.3).unwrap(),
+    )];
+    let settings = PairSettings::new(0.4, 0.3)
+        .unwrap()
+        .with_iterations(4)
+        .with_push_velocity(dt)
+        .unwrap();
+    // The same bits whatever the cell lists' size (the pair sums are order-free): roomy,
+    // 27 buckets, and lists 100 particles short (those overflow).
+    let digest = |buckets: usize, listed: usize| {
+        let mut rng = Rng::new(1515);
+        let mut position: Vec<Vec3> = (0..3000)
+            .map(|_| {
+                Vec3::new(
+                    rng.range(0.1, 1.4),
+                    rng.range(0.1, 2.9),
+                    rng.range(0.1, 1.4),
+                )
+            })
+            .collect();
+        let mut velocity: Vec<Vec3> = (0..3000).map(|_| unit(&mut rng)).collect();
+        let mut storage = HeapPairStorage::with_capacity(buckets, listed, 3000);
+        let mut digest = Digest::new();
+        for _ in 0..40 {
+            let mut parts = Particles::new(&mut position, &mut velocity)
+                .unwrap()
+                .with_radius(0.04)
+                .unwrap();
+            let s = pairs::step(&mut parts, &settings, &mut storage.as_storage()).unwrap();
+            assert_eq!(s.accounted(), s.particles);
+            for x in [s.particles, s.skipped, s.contacts, s.contacts_after] {
+                digest.u64(x);
+            }
+            digest.u64(u64::from(s.corrections));
+            digest.u64(u64::from(s.max_overlap.to_bits()));
+            let g = Gravity(Vec3::new(0.0, -9.81, 0.0));
+            direct::step_with(&tank, &mut parts, dt, 4, &g, &mut NoEvents).unwrap();
+        }
+        digest.particles(&position, &velocity);
+        digest.0
+    };
+    let single = digest(4096, 3000);
+    if std::env::var_os("PENTAGRID_PRINT_GOLDENS").is_some() {
+        println!("const PAIRS_PILE: u64 = {single:#018X};");
+    }
+    assert_eq!(single, PAIRS_PILE, "PAIRS_PILE: {single:#018X}");
+    assert_eq!(digest(27, 3000), single, "27 buckets");
+    assert_eq!(digest(4096, 2900), single, "overflow");
+}
