@@ -863,7 +863,7 @@ fn pairs_pile() {
         .with_push_velocity(dt)
         .unwrap();
     // The same bits whatever the cell lists' size (the pair sums are order-free): roomy,
-    // 27 buckets, and lists 100 particles short (those overflow).
+    // 4³ buckets, and lists 100 particles short (those overflow).
     let digest = |buckets: usize, listed: usize| {
         let mut rng = Rng::new(1515);
         let mut position: Vec<Vec3> = (0..3000)
@@ -901,6 +901,6 @@ fn pairs_pile() {
         println!("const PAIRS_PILE: u64 = {single:#018X};");
     }
     assert_eq!(single, PAIRS_PILE, "PAIRS_PILE: {single:#018X}");
-    assert_eq!(digest(27, 3000), single, "27 buckets");
+    assert_eq!(digest(64, 3000), single, "4³ buckets");
     assert_eq!(digest(4096, 2900), single, "overflow");
 }

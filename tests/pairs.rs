@@ -104,7 +104,7 @@ fn the_same_contacts_as_brute_force() {
     // 5,000 balls of radius 0.02 to 0.06 in a cube of side 2: 3,581 contacts.
     let mut c = cloud(1, 5000, 2.0, 1.0, (0.02, 0.06));
     let expected = brute(&c);
-    for (buckets, listed) in [(100_000, 5000), (5000, 5000), (27, 5000), (4096, 300)] {
+    for (buckets, listed) in [(100_000, 5000), (5000, 5000), (64, 5000), (4096, 300)] {
         let mut storage = HeapPairStorage::with_capacity(buckets, listed, 5000);
         let before = c.clone();
         let (got, s) = found(&mut c, &mut storage);
@@ -213,7 +213,7 @@ fn momentum_is_conserved_to_rounding() {
             .with_radius(0.1)
             .unwrap(),
         &PairSettings::new(1.0, 0.0).unwrap(),
-        &mut HeapPairStorage::new(27, 2).as_storage(),
+        &mut HeapPairStorage::new(64, 2).as_storage(),
     )
     .unwrap();
     assert_eq!(v, [Vec3::new(-1.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0)]);
@@ -239,10 +239,10 @@ fn the_same_bits_whatever_the_storage() {
     let (roomy, roomy_stats) = run(100_000, 5000, 0.0);
     assert_eq!(run(100_000, 5000, 0.0).0, roomy, "two runs");
     for (buckets, listed, cell) in [
-        (27, 5000, 0.0),
+        (64, 5000, 0.0),
         (3000, 5000, 0.35),
         (8000, 64, 0.0),
-        (27, 0, 0.0),
+        (64, 0, 0.0),
     ] {
         let (bits, stats) = run(buckets, listed, cell);
         assert_eq!(
@@ -417,7 +417,7 @@ fn the_extremes() {
         step(&mut parts, &settings.with_cell_size(f32::NAN), &mut storage),
         Err(PairError::InvalidCellSize)
     );
-    let mut short = [0u32; 27];
+    let mut short = [0u32; 64];
     let (mut order, mut scratch) = ([0u32; 100], [pairs::PairScratch::EMPTY; 100]);
     assert_eq!(
         pairs::step(

@@ -50,8 +50,8 @@
 //! Contacts are found in a uniform grid of cubes of side `h` ([`PairSettings::with_cell_size`],
 //! at least `2 max r`, by default exactly that), rebuilt every scan, in caller storage
 //! ([`PairStorage`]): cell `(cx, cy, cz) = floor(x / h)` is folded onto a torus of `m³`
-//! *buckets* (`m` per axis, the largest with `m³ + 1 <=` the length of the start table, at
-//! least 3), bucket `(cx mod m) + m (cy mod m) + m² (cz mod m)`. A counting sort (stable:
+//! *buckets* (`m` per axis, the largest power of two, at least 4, with `m³ + 1 <=` the
+//! length of the start table), bucket `(cx mod m) + m (cy mod m) + m² (cz mod m)`. A counting sort (stable:
 //! ascending particle index inside a bucket) writes the particles' indices bucket by bucket.
 //! Two particles in contact are at most `h` apart, so their cells differ by at most one on
 //! each axis and their buckets are equal or torus neighbours; with `m >= 3` the 26
@@ -150,7 +150,7 @@ pub enum PairError {
     /// Cell size not finite, negative, or below twice the largest radius.
     InvalidCellSize,
     /// The scratch table is shorter than the particles, or the start table has fewer than
-    /// 28 entries (27 buckets and the end).
+    /// 65 entries (4³ buckets and the end).
     StorageTooSmall,
     /// The masks are not one per particle, or a view's slices differ in length.
     LengthMismatch,
@@ -172,7 +172,7 @@ impl fmt::Display for PairError {
                 "pairs::step: the cell size must be finite and at least twice the largest radius"
             }
             PairError::StorageTooSmall => {
-                "pairs::step: the scratch table must hold every particle and the start table at least 28 entries"
+                "pairs::step: the scratch table must hold every particle and the start table at least 65 entries"
             }
             PairError::InvalidDt => {
                 "PairSettings::with_push_velocity: the time step must be finite and > 0"
@@ -320,7 +320,7 @@ pub struct PairStorage<'a> {
 
 impl<'a> PairStorage<'a> {
     /// Storage from caller slices: `starts` (its length `L` gives `m³` buckets, `m` the
-    /// largest with `m³ + 1 <= L`; at least 28), `order` (the cell lists' capacity, in
+    /// largest power of two with `m³ + 1 <= L`; at least 65, `m = 4`), `order` (the cell lists' capacity, in
     /// particles) and `scratch` (at least one per particle). Their contents are overwritten.
     #[must_use]
     pub fn new(
@@ -335,7 +335,7 @@ impl<'a> PairStorage<'a> {
         }
     }
 
-    /// Buckets per axis (`m`; 0 if the start table has fewer than 28 entries).
+    /// Buckets per axis (`m`; 0 if the start table has fewer than 65 entries).
     #[must_use]
     pub fn buckets_per_axis(&self) -> usize {
         side(self.starts.len())
@@ -350,20 +350,18 @@ impl<'a> PairStorage<'a> {
     }
 }
 
-/// The largest `m` with `m³ + 1 <= len` (0 below 3).
+/// The largest power of two `m >= 4` with `m³ + 1 <= len` (0 if there is none).
 fn side(len: usize) -> usize {
     let mut m = 0usize;
-    while (m + 1)
+    let mut next = 4usize;
+    while next
         .checked_pow(3)
         .is_some_and(|c| c.checked_add(1).is_some_and(|c| c <= len))
     {
-        m += 1;
+        m = next;
+        next *= 2;
     }
-    if m < 3 {
-        0
-    } else {
-        m
-    }
+    m
 }
 
 /// Fixed-capacity storage: `S` start entries (buckets + 1) and `N` particles (cell lists and
@@ -402,12 +400,12 @@ impl<const S: usize, const N: usize> Default for FixedPairStorage<S, N> {
 }
 
 /// Pair storage on the heap (feature `alloc`), sized at run time: about `buckets` buckets
-/// (rounded down to a cube, at least 27) and `particles` particles.
+/// (rounded down to a power of two cubed, at least 4³) and `particles` particles.
 ///
 /// ```
 /// use pentagrid::pairs::HeapPairStorage;
-/// let mut s = HeapPairStorage::new(100_000, 100_000);
-/// assert_eq!(s.as_storage().buckets_per_axis(), 46);
+/// let mut s = HeapPairStorage::new(1 << 18, 100_000);
+/// assert_eq!(s.as_storage().buckets_per_axis(), 64);
 /// ```
 #[cfg(feature = "alloc")]
 #[derive(Debug)]
@@ -429,7 +427,7 @@ impl HeapPairStorage {
     #[must_use]
     pub fn with_capacity(buckets: usize, listed: usize, particles: usize) -> HeapPairStorage {
         HeapPairStorage {
-            starts: alloc::vec![0; buckets.max(27) + 1].into_boxed_slice(),
+            starts: alloc::vec![0; buckets.max(64) + 1].into_boxed_slice(),
             order: alloc::vec![0; listed].into_boxed_slice(),
             scratch: alloc::vec![PairScratch::EMPTY; particles].into_boxed_slice(),
         }
@@ -682,7 +680,7 @@ impl Scan<'_> {
 /// The torus bucket of `p` for cells of inverse side `inv`, `m` per axis.
 #[inline(always)]
 fn bucket(p: Vec3, inv: f32, m: i64) -> usize {
-    let c = |x: f32| (libm::floorf(x * inv) as i64).rem_euclid(m);
+    let c = |x: f32| (libm::floorf(x * inv) as i64) & (m - 1);
     (c(p.x) + m * (c(p.y) + m * c(p.z))) as usize
 }
 
@@ -899,9 +897,9 @@ fn scan_all<F: FnMut(usize, usize, f32)>(
                     }
                 }
                 for &(dx, dy, dz) in &FORWARD {
-                    let nb = ((x + dx).rem_euclid(mi)
-                        + mi * ((y + dy).rem_euclid(mi) + mi * (z + dz).rem_euclid(mi)))
-                        as usize;
+                    let w = mi - 1;
+                    let nb =
+                        (((x + dx) & w) + mi * (((y + dy) & w) + mi * ((z + dz) & w))) as usize;
                     let (t0, t1) = range(nb);
                     if t0 == t1 {
                         continue;

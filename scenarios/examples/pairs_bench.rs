@@ -1,0 +1,233 @@
+//! 100,000 balls self-colliding in a box: [`pentagrid::pairs`] against a plain uniform-grid
+//! spatial hash written the usual way, in one run, single thread.
+//!
+//! The baseline is what a competent user writes: every particle's cell key (the cell's three
+//! coordinates packed in a `u64`) with its index in a `Vec<(u64, u32)>`, `sort_unstable`,
+//! then for each particle its 27 neighbour cells found by binary search and the pairs `i < j`
+//! tested, the push-out and the impulse applied in place (Gauss–Seidel, `f32`). Both sides
+//! run the same work per frame: one correction scan and one measuring scan (the cell lists
+//! rebuilt for each), the same contacts, the same response formulas.
+//!
+//! Two tables: finding the contacts (one scan, no response), and the step (a correction and
+//! the measurement). Each figure is the median of 9 runs on the same initial state.
+//!
+//! `cargo run --release --example pairs_bench`
+
+use glam::Vec3;
+use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+use pentagrid::Particles;
+use pentagrid_scenarios::scenario::Rng;
+use std::time::Instant;
+
+const N: usize = 100_000;
+const R: f32 = 0.05;
+/// A cube of side 5.6: a volume fraction of 0.30.
+const SIDE: f32 = 5.6;
+const RUNS: usize = 9;
+
+fn cloud() -> (Vec<Vec3>, Vec<Vec3>) {
+    let mut rng = Rng::new(100);
+    let p = (0..N)
+        .map(|_| {
+            Vec3::new(
+                rng.range(0.0, SIDE),
+                rng.range(0.0, SIDE),
+                rng.range(0.0, SIDE),
+            )
+        })
+        .collect();
+    let v = (0..N)
+        .map(|_| Vec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(1.0)))
+        .collect();
+    (p, v)
+}
+
+/// The usual spatial hash: sorted `(cell key, index)` pairs, cells found by binary search
+/// or, with `map`, through a `HashMap` of each cell's range (std's hasher).
+struct Baseline {
+    keys: Vec<(u64, u32)>,
+    map: Option<std::collections::HashMap<u64, (u32, u32)>>,
+}
+
+fn cell(x: f32, inv: f32) -> i64 {
+    (x * inv).floor() as i64
+}
+
+fn key(c: (i64, i64, i64)) -> u64 {
+    let m = (1u64 << 21) - 1;
+    ((c.0 as u64 & m) << 42) | ((c.1 as u64 & m) << 21) | (c.2 as u64 & m)
+}
+
+impl Baseline {
+    /// One scan; with `respond`, the push-out and impulse applied in place. Returns the
+    /// contacts and the deepest overlap.
+    fn scan(&mut self, p: &mut [Vec3], v: &mut [Vec3], respond: bool) -> (u64, f32) {
+        let inv = 1.0 / (2.0 * R);
+        self.keys.clear();
+        for (i, x) in p.iter().enumerate() {
+            self.keys.push((
+                key((cell(x.x, inv), cell(x.y, inv), cell(x.z, inv))),
+                i as u32,
+            ));
+        }
+        self.keys.sort_unstable();
+        if let Some(map) = &mut self.map {
+            map.clear();
+            let mut s = 0;
+            while s < self.keys.len() {
+                let k = self.keys[s].0;
+                let e = s + self.keys[s..].partition_point(|&(kk, _)| kk == k);
+                map.insert(k, (s as u32, e as u32));
+                s = e;
+            }
+        }
+        let (mut contacts, mut deepest) = (0u64, 0.0f32);
+        let (e, mu) = (0.5f32, 0.3f32);
+        for i in 0..p.len() {
+            let x = p[i];
+            let c = (cell(x.x, inv), cell(x.y, inv), cell(x.z, inv));
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let k = key((c.0 + dx, c.1 + dy, c.2 + dz));
+                        let (lo, hi) = match &self.map {
+                            Some(map) => match map.get(&k) {
+                                Some(&(a, b)) => (a as usize, b as usize),
+                                None => continue,
+                            },
+                            None => {
+                                let lo = self.keys.partition_point(|&(kk, _)| kk < k);
+                                (lo, lo + self.keys[lo..].partition_point(|&(kk, _)| kk == k))
+                            }
+                        };
+                        for &(_, j) in &self.keys[lo..hi] {
+                            let j = j as usize;
+                            if j <= i {
+                                continue;
+                            }
+                            let d = p[j] - p[i];
+                            let d2 = d.dot(d);
+                            if d2 >= (2.0 * R) * (2.0 * R) {
+                                continue;
+                            }
+                            let dist = d2.sqrt();
+                            let overlap = 2.0 * R - dist;
+                            contacts += 1;
+                            deepest = deepest.max(overlap);
+                            if !respond {
+                                continue;
+                            }
+                            let n = if dist > 0.0 { d / dist } else { Vec3::X };
+                            p[i] -= n * (0.5 * overlap);
+                            p[j] += n * (0.5 * overlap);
+                            let vrel = v[j] - v[i];
+                            let vn = vrel.dot(n);
+                            if vn < 0.0 {
+                                let jn = (1.0 + e) * 0.5 * -vn;
+                                let mut dv = n * jn;
+                                let vt = vrel - n * vn;
+                                let t = vt.length();
+                                if t > 0.0 {
+                                    dv += vt * ((mu * jn).min(0.5 * t) / t);
+                                }
+                                v[i] -= dv;
+                                v[j] += dv;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        (contacts, deepest)
+    }
+}
+
+fn median(mut t: Vec<f64>) -> f64 {
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let (p0, v0) = cloud();
+    let mut storage = HeapPairStorage::new(64 * 64 * 64, N);
+    let step = PairSettings::new(0.5, 0.3)?.with_iterations(1);
+    println!(
+        "{N} balls of radius {R} in a cube of side {SIDE} (64³ buckets, cells of {}), median of {RUNS}",
+        2.0 * R
+    );
+    let mut baselines = [
+        (
+            "sort + binary search",
+            Baseline {
+                keys: Vec::with_capacity(N),
+                map: None,
+            },
+        ),
+        (
+            "sort + HashMap of cell ranges",
+            Baseline {
+                keys: Vec::with_capacity(N),
+                map: Some(std::collections::HashMap::with_capacity(N)),
+            },
+        ),
+    ];
+    let (mut find, mut stepped) = (Vec::new(), Vec::new());
+    let (mut base_find, mut base_step) = (vec![Vec::new(); 2], vec![Vec::new(); 2]);
+    let (mut contacts, mut after) = (0u64, 0.0f32);
+    let mut base_after = [0.0f32; 2];
+    for _ in 0..RUNS {
+        let (mut p, mut v) = (p0.clone(), v0.clone());
+        let t = Instant::now();
+        let s = pairs::contacts(
+            &mut Particles::new(&mut p, &mut v)?.with_radius(R)?,
+            None,
+            &step,
+            &mut storage.as_storage(),
+            |_, _, _| {},
+        )?;
+        find.push(t.elapsed().as_secs_f64() * 1e3);
+        contacts = s.contacts;
+        let t = Instant::now();
+        let s = pairs::step(
+            &mut Particles::new(&mut p, &mut v)?.with_radius(R)?,
+            &step,
+            &mut storage.as_storage(),
+        )?;
+        stepped.push(t.elapsed().as_secs_f64() * 1e3);
+        after = s.max_overlap;
+        for (k, (_, b)) in baselines.iter_mut().enumerate() {
+            let (mut p, mut v) = (p0.clone(), v0.clone());
+            let t = Instant::now();
+            let (c, _) = b.scan(&mut p, &mut v, false);
+            base_find[k].push(t.elapsed().as_secs_f64() * 1e3);
+            assert_eq!(c, contacts, "the same contacts");
+            let t = Instant::now();
+            b.scan(&mut p, &mut v, true);
+            let (_, deepest) = b.scan(&mut p, &mut v, false);
+            base_step[k].push(t.elapsed().as_secs_f64() * 1e3);
+            base_after[k] = deepest;
+        }
+    }
+    let (f, st) = (median(find), median(stepped));
+    println!("{contacts} contacts; deepest overlap after the step: pentagrid {after:.4}, baselines {:.4} / {:.4}", base_after[0], base_after[1]);
+    println!(
+        "| what | find the contacts | ratio | step (a correction and the measurement) | ratio |"
+    );
+    println!("|---|---|---|---|---|");
+    println!("| pentagrid::pairs | {f:.2} ms | 1.00x | {st:.2} ms | 1.00x |");
+    let mut worst = (f64::INFINITY, f64::INFINITY);
+    for (k, (name, _)) in baselines.iter().enumerate() {
+        let (bf, bs) = (median(base_find[k].clone()), median(base_step[k].clone()));
+        println!(
+            "| {name} | {bf:.2} ms | {:.2}x | {bs:.2} ms | {:.2}x |",
+            bf / f,
+            bs / st
+        );
+        worst = (worst.0.min(bf / f), worst.1.min(bs / st));
+    }
+    println!(
+        "summary: particles={N} contacts={contacts} find_ms={f:.2} step_ms={st:.2} find_ratio={:.2} step_ratio={:.2}",
+        worst.0, worst.1
+    );
+    Ok(())
+}
