@@ -464,3 +464,75 @@ fn fixed_storage_without_the_heap() {
     assert_eq!(c.bits(), d.bits());
     assert!(s.contacts > 0);
 }
+
+#[test]
+fn push_outs_as_velocities() {
+    // Contacts between the positions a step ahead; the pushes go into the velocities, and a
+    // step of `dt` after enough corrections leaves no pair deeper than the tolerance.
+    let dt = 1.0 / 60.0;
+    let settings = PairSettings::new(0.0, 0.2)
+        .unwrap()
+        .with_iterations(200)
+        .with_tolerance(0.0002)
+        .unwrap()
+        .with_push_velocity(dt)
+        .unwrap();
+    let mut c = cloud(10, 5000, 1.6, 0.5, (0.02, 0.05));
+    let before = c.p.clone();
+    let s = c.step(&settings, &mut HeapPairStorage::new(20_000, 5000));
+    assert_eq!(c.p, before, "positions untouched");
+    for (p, v) in c.p.iter_mut().zip(&c.v) {
+        *p += *v * dt;
+    }
+    let deepest = brute(&c).iter().map(|e| e.2).fold(0.0f32, f32::max);
+    println!(
+        "push-outs as velocities: {} contacts a step ahead, deepest {:.5}; after {} corrections \
+         and the move, deepest {deepest:.6}",
+        s.contacts, s.max_overlap_before, s.corrections
+    );
+    assert!(s.max_overlap <= 0.0002);
+    // Moving by `v dt` outside the step rounds differently from the prediction by a few ulps.
+    assert!(deepest <= 0.0002 + 1e-5, "{deepest}");
+    assert_eq!(
+        PairSettings::new(0.0, 0.0).unwrap().with_push_velocity(0.0),
+        Err(PairError::InvalidDt)
+    );
+}
+
+#[test]
+fn the_density_approximation() {
+    use pentagrid::pairs::{density_step, DensitySettings};
+    let settings = DensitySettings::new(0.5, 0.3).unwrap();
+    let run = |buckets: usize| {
+        let mut c = cloud(11, 5000, 1.2, 1.0, (0.03, 0.03));
+        c.p[7] = Vec3::NAN;
+        let m0 = momentum(&c.v);
+        let s = density_step(
+            &mut Particles::new(&mut c.p, &mut c.v)
+                .unwrap()
+                .with_radius(0.03)
+                .unwrap(),
+            &settings,
+            &mut HeapPairStorage::new(buckets, 5000).as_storage(),
+        )
+        .unwrap();
+        assert_eq!(s.accounted(), 5000);
+        assert_eq!(s.skipped, 1);
+        (c, s, m0)
+    };
+    let (c, s, m0) = run(1 << 15);
+    let (again, ..) = run(1 << 15);
+    assert_eq!(c.bits(), again.bits(), "the same bits run to run");
+    let m1 = momentum(&c.v);
+    let drift = (0..3).map(|k| (m1[k] - m0[k]).abs()).fold(0.0, f64::max);
+    println!(
+        "density: {} of {} cells dense ({} particles), densest {:.3}, momentum drift {drift:.3e}",
+        s.dense_cells, s.cells, s.dense_particles, s.max_packing
+    );
+    assert!(s.dense_cells > 0 && drift < 1e-3);
+    assert!(c.p[7].is_nan());
+    assert_eq!(
+        DensitySettings::new(0.5, 0.0),
+        Err(PairError::InvalidPacking)
+    );
+}

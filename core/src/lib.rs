@@ -118,7 +118,10 @@ pub use forces::{Forces, Gravity, GravityOn};
 pub use grid::{DirectionWindow, Grid, PaperGrid};
 pub use impulse::{ColliderImpulse, ImpulseSink};
 pub use kinematic::{Kinematic, KinematicSet};
-pub use pairs::{FixedPairStorage, PairError, PairSettings, PairStats, PairStorage};
+pub use pairs::{
+    DensitySettings, DensityStats, FixedPairStorage, PairError, PairSettings, PairStats,
+    PairStorage,
+};
 pub use particles::Radius;
 pub use particles::{integrate, Particles};
 pub use pipeline::{

@@ -156,6 +156,8 @@ pub enum PairError {
     LengthMismatch,
     /// The time step of [`PairSettings::with_push_velocity`] is not finite and positive.
     InvalidDt,
+    /// The packing fraction of [`DensitySettings::new`] is not in `(0, 1]`.
+    InvalidPacking,
 }
 
 impl fmt::Display for PairError {
@@ -173,6 +175,9 @@ impl fmt::Display for PairError {
             }
             PairError::StorageTooSmall => {
                 "pairs::step: the scratch table must hold every particle and the start table at least 65 entries"
+            }
+            PairError::InvalidPacking => {
+                "DensitySettings::new: the packing fraction must be in (0, 1]"
             }
             PairError::InvalidDt => {
                 "PairSettings::with_push_velocity: the time step must be finite and > 0"
@@ -837,23 +842,18 @@ fn run<F: FnMut(usize, usize, f32)>(
     }
 }
 
-/// Sort the listed particles into the buckets and test every candidate pair, listed pairs
-/// bucket by bucket, then every overflow particle against all others.
-#[allow(clippy::too_many_arguments)]
-fn scan_all<F: FnMut(usize, usize, f32)>(
+/// Counting sort of the finite particles below `limit` into the buckets: counts, inclusive
+/// prefix sums, then placement from the back (so that a bucket's indices ascend). Returns the
+/// start table, `buckets + 1` long: bucket `b` holds `order[starts[b]..starts[b + 1]]`.
+fn sort<'t>(
     scan: &Scan<'_>,
-    starts: &mut [u32],
+    starts: &'t mut [u32],
     order: &mut [u32],
-    m: usize,
     buckets: usize,
     inv: f32,
+    mi: i64,
     limit: usize,
-    mut out: Option<&mut [PairScratch]>,
-    visit: &mut F,
-) -> Measure {
-    let mut meas = Measure::default();
-    let n = scan.pos.len();
-    let mi = m as i64;
+) -> &'t mut [u32] {
     // Counting sort: counts, inclusive prefix sums, then placement from the back (so that a
     // bucket's indices ascend).
     let starts = &mut starts[..=buckets];
@@ -881,6 +881,27 @@ fn scan_all<F: FnMut(usize, usize, f32)>(
             }
         }
     }
+    starts
+}
+
+/// Sort the listed particles into the buckets and test every candidate pair, listed pairs
+/// bucket by bucket, then every overflow particle against all others.
+#[allow(clippy::too_many_arguments)]
+fn scan_all<F: FnMut(usize, usize, f32)>(
+    scan: &Scan<'_>,
+    starts: &mut [u32],
+    order: &mut [u32],
+    m: usize,
+    buckets: usize,
+    inv: f32,
+    limit: usize,
+    mut out: Option<&mut [PairScratch]>,
+    visit: &mut F,
+) -> Measure {
+    let mut meas = Measure::default();
+    let n = scan.pos.len();
+    let mi = m as i64;
+    let starts = sort(scan, starts, order, buckets, inv, mi, limit);
     let range = |b: usize| -> (usize, usize) { (starts[b] as usize, starts[b + 1] as usize) };
     for z in 0..mi {
         for y in 0..mi {
@@ -928,4 +949,238 @@ fn scan_all<F: FnMut(usize, usize, f32)>(
         }
     }
     meas
+}
+
+/// The density approximation's parameters: see [`density_step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DensitySettings {
+    restitution: f32,
+    packing: f32,
+    stiffness: f32,
+    cell: f32,
+}
+
+impl DensitySettings {
+    /// Restitution `e` in `[0, 1]` of a dense cell's collective collision, and the packing
+    /// fraction `φ_max` in `(0, 1]` above which a cell is dense (0.55: a loose random
+    /// packing); stiffness 0.5, cells of four times the largest radius.
+    pub fn new(restitution: f32, packing: f32) -> Result<DensitySettings, PairError> {
+        if !(0.0..=1.0).contains(&restitution) {
+            return Err(PairError::InvalidRestitution);
+        }
+        if !(packing > 0.0 && packing <= 1.0) {
+            return Err(PairError::InvalidPacking);
+        }
+        Ok(DensitySettings {
+            restitution,
+            packing,
+            stiffness: 0.5,
+            cell: 0.0,
+        })
+    }
+
+    /// How far a dense cell's particles move down the density gradient, in cells per unit of
+    /// `∇φ / φ_max` (finite, `>= 0`; a push is at most half a cell whatever it is).
+    #[must_use]
+    pub fn with_stiffness(mut self, stiffness: f32) -> DensitySettings {
+        self.stiffness = if stiffness.is_finite() && stiffness >= 0.0 {
+            stiffness
+        } else {
+            0.0
+        };
+        self
+    }
+
+    /// Cells of side `size` (0: four times the largest radius; a size below twice the largest
+    /// radius is [`PairError::InvalidCellSize`]).
+    #[must_use]
+    pub fn with_cell_size(mut self, size: f32) -> DensitySettings {
+        self.cell = size;
+        self
+    }
+}
+
+/// What one density step did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DensityStats {
+    /// Particles handed to the step.
+    pub particles: u64,
+    /// Particles in the cell lists.
+    pub listed: u64,
+    /// Finite particles beyond the cell lists' capacity: left unchanged.
+    pub overflow: u64,
+    /// Particles with a NaN or infinite position or velocity component: unchanged.
+    pub skipped: u64,
+    /// Occupied cells (buckets).
+    pub cells: u64,
+    /// Dense cells (packing fraction above `φ_max`).
+    pub dense_cells: u64,
+    /// Particles in dense cells (relaxed and pushed).
+    pub dense_particles: u64,
+    /// The largest packing fraction of a cell.
+    pub max_packing: f32,
+}
+
+impl DensityStats {
+    /// `listed + overflow + skipped`: equal to `particles`.
+    #[must_use]
+    pub fn accounted(&self) -> u64 {
+        self.listed + self.overflow + self.skipped
+    }
+}
+
+/// The density approximation of particle–particle collisions, the paper's own suggestion
+/// ("through the density of particles in a three-dimensional cell"): no pair is tested.
+///
+/// The particles are sorted into cells of side `h` ([`DensitySettings::with_cell_size`]) as
+/// for [`step`] (the same cell lists; cells folded onto the same bucket count as one, so
+/// give the start table room for the region the particles occupy: `m h` at least its
+/// extent). A cell's packing fraction is `φ = k V / h³`, `k` its particles, `V` the volume
+/// of a ball of the largest radius. In every cell with `φ > φ_max`, the particles
+///
+/// - **collide as a whole**: each velocity relaxes toward the cell's mean velocity `v̄`,
+///   `v <- v̄ + e (v - v̄)` (the cell's relative velocities scaled by the restitution: a
+///   perfectly inelastic cell, `e = 0`, moves as one; the cell's momentum is unchanged up to
+///   rounding, because the relative velocities sum to zero);
+/// - **flow down the density gradient**: each moves by `-s h ∇φ / (2 φ_max)` (`∇φ` by
+///   central differences over the six face neighbours, per cell; `s` the stiffness), at most
+///   `h / 2`: dense regions spread into sparse ones, which is what the exact push-outs do on
+///   average.
+///
+/// Cost: one sort (O(n + m³)) and two passes over the listed particles; no distance test.
+/// The bits depend on the bucket count (the mean velocity is summed in the cell lists'
+/// order); they do not on anything else. Particles beyond the cell lists' capacity, and
+/// NaN or infinite ones, are left unchanged and counted. Errors as [`step`].
+///
+/// `cargo run --release --example pairs_bench` measures its error against exact pairs.
+pub fn density_step(
+    particles: &mut Particles<'_>,
+    settings: &DensitySettings,
+    storage: &mut PairStorage<'_>,
+) -> Result<DensityStats, PairError> {
+    let n = particles.position.len();
+    if particles.velocity.len() != n {
+        return Err(PairError::LengthMismatch);
+    }
+    let m = side(storage.starts.len());
+    if m == 0 {
+        return Err(PairError::StorageTooSmall);
+    }
+    let max_r = particles.max_radius();
+    let h = if settings.cell == 0.0 {
+        4.0 * max_r
+    } else {
+        settings.cell
+    };
+    if !(h.is_finite() && h >= 2.0 * max_r) {
+        return Err(PairError::InvalidCellSize);
+    }
+    let mut stats = DensityStats {
+        particles: n as u64,
+        ..DensityStats::default()
+    };
+    let cap = storage.order.len();
+    let (mut limit, mut listed) = (n, 0usize);
+    for i in 0..n {
+        if finite(particles.position[i], particles.velocity[i]) {
+            if listed == cap {
+                limit = i;
+                break;
+            }
+            listed += 1;
+        }
+    }
+    for i in 0..n {
+        if !finite(particles.position[i], particles.velocity[i]) {
+            stats.skipped += 1;
+        } else if i >= limit {
+            stats.overflow += 1;
+        }
+    }
+    stats.listed = listed as u64;
+    if !(h > 0.0) {
+        return Ok(stats);
+    }
+    let buckets = m * m * m;
+    let mi = m as i64;
+    let w = mi - 1;
+    let scan = Scan {
+        pos: particles.position,
+        vel: particles.velocity,
+        radius: particles.radius(),
+        masks: None,
+        restitution: settings.restitution,
+        friction: 0.0,
+        ahead: 0.0,
+    };
+    let starts = sort(
+        &scan,
+        storage.starts,
+        storage.order,
+        buckets,
+        1.0 / h,
+        mi,
+        limit,
+    );
+    let order = &*storage.order;
+    // Packing fraction per particle in a cell.
+    let unit = 4.0 / 3.0 * core::f32::consts::PI * max_r * max_r * max_r / (h * h * h);
+    let count = |x: i64, y: i64, z: i64| -> f32 {
+        let b = ((x & w) + mi * ((y & w) + mi * (z & w))) as usize;
+        let (Some(&s0), Some(&s1)) = (starts.get(b), starts.get(b + 1)) else {
+            return 0.0;
+        };
+        s1.saturating_sub(s0) as f32
+    };
+    let e = settings.restitution;
+    let k = settings.stiffness * h * 0.5 / settings.packing;
+    for z in 0..mi {
+        for y in 0..mi {
+            for x in 0..mi {
+                let b = (x + mi * (y + mi * z)) as usize;
+                let (s0, s1) = (starts[b] as usize, starts[b + 1] as usize);
+                if s0 == s1 {
+                    continue;
+                }
+                stats.cells += 1;
+                let phi = (s1 - s0) as f32 * unit;
+                stats.max_packing = stats.max_packing.max(phi);
+                if !(phi > settings.packing) {
+                    continue;
+                }
+                stats.dense_cells += 1;
+                stats.dense_particles += (s1 - s0) as u64;
+                let ids = &order[s0..s1];
+                let mut sum = Vec3::ZERO;
+                for &i in ids {
+                    sum += particles
+                        .velocity
+                        .get(i as usize)
+                        .copied()
+                        .unwrap_or(Vec3::ZERO);
+                }
+                let mean = sum / (s1 - s0) as f32;
+                let grad = Vec3::new(
+                    count(x + 1, y, z) - count(x - 1, y, z),
+                    count(x, y + 1, z) - count(x, y - 1, z),
+                    count(x, y, z + 1) - count(x, y, z - 1),
+                ) * (0.5 * unit);
+                let mut push = grad * -k;
+                let len = libm::sqrtf(push.dot(push));
+                if len > 0.5 * h {
+                    push *= 0.5 * h / len;
+                }
+                for &i in ids {
+                    let i = i as usize;
+                    if let Some(v) = particles.velocity.get_mut(i) {
+                        *v = mean + (*v - mean) * e;
+                    }
+                    if let Some(p) = particles.position.get_mut(i) {
+                        *p += push;
+                    }
+                }
+            }
+        }
+    }
+    Ok(stats)
 }

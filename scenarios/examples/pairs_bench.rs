@@ -142,6 +142,126 @@ impl Baseline {
     }
 }
 
+/// Sum of the velocities (f64) and of the speeds.
+fn momentum(v: &[Vec3]) -> (glam::DVec3, f64) {
+    v.iter().fold((glam::DVec3::ZERO, 0.0), |(m, s), v| {
+        (m + v.as_dvec3(), s + f64::from(v.length()))
+    })
+}
+
+/// The density approximation against exact pairs on a dense cloud (volume fraction 0.5):
+/// the overlaps each leaves (found exactly), the momentum drift and the time.
+fn density() -> Result<(), Box<dyn std::error::Error>> {
+    let side = 4.71;
+    let mut rng = Rng::new(101);
+    let p0: Vec<Vec3> = (0..N)
+        .map(|_| {
+            Vec3::new(
+                rng.range(0.0, side),
+                rng.range(0.0, side),
+                rng.range(0.0, side),
+            )
+        })
+        .collect();
+    let v0: Vec<Vec3> = (0..N)
+        .map(|_| Vec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(1.0)))
+        .collect();
+    let mut storage = HeapPairStorage::new(64 * 64 * 64, N);
+    let (m0, speeds) = momentum(&v0);
+    println!();
+    println!("the density approximation against exact pairs: {N} balls of radius {R} in a cube of side {side} (volume fraction 0.50), median of {RUNS}");
+    println!("| mode | ms | contacts after | deepest overlap | mean overlap | momentum drift (of the sum of speeds) |");
+    println!("|---|---|---|---|---|---|");
+    let measure = |p: &mut Vec<Vec3>, v: &mut Vec<Vec3>, storage: &mut HeapPairStorage| {
+        pairs::contacts(
+            &mut Particles::new(p, v).unwrap().with_radius(R).unwrap(),
+            None,
+            &PairSettings::new(0.0, 0.0).unwrap(),
+            &mut storage.as_storage(),
+            |_, _, _| {},
+        )
+        .unwrap()
+    };
+    let (mut p, mut v) = (p0.clone(), v0.clone());
+    let s = measure(&mut p, &mut v, &mut storage);
+    println!(
+        "| none (the state handed in) | - | {} | {:.4} | {:.5} | - |",
+        s.contacts, s.max_overlap, s.mean_overlap
+    );
+    type Mode = Box<dyn Fn(&mut Vec<Vec3>, &mut Vec<Vec3>, &mut HeapPairStorage)>;
+    let modes: Vec<(String, Mode)> = vec![
+        (
+            "exact, 1 correction".into(),
+            Box::new(|p, v, st| {
+                let s = PairSettings::new(0.5, 0.3).unwrap().with_iterations(1);
+                pairs::step(
+                    &mut Particles::new(p, v).unwrap().with_radius(R).unwrap(),
+                    &s,
+                    &mut st.as_storage(),
+                )
+                .unwrap();
+            }),
+        ),
+        (
+            "exact, 4 corrections".into(),
+            Box::new(|p, v, st| {
+                let s = PairSettings::new(0.5, 0.3).unwrap().with_iterations(4);
+                pairs::step(
+                    &mut Particles::new(p, v).unwrap().with_radius(R).unwrap(),
+                    &s,
+                    &mut st.as_storage(),
+                )
+                .unwrap();
+            }),
+        ),
+        (
+            "density, cells of 4r, phi_max 0.55".into(),
+            Box::new(|p, v, st| {
+                let s = pairs::DensitySettings::new(0.5, 0.55).unwrap();
+                pairs::density_step(
+                    &mut Particles::new(p, v).unwrap().with_radius(R).unwrap(),
+                    &s,
+                    &mut st.as_storage(),
+                )
+                .unwrap();
+            }),
+        ),
+        (
+            "density, cells of 4r, phi_max 0.30".into(),
+            Box::new(|p, v, st| {
+                let s = pairs::DensitySettings::new(0.5, 0.30).unwrap();
+                pairs::density_step(
+                    &mut Particles::new(p, v).unwrap().with_radius(R).unwrap(),
+                    &s,
+                    &mut st.as_storage(),
+                )
+                .unwrap();
+            }),
+        ),
+    ];
+    for (name, run) in &modes {
+        let mut times = Vec::new();
+        let (mut p, mut v) = (p0.clone(), v0.clone());
+        for _ in 0..RUNS {
+            (p, v) = (p0.clone(), v0.clone());
+            let t = Instant::now();
+            run(&mut p, &mut v, &mut storage);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        let (m1, _) = momentum(&v);
+        let s = measure(&mut p, &mut v, &mut storage);
+        println!(
+            "| {name} | {:.2} | {} | {:.4} | {:.5} | {:.2e} |",
+            median(times),
+            s.contacts,
+            s.max_overlap,
+            s.mean_overlap,
+            (m1 - m0).length() / speeds
+        );
+    }
+    Ok(())
+}
+
 fn median(mut t: Vec<f64>) -> f64 {
     t.sort_by(f64::total_cmp);
     t[t.len() / 2]
@@ -225,6 +345,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         worst = (worst.0.min(bf / f), worst.1.min(bs / st));
     }
+    density()?;
     println!(
         "summary: particles={N} contacts={contacts} find_ms={f:.2} step_ms={st:.2} find_ratio={:.2} step_ratio={:.2}",
         worst.0, worst.1
