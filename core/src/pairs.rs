@@ -682,10 +682,23 @@ impl Scan<'_> {
     }
 }
 
+/// `floor(x)` as an integer (saturating; 0 for NaN): the truncation, one less below a
+/// negative non-integer (`x` and `t` compare exactly: below `2^23` in magnitude `t` is exact
+/// in `f32`, above every `f32` is an integer and `t` is `x`).
+#[inline(always)]
+fn floor(x: f32) -> i64 {
+    let t = x as i64;
+    if (t as f32) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
 /// The torus bucket of `p` for cells of inverse side `inv`, `m` per axis.
 #[inline(always)]
 fn bucket(p: Vec3, inv: f32, m: i64) -> usize {
-    let c = |x: f32| (libm::floorf(x * inv) as i64) & (m - 1);
+    let c = |x: f32| floor(x * inv) & (m - 1);
     (c(p.x) + m * (c(p.y) + m * c(p.z))) as usize
 }
 
