@@ -96,7 +96,7 @@
 //!   and of `cargo run --release --example grains`.
 //!
 //! ```
-//! use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+//! use pentagrid::pairs::{self, FixedPairStorage, PairSettings};
 //! use pentagrid::shape::{Cuboid, Inverted};
 //! use pentagrid::{direct, Collider, Gravity, NoEvents, Particles, Response};
 //! use glam::Vec3;
@@ -112,7 +112,8 @@
 //! let mut vel = vec![Vec3::ZERO; 1000];
 //! let dt = 1.0 / 60.0;
 //! let settings = PairSettings::new(0.1, 0.3)?.with_iterations(8).with_push_velocity(dt)?;
-//! let mut storage = HeapPairStorage::new(1000, 1000);
+//! // 16³ buckets, 1,000 particles (the cell lists and the scratch: 60 KB).
+//! let mut storage = Box::new(FixedPairStorage::<4097, 1000>::new());
 //! let gravity = Gravity(Vec3::new(0.0, -9.81, 0.0));
 //! for _ in 0..60 {
 //!     let mut parts = Particles::new(&mut pos, &mut vel)?.with_radius(0.05)?;
@@ -497,12 +498,12 @@ pub fn step(
 /// group with mask `0b01` and one with `0b10` pass through each other; `0b11` meets both).
 ///
 /// ```
-/// use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+/// use pentagrid::pairs::{self, FixedPairStorage, PairSettings};
 /// use pentagrid::Particles;
 /// use glam::Vec3;
 /// let mut p = [Vec3::ZERO, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.2, 0.0, 0.0)];
 /// let mut v = [Vec3::ZERO; 3];
-/// let mut storage = HeapPairStorage::new(64, 3);
+/// let mut storage = FixedPairStorage::<65, 3>::new();
 /// let s = pairs::step_masked(&mut Particles::new(&mut p, &mut v)?.with_radius(0.1)?,
 ///     &[0b01, 0b10, 0b01], &PairSettings::new(0.0, 0.0)?, &mut storage.as_storage())?;
 /// // 0-1 and 1-2 overlap but share no bit; 0 and 2 share one but only touch (0.2 apart,
@@ -529,13 +530,13 @@ pub fn step_masked(
 /// correction). Errors as [`step`].
 ///
 /// ```
-/// use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
+/// use pentagrid::pairs::{self, FixedPairStorage, PairSettings};
 /// use pentagrid::Particles;
 /// use glam::Vec3;
 /// let mut p = [Vec3::ZERO, Vec3::new(5.0, 0.0, 0.0), Vec3::new(0.15, 0.0, 0.0)];
 /// let mut v = [Vec3::ZERO; 3];
 /// let mut found = Vec::new();
-/// let mut storage = HeapPairStorage::new(64, 3);
+/// let mut storage = FixedPairStorage::<65, 3>::new();
 /// pairs::contacts(&mut Particles::new(&mut p, &mut v)?.with_radius(0.1)?, None,
 ///     &PairSettings::new(0.0, 0.0)?, &mut storage.as_storage(),
 ///     |i, j, overlap| found.push((i, j, overlap)))?;
