@@ -844,7 +844,8 @@ fn mixed_reference() {
 
 /// A pile of 3,000 balls dropped into an inverted box, 40 frames of `pairs::step` (push-outs
 /// as velocities, 4 corrections) then the direct scene step; every frame's pair counters and
-/// the final particles.
+/// the final particles. The same digest with 4³ buckets, with overflow, and through
+/// `pentagrid_std::pairs` on 1, 2, 3 and 8 threads.
 const PAIRS_PILE: u64 = 0xF27F8DD84A1B2F34;
 
 #[test]
@@ -864,7 +865,7 @@ fn pairs_pile() {
         .unwrap();
     // The same bits whatever the cell lists' size (the pair sums are order-free): roomy,
     // 4³ buckets, and lists 100 particles short (those overflow).
-    let digest = |buckets: usize, listed: usize| {
+    let digest = |buckets: usize, listed: usize, threads: usize| {
         let mut rng = Rng::new(1515);
         let mut position: Vec<Vec3> = (0..3000)
             .map(|_| {
@@ -883,7 +884,20 @@ fn pairs_pile() {
                 .unwrap()
                 .with_radius(0.04)
                 .unwrap();
-            let s = pairs::step(&mut parts, &settings, &mut storage.as_storage()).unwrap();
+            let s = if threads == 0 {
+                pairs::step(&mut parts, &settings, &mut storage.as_storage()).unwrap()
+            } else {
+                let mut runner = pentagrid_std::pairs::ParallelPairs::new(threads * 3);
+                thread_pool(threads).install(|| {
+                    pentagrid_std::pairs::step(
+                        &mut parts,
+                        &settings,
+                        &mut storage.as_storage(),
+                        &mut runner,
+                    )
+                    .unwrap()
+                })
+            };
             assert_eq!(s.accounted(), s.particles);
             for x in [s.particles, s.skipped, s.contacts, s.contacts_after] {
                 digest.u64(x);
@@ -896,11 +910,14 @@ fn pairs_pile() {
         digest.particles(&position, &velocity);
         digest.0
     };
-    let single = digest(4096, 3000);
+    let single = digest(4096, 3000, 0);
     if std::env::var_os("PENTAGRID_PRINT_GOLDENS").is_some() {
         println!("const PAIRS_PILE: u64 = {single:#018X};");
     }
     assert_eq!(single, PAIRS_PILE, "PAIRS_PILE: {single:#018X}");
-    assert_eq!(digest(64, 3000), single, "4³ buckets");
-    assert_eq!(digest(4096, 2900), single, "overflow");
+    assert_eq!(digest(64, 3000, 0), single, "4³ buckets");
+    assert_eq!(digest(4096, 2900, 0), single, "overflow");
+    for (threads, _) in THREADS {
+        assert_eq!(digest(4096, 3000, threads), single, "{threads} threads");
+    }
 }

@@ -536,3 +536,73 @@ fn the_density_approximation() {
         Err(PairError::InvalidPacking)
     );
 }
+
+#[test]
+fn threads_give_the_same_bits() {
+    use pentagrid_std::pairs::ParallelPairs;
+    let dt = 1.0 / 60.0;
+    let cases = [
+        (
+            "positions",
+            PairSettings::new(0.5, 0.3).unwrap().with_iterations(6),
+        ),
+        (
+            "velocities",
+            PairSettings::new(0.2, 0.4)
+                .unwrap()
+                .with_iterations(4)
+                .with_push_velocity(dt)
+                .unwrap(),
+        ),
+    ];
+    for (name, settings) in cases {
+        for listed in [5000, 4000] {
+            let start = cloud(12, 5000, 1.5, 1.0, (0.02, 0.05));
+            let mut serial = start.clone();
+            let mut storage = HeapPairStorage::with_capacity(1 << 15, listed, 5000);
+            let mut want = Vec::new();
+            for _ in 0..3 {
+                want.push(serial.step(&settings, &mut storage));
+            }
+            for (threads, parts) in [(1, 1), (2, 2), (2, 7), (3, 3), (8, 8), (8, 33)] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let mut c = start.clone();
+                let mut runner = ParallelPairs::new(parts);
+                for (k, w) in want.iter().enumerate() {
+                    let s = pool.install(|| {
+                        pentagrid_std::pairs::step(
+                            &mut Particles::new(&mut c.p, &mut c.v)
+                                .unwrap()
+                                .with_radii(&c.r)
+                                .unwrap(),
+                            &settings,
+                            &mut storage.as_storage(),
+                            &mut runner,
+                        )
+                        .unwrap()
+                    });
+                    assert_eq!(
+                        (s.pairs_tested, s.contacts, s.contacts_after, s.corrections),
+                        (w.pairs_tested, w.contacts, w.contacts_after, w.corrections),
+                        "{name}, {threads} threads, {parts} parts, step {k}"
+                    );
+                    assert_eq!(s.max_overlap.to_bits(), w.max_overlap.to_bits());
+                    assert_eq!(s.mean_overlap.to_bits(), w.mean_overlap.to_bits());
+                }
+                assert_eq!(
+                    c.bits(),
+                    serial.bits(),
+                    "{name}, {threads} threads, {parts} parts, {listed} listed"
+                );
+            }
+            println!(
+                "{name}, {listed} listed: 1, 2, 3 and 8 threads (1 to 33 parts) give the serial \
+                 bits and counters ({} contacts in the first step)",
+                want[0].contacts
+            );
+        }
+    }
+}

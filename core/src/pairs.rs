@@ -46,6 +46,13 @@
 //! (2.3e-10 world units, or units per second); a sum is exact up to `2^31` in magnitude
 //! (each term saturates there).
 //!
+//! # Threads
+//! [`step_with_runner`] hands each scan, once its cell lists are sorted, to a [`PairRunner`]
+//! that may split it into parts ([`PairJob::scan`]: slabs of buckets, the overflow dealt
+//! round them) on threads, each into its own scratch table, and add the tables
+//! ([`PairScratch::add`]); the std adapter's `pentagrid_std::pairs::ParallelPairs` does it on
+//! rayon. Integer sums make the split invisible: the same bits and counters as [`step`].
+//!
 //! # The cell lists
 //! Contacts are found in a uniform grid of cubes of side `h` ([`PairSettings::with_cell_size`],
 //! at least `2 max r`, by default exactly that), rebuilt every scan, in caller storage
@@ -308,6 +315,16 @@ pub struct PairScratch {
 }
 
 impl PairScratch {
+    /// Add `other`'s sums (integer additions: any order gives the same bits).
+    #[inline]
+    pub fn add(&mut self, other: &PairScratch) {
+        for k in 0..3 {
+            self.dp[k] = self.dp[k].wrapping_add(other.dp[k]);
+            self.dv[k] = self.dv[k].wrapping_add(other.dv[k]);
+        }
+        self.contacts = self.contacts.wrapping_add(other.contacts);
+    }
+
     /// An empty entry, for initialising storage.
     pub const EMPTY: PairScratch = PairScratch {
         dp: [0; 3],
@@ -490,7 +507,7 @@ pub fn step(
     settings: &PairSettings,
     storage: &mut PairStorage<'_>,
 ) -> Result<PairStats, PairError> {
-    run(particles, None, settings, storage, &mut |_, _, _| {})
+    run(particles, None, settings, storage, NO_VISIT, &mut Serial)
 }
 
 /// [`step`] where particles `i` and `j` may collide only if `masks[i] & masks[j] != 0`
@@ -520,8 +537,33 @@ pub fn step_masked(
     if masks.len() != particles.position.len() {
         return Err(PairError::LengthMismatch);
     }
-    run(particles, Some(masks), settings, storage, &mut |_, _, _| {})
+    run(
+        particles,
+        Some(masks),
+        settings,
+        storage,
+        NO_VISIT,
+        &mut Serial,
+    )
 }
+
+/// [`step_masked`] (masks `None`: [`step`]) with its scans run by `runner`, for parallel
+/// drivers: the same bits and counters as [`step`] whatever the runner's split.
+pub fn step_with_runner<R: PairRunner + ?Sized>(
+    particles: &mut Particles<'_>,
+    masks: Option<&[u32]>,
+    settings: &PairSettings,
+    storage: &mut PairStorage<'_>,
+    runner: &mut R,
+) -> Result<PairStats, PairError> {
+    if masks.is_some_and(|m| m.len() != particles.position.len()) {
+        return Err(PairError::LengthMismatch);
+    }
+    run(particles, masks, settings, storage, NO_VISIT, runner)
+}
+
+/// No visitor (a type for `None`).
+const NO_VISIT: Option<&mut fn(usize, usize, f32)> = None;
 
 /// Every contact of the current state, without changing it: `visit(i, j, overlap)` for each
 /// pair `i < j` in contact (masks as [`step_masked`], `None`: every pair may collide), in the
@@ -556,7 +598,14 @@ pub fn contacts<F: FnMut(usize, usize, f32)>(
         return Err(PairError::LengthMismatch);
     }
     let measure_only = settings.with_iterations(0);
-    run(particles, masks, &measure_only, storage, &mut visit)
+    run(
+        particles,
+        masks,
+        &measure_only,
+        storage,
+        Some(&mut visit),
+        &mut Serial,
+    )
 }
 
 /// Whether both vectors are finite.
@@ -577,14 +626,31 @@ struct Scan<'s> {
     ahead: f32,
 }
 
-/// One scan's measurements.
-#[derive(Default)]
-struct Measure {
+/// What one part of a scan measured (see [`PairRunner`]): combine the parts' with
+/// [`PartMeasure::combine`], in any order (the overlaps are summed in fixed point).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PartMeasure {
     tested: u64,
     contacts: u64,
     max: f32,
-    sum: f64,
+    /// The overlaps, times `2^32`, truncated.
+    sum: u64,
 }
+
+impl PartMeasure {
+    /// Both parts' measurements.
+    #[must_use]
+    pub fn combine(self, other: PartMeasure) -> PartMeasure {
+        PartMeasure {
+            tested: self.tested + other.tested,
+            contacts: self.contacts + other.contacts,
+            max: self.max.max(other.max),
+            sum: self.sum.wrapping_add(other.sum),
+        }
+    }
+}
+
+type Measure = PartMeasure;
 
 impl Scan<'_> {
     /// Particle `i`'s position (predicted `ahead` seconds on).
@@ -641,7 +707,7 @@ impl Scan<'_> {
         let overlap = rs - dist;
         m.contacts += 1;
         m.max = m.max.max(overlap);
-        m.sum += f64::from(overlap);
+        m.sum = m.sum.wrapping_add((f64::from(overlap) * SCALE) as u64);
         visit(i, j, overlap);
         let Some(out) = out else {
             return;
@@ -720,12 +786,13 @@ const FORWARD: [(i64, i64, i64); 13] = [
     (1, 1, 1),
 ];
 
-fn run<F: FnMut(usize, usize, f32)>(
+fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
     particles: &mut Particles<'_>,
     masks: Option<&[u32]>,
     settings: &PairSettings,
     storage: &mut PairStorage<'_>,
-    visit: &mut F,
+    mut visit: Option<&mut F>,
+    runner: &mut R,
 ) -> Result<PairStats, PairError> {
     let n = particles.position.len();
     if particles.velocity.len() != n {
@@ -798,17 +865,28 @@ fn run<F: FnMut(usize, usize, f32)>(
                 scratch.fill(PairScratch::EMPTY);
             }
             let out = if correct { Some(&mut *scratch) } else { None };
-            scan_all(
+            let starts = sort(
                 &scan,
                 storage.starts,
                 storage.order,
-                m,
                 buckets,
                 inv,
+                m as i64,
                 limit,
-                out,
-                visit,
-            )
+            );
+            match visit.as_deref_mut() {
+                Some(visit) => scan_part(&scan, starts, storage.order, m, limit, 0, 1, out, visit),
+                None => {
+                    let job = PairJob {
+                        scan,
+                        starts,
+                        order: storage.order,
+                        m,
+                        limit,
+                    };
+                    runner.run(&job, out)
+                }
+            }
         };
         if stats.scans == 0 {
             stats.contacts = measure.contacts;
@@ -824,7 +902,7 @@ fn run<F: FnMut(usize, usize, f32)>(
             stats.contacts_after = measure.contacts;
             stats.max_overlap = measure.max;
             stats.mean_overlap = if measure.contacts > 0 {
-                (measure.sum / measure.contacts as f64) as f32
+                (measure.sum as f64 / SCALE / measure.contacts as f64) as f32
             } else {
                 0.0
             };
@@ -898,34 +976,42 @@ fn sort<'t>(
     starts
 }
 
-/// Sort the listed particles into the buckets and test every candidate pair, listed pairs
-/// bucket by bucket, then every overflow particle against all others.
+/// Test every candidate pair of part `part` of `parts` of the sorted cell lists: the listed
+/// pairs of the buckets whose `z` lies in the part's slab (each bucket with itself and its 13
+/// forward neighbours), then every overflow particle `limit + k` with `k ≡ part (mod parts)`
+/// against all others (a pair of two overflow particles once, from the lower index).
 #[allow(clippy::too_many_arguments)]
-fn scan_all<F: FnMut(usize, usize, f32)>(
+fn scan_part<F: FnMut(usize, usize, f32)>(
     scan: &Scan<'_>,
-    starts: &mut [u32],
-    order: &mut [u32],
+    starts: &[u32],
+    order: &[u32],
     m: usize,
-    buckets: usize,
-    inv: f32,
     limit: usize,
+    part: usize,
+    parts: usize,
     mut out: Option<&mut [PairScratch]>,
     visit: &mut F,
 ) -> Measure {
     let mut meas = Measure::default();
     let n = scan.pos.len();
     let mi = m as i64;
-    let starts = sort(scan, starts, order, buckets, inv, mi, limit);
-    let range = |b: usize| -> (usize, usize) { (starts[b] as usize, starts[b + 1] as usize) };
-    for z in 0..mi {
+    let parts = parts.max(1);
+    let (z0, z1) = ((m * part / parts) as i64, (m * (part + 1) / parts) as i64);
+    let range = |b: usize| -> (usize, usize) {
+        match (starts.get(b), starts.get(b + 1)) {
+            (Some(&s0), Some(&s1)) => (s0 as usize, s1 as usize),
+            _ => (0, 0),
+        }
+    };
+    for z in z0..z1 {
         for y in 0..mi {
             for x in 0..mi {
                 let b = (x + mi * (y + mi * z)) as usize;
                 let (s0, s1) = range(b);
-                if s0 == s1 {
+                if s0 >= s1 {
                     continue;
                 }
-                let own = &order[s0..s1];
+                let own = order.get(s0..s1).unwrap_or(&[]);
                 for (k, &a) in own.iter().enumerate() {
                     for &c in &own[k + 1..] {
                         scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
@@ -936,10 +1022,10 @@ fn scan_all<F: FnMut(usize, usize, f32)>(
                     let nb =
                         (((x + dx) & w) + mi * (((y + dy) & w) + mi * ((z + dz) & w))) as usize;
                     let (t0, t1) = range(nb);
-                    if t0 == t1 {
+                    if t0 >= t1 {
                         continue;
                     }
-                    let other = &order[t0..t1];
+                    let other = order.get(t0..t1).unwrap_or(&[]);
                     for &a in own {
                         for &c in other {
                             scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
@@ -949,20 +1035,81 @@ fn scan_all<F: FnMut(usize, usize, f32)>(
             }
         }
     }
-    // Overflow: each against every other finite particle (a pair of two overflow particles
-    // once, from the lower index).
-    for i in limit..n {
-        if !finite(scan.pos[i], scan.vel[i]) {
-            continue;
-        }
-        for j in 0..n {
-            if j == i || (j >= limit && j < i) || !finite(scan.pos[j], scan.vel[j]) {
-                continue;
+    let mut i = limit + part;
+    while i < n {
+        if finite(scan.pos[i], scan.vel[i]) {
+            for j in 0..n {
+                if j == i || (j >= limit && j < i) || !finite(scan.pos[j], scan.vel[j]) {
+                    continue;
+                }
+                scan.pair(i, j, &mut meas, out.as_deref_mut(), visit);
             }
-            scan.pair(i, j, &mut meas, out.as_deref_mut(), visit);
         }
+        i += parts;
     }
     meas
+}
+
+/// One scan of a step, sorted and ready to be split into parts: see [`PairRunner`]. Shared
+/// by reference between threads.
+pub struct PairJob<'s> {
+    scan: Scan<'s>,
+    starts: &'s [u32],
+    order: &'s [u32],
+    m: usize,
+    limit: usize,
+}
+
+impl PairJob<'_> {
+    /// Particles of the step (the length every part's scratch must have).
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.scan.pos.len()
+    }
+
+    /// Whether the step has no particles.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.scan.pos.is_empty()
+    }
+
+    /// Test the pairs of part `part` of `parts` (`0 <= part < parts`; a part beyond has no
+    /// pairs), adding their sums into `out` (zeroed by the caller, [`PairJob::len`] long) if
+    /// given. The parts of `0..parts` together test every candidate pair once.
+    pub fn scan(&self, part: usize, parts: usize, out: Option<&mut [PairScratch]>) -> PartMeasure {
+        scan_part(
+            &self.scan,
+            self.starts,
+            self.order,
+            self.m,
+            self.limit,
+            part,
+            parts,
+            out,
+            &mut |_, _, _| {},
+        )
+    }
+}
+
+/// How a step's scans are run: serially ([`step`]) or split into parts on threads (the std
+/// adapter's `pentagrid_std::pairs`). Because the sums are integers, any split gives the
+/// same bits.
+pub trait PairRunner {
+    /// Run [`PairJob::scan`] for every part of a split of your choice, each into a zeroed
+    /// scratch table of its own, and add every part's table into `main` with
+    /// [`PairScratch::add`] (part 0 may write into `main` directly, which the step has
+    /// zeroed); without `main` (a measuring scan), scan with no table. Return the parts'
+    /// measurements combined.
+    fn run(&mut self, job: &PairJob<'_>, main: Option<&mut [PairScratch]>) -> PartMeasure;
+}
+
+/// The serial runner: one part.
+struct Serial;
+
+impl PairRunner for Serial {
+    fn run(&mut self, job: &PairJob<'_>, main: Option<&mut [PairScratch]>) -> PartMeasure {
+        job.scan(0, 1, main)
+    }
 }
 
 /// The density approximation's parameters: see [`density_step`].

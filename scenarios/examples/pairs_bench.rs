@@ -1,15 +1,18 @@
 //! 100,000 balls self-colliding in a box: [`pentagrid::pairs`] against a plain uniform-grid
-//! spatial hash written the usual way, in one run, single thread.
+//! spatial hash written the usual way, in one run, single thread (and pentagrid on two
+//! threads too), then the density approximation's error against exact pairs.
 //!
 //! The baseline is what a competent user writes: every particle's cell key (the cell's three
 //! coordinates packed in a `u64`) with its index in a `Vec<(u64, u32)>`, `sort_unstable`,
-//! then for each particle its 27 neighbour cells found by binary search and the pairs `i < j`
-//! tested, the push-out and the impulse applied in place (Gauss–Seidel, `f32`). Both sides
+//! then for each particle its 27 neighbour cells found by binary search (or through a
+//! `HashMap` of each cell's range, std's hasher) and the pairs `i < j` tested, the push-out and the impulse applied in place (Gauss–Seidel, `f32`). Both sides
 //! run the same work per frame: one correction scan and one measuring scan (the cell lists
 //! rebuilt for each), the same contacts, the same response formulas.
 //!
-//! Two tables: finding the contacts (one scan, no response), and the step (a correction and
-//! the measurement). Each figure is the median of 9 runs on the same initial state.
+//! Two columns: finding the contacts (one scan, no response), and the step (a correction and
+//! the measurement). Each figure is the median of 9 runs on the same initial state. The
+//! two-thread row runs the same steps through `pentagrid_std::pairs` (8 parts; the same
+//! contacts and overlaps, checked).
 //!
 //! `cargo run --release --example pairs_bench`
 
@@ -293,6 +296,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     let (mut find, mut stepped) = (Vec::new(), Vec::new());
     let (mut base_find, mut base_step) = (vec![Vec::new(); 2], vec![Vec::new(); 2]);
+    let (mut find2, mut stepped2) = (Vec::new(), Vec::new());
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
+    let mut runner = pentagrid_std::pairs::ParallelPairs::new(8);
     let (mut contacts, mut after) = (0u64, 0.0f32);
     let mut base_after = [0.0f32; 2];
     for _ in 0..RUNS {
@@ -315,6 +321,37 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         )?;
         stepped.push(t.elapsed().as_secs_f64() * 1e3);
         after = s.max_overlap;
+        // Two threads: a measuring step (one scan) and the same step.
+        let (mut p, mut v) = (p0.clone(), v0.clone());
+        let measure = step.with_iterations(0);
+        let t = Instant::now();
+        let s2 = pool.install(|| {
+            pentagrid_std::pairs::step(
+                &mut Particles::new(&mut p, &mut v)
+                    .unwrap()
+                    .with_radius(R)
+                    .unwrap(),
+                &measure,
+                &mut storage.as_storage(),
+                &mut runner,
+            )
+        })?;
+        find2.push(t.elapsed().as_secs_f64() * 1e3);
+        assert_eq!(s2.contacts, contacts);
+        let t = Instant::now();
+        let s2 = pool.install(|| {
+            pentagrid_std::pairs::step(
+                &mut Particles::new(&mut p, &mut v)
+                    .unwrap()
+                    .with_radius(R)
+                    .unwrap(),
+                &step,
+                &mut storage.as_storage(),
+                &mut runner,
+            )
+        })?;
+        stepped2.push(t.elapsed().as_secs_f64() * 1e3);
+        assert_eq!(s2.max_overlap.to_bits(), after.to_bits());
         for (k, (_, b)) in baselines.iter_mut().enumerate() {
             let (mut p, mut v) = (p0.clone(), v0.clone());
             let t = Instant::now();
@@ -335,6 +372,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("|---|---|---|---|---|");
     println!("| pentagrid::pairs | {f:.2} ms | 1.00x | {st:.2} ms | 1.00x |");
+    let (f2, st2) = (median(find2), median(stepped2));
+    println!(
+        "| pentagrid::pairs, 2 threads (pentagrid_std::pairs, 8 parts) | {f2:.2} ms | {:.2}x | {st2:.2} ms | {:.2}x |",
+        f / f2,
+        st / st2
+    );
     let mut worst = (f64::INFINITY, f64::INFINITY);
     for (k, (name, _)) in baselines.iter().enumerate() {
         let (bf, bs) = (median(base_find[k].clone()), median(base_step[k].clone()));
@@ -347,7 +390,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     density()?;
     println!(
-        "summary: particles={N} contacts={contacts} find_ms={f:.2} step_ms={st:.2} find_ratio={:.2} step_ratio={:.2}",
+        "summary: particles={N} contacts={contacts} find_ms={f:.2} step_ms={st:.2} find_ms_2_threads={f2:.2} step_ms_2_threads={st2:.2} find_ratio={:.2} step_ratio={:.2}",
         worst.0, worst.1
     );
     Ok(())
