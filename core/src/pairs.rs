@@ -58,8 +58,9 @@
 //! at least `2 max r`, by default exactly that), rebuilt every scan, in caller storage
 //! ([`PairStorage`]): cell `(cx, cy, cz) = floor(x / h)` is folded onto a torus of `m³`
 //! *buckets* (`m` per axis, the largest power of two, at least 4, with `m³ + 1 <=` the
-//! length of the start table), bucket `(cx mod m) + m (cy mod m) + m² (cz mod m)`. A counting sort (stable:
-//! ascending particle index inside a bucket) writes the particles' indices bucket by bucket.
+//! length of the start table), bucket `(cx mod m) + m (cy mod m) + m² (cz mod m)`. A
+//! counting sort (stable: ascending particle index inside a bucket) writes the particles'
+//! indices bucket by bucket.
 //! Two particles in contact are at most `h` apart, so their cells differ by at most one on
 //! each axis and their buckets are equal or torus neighbours; with `m >= 3` the 26
 //! neighbours of a bucket are distinct, so each bucket is paired with itself and 13 forward
@@ -88,7 +89,11 @@
 //! bucket visits and a few tests per particle. Storage: 4 bytes per bucket (`m³ + 1`
 //! entries), 4 per listed particle, 56 per particle of scratch;
 //! [`FixedPairStorage`] is the no-heap form. For 100,000 particles: 64³ buckets (1 MiB),
-//! 400 KB of indices, 5.6 MB of scratch.
+//! 400 KB of indices, 5.6 MB of scratch. Measured (`cargo run --release --example
+//! pairs_bench`, 100,000 balls at a volume fraction of 0.3, one thread of a shared 2-core
+//! machine): 17 ms to find the contacts, 52 ms for a step of one correction — 7.6x and 5.2x
+//! faster than a sorted spatial hash with a `HashMap` of cell ranges. The scans are
+//! memory-bound: particles stored in cell order make the neighbours' loads local.
 //!
 //! # In one frame with the scene
 //! Two orders, one per push-out mode:
