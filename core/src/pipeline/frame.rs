@@ -1,0 +1,168 @@
+//! One step as a frame: [`Pipeline::begin_frame`] validates `dt`, ages the cell table and
+//! bounds the kinematic sweeps; [`Pipeline::end_frame`] records how full the tables are.
+//! Between them, the split API's values: what [`Pipeline::classify`] returns ([`Class`],
+//! [`ExactWork`]), what [`Pipeline::step_one`] returns ([`Outcome`]), and [`OnMiss`].
+//!
+//! Opening a frame costs O(position cells × kinematic objects), plus an ageing pass when the
+//! table is crowded; closing it O(1). The values are small and `Copy`.
+
+use super::{bound_sq, Pipeline};
+use crate::kinematic::KinematicSet;
+use crate::scene::Scene;
+use crate::stats::StepStats;
+use crate::StepError;
+
+/// Check a time step: finite and strictly positive.
+#[inline]
+pub(crate) fn check_dt(dt: f32) -> Result<(), StepError> {
+    if dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(StepError::InvalidDt)
+    }
+}
+
+/// A validated step in progress (from [`Pipeline::begin_frame`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    pub(super) dt: f32,
+    pub(super) stamp: u32,
+    /// Cell entries [`Pipeline::begin_frame`] evicted for this step.
+    pub(super) evicted: u32,
+}
+
+impl Frame {
+    /// The step's `dt`.
+    #[inline]
+    #[must_use]
+    pub fn dt(&self) -> f32 {
+        self.dt
+    }
+}
+
+/// What to do when a particle's cell has no entry yet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnMiss {
+    /// Leave the particle untouched and report the cell ([`Outcome::Missing`]).
+    Defer,
+    /// Test the particle against every object (counted in `over_capacity`).
+    Exact,
+}
+
+/// Result of [`Pipeline::classify`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Class {
+    /// The particle was culled (moved) or is invalid (left unchanged); it is counted.
+    Done,
+    /// The particle is counted and needs [`Pipeline::finish`].
+    Exact(ExactWork),
+    /// The particle's cell (this key) has no entry; the particle was not changed or counted.
+    Missing(u32),
+}
+
+/// An exact test still to do (from [`Pipeline::classify`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExactWork {
+    /// Cell-table slot whose object list to use, or `u32::MAX` for every object.
+    pub(super) slot: u32,
+    pub(super) travel: f32,
+}
+
+impl ExactWork {
+    pub(super) const FALLBACK: ExactWork = ExactWork {
+        slot: u32::MAX,
+        travel: f32::INFINITY,
+    };
+    /// Marks a single-object test; `travel` then holds the object index (exact in f32).
+    pub(super) const ONE: u32 = u32::MAX - 1;
+    /// Marks a particle that reaches no static object, only kinematic ones.
+    pub(super) const NOTHING: ExactWork = ExactWork {
+        slot: u32::MAX - 2,
+        travel: 0.0,
+    };
+
+    /// Whether the particle is tested against every object (a fallback, or a cell whose list
+    /// did not fit the pool) rather than its cell's list.
+    #[inline]
+    #[must_use]
+    pub fn is_fallback(&self) -> bool {
+        self.slot == u32::MAX
+    }
+}
+
+/// Result of [`Pipeline::step_one`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// The particle was stepped and counted.
+    Done,
+    /// The particle's cell (this key) has no entry; the particle was not changed or counted.
+    Missing(u32),
+}
+
+impl<
+        'a,
+        S: Scene,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+        K: KinematicSet,
+    > Pipeline<'a, S, NX, NY, NZ, NU, NV, K>
+{
+    /// Start a step: validates `dt`, ages the cell table if it is crowded (evicting the
+    /// entries nobody used for longest, see below), opens a new frame for the occupancy
+    /// statistics, and bounds every position cell's distance to the kinematic objects' sweeps
+    /// over `dt`. Close the step with [`Pipeline::end_frame`] ([`Pipeline::step`] does both).
+    ///
+    /// **Ageing.** When the cell table holds more than 3/4 of the entries it takes (7/8 of its
+    /// slots), or the pool more than 3/4 of its capacity, the entries are grouped by the
+    /// frames since they were last used (the last frame, one before, 2–3, 4–7, and so on, and
+    /// never) and the oldest groups are evicted until both tables are at most half of their
+    /// limits; an entry used in the last frame always stays. The pass then waits
+    /// [`AGEING_INTERVAL`] frames before it may run again. It costs O(slots log slots) when it
+    /// runs (two in-place sorts) and is deterministic; a cell's entry being a pure function of
+    /// the cell, evicting one changes no result except by letting a later cell in where it
+    /// would have overflowed, and in conservative mode not even that (an overflowing particle
+    /// gets the reference's bits).
+    pub fn begin_frame(&mut self, dt: f32) -> Result<Frame, StepError> {
+        check_dt(dt)?;
+        let evicted = self.age_cells();
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // Stamp 0 means "never"; after a wrap, reset the marks (the ages start afresh).
+            for c in self.cells.iter() {
+                c.stamp.store(0, core::sync::atomic::Ordering::Relaxed);
+            }
+            self.stamp = 1;
+            self.aged_at = 0;
+        }
+        if !self.movers.is_empty() {
+            let r = self.settings.max_radius;
+            for (pc, slot) in self.kin.iter_mut().enumerate() {
+                let b = self.grid.cell_box(pc as u32);
+                let mut near = f32::INFINITY;
+                for k in 0..self.movers.len() {
+                    let d = self.movers.swept_aabb(k, dt).distance_to_aabb(&b);
+                    near = near.min(if d.is_nan() { 0.0 } else { d.max(0.0) });
+                }
+                *slot = bound_sq(if r > 0.0 { (near - r).max(0.0) } else { near });
+            }
+        }
+        Ok(Frame {
+            dt,
+            stamp: self.stamp,
+            evicted: evicted as u32,
+        })
+    }
+
+    /// Close a step started by [`Pipeline::begin_frame`]: records in `stats` the cell entries
+    /// the frame evicted ([`StepStats::cells_evicted`]) and how full the cell table and the
+    /// object pool are now ([`StepStats::cells_held`], [`StepStats::pool_held`]). A parallel
+    /// driver calls it once per step, after inserting the step's new cells. O(1).
+    pub fn end_frame(&self, frame: &Frame, stats: &mut StepStats) {
+        stats.cells_evicted += u64::from(frame.evicted);
+        stats.cells_held = stats.cells_held.max(self.cells_used as u64);
+        stats.pool_held = stats.pool_held.max(self.pool_used as u64);
+    }
+}
