@@ -6,6 +6,8 @@
 //! Opening a frame costs O(position cells × kinematic objects), plus an ageing pass when the
 //! table is crowded; closing it O(1). The values are small and `Copy`.
 
+#[cfg(doc)]
+use super::AGEING_INTERVAL;
 use super::{bound_sq, Pipeline};
 use crate::kinematic::KinematicSet;
 use crate::scene::Scene;
