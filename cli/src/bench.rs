@@ -531,7 +531,7 @@ fn running_game<S: Scene + Sync + ?Sized>(
     ));
     say(&format!(
         "  {:<44} {f:>6.2} ns",
-        "fused floor (forces + Euler, one pass)"
+        "fused floor, on the frame's state"
     ));
     say(&format!(
         "  the same bits every frame; {:.1}% of the far particles cleared by their ball",

@@ -47,6 +47,8 @@ fn tiny_bench_prints_every_scene_and_the_summary() {
         ("fused floor (forces + Euler, one pass)", 1),
         ("container, accelerated (Auto: direct)", 1),
         ("container, brute force", 1),
+        ("accelerated frame, free balls carried", 1),
+        ("fused floor, on the frame's state", 1),
     ] {
         let rows = text
             .lines()
@@ -66,6 +68,7 @@ fn tiny_bench_prints_every_scene_and_the_summary() {
         " game_vs_tight=",
         " dense_vs_tight=",
         " mesh_vs_tight=",
+        "running game: carried_vs_plain=",
     ] {
         assert!(text.contains(key), "{key}: {text}");
     }
