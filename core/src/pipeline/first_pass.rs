@@ -109,6 +109,24 @@ impl<
                 }
             }
             stats.carried += carried;
+        } else if self.movers.is_empty() && crate::grid::CellMapper::<NX, NY, NZ>::FLOAT_INDEX {
+            // Three loops over the chunk that compile to vector instructions, as for separate
+            // arrays; a listed particle stays at its start.
+            let mut far = [0u8; CHUNK];
+            self.aos_first_pass(
+                frame,
+                &mut positions[..end],
+                &mut velocities[..end],
+                base,
+                forces,
+                &mut far,
+            );
+            let moved = for_each_listed(&far[..end], |j| {
+                self.listed(frame, chunk, j, stats, missing, events);
+            });
+            stats.particles += moved;
+            stats.far += moved;
+            return;
         } else if self.movers.is_empty() {
             // Local copies: the stores into the particles could otherwise alias them.
             let grid = self.grid.cell_mapper();
@@ -223,25 +241,91 @@ impl<
             (inside[j], cell[j]) = grid.cell_f32(p);
         }
         // 2. The table (a gather).
-        let table: &[PositionEntry] = self.positions;
-        let mut near = [0.0f32; CHUNK];
-        for j in 0..m {
-            near[j] = table.get(cell[j] as usize).map_or(-1.0, |e| e.near_sq);
-        }
+        let near = self.table_bounds(&cell, m);
         // 3. The far test and the move, blended on the bits (no branch, so that it
         // vectorises; the values are exactly `p + d` or `p`).
         for j in 0..m {
             let f = inside[j] & (l2[j] < near[j]);
             let keep = u32::from(f).wrapping_sub(1); // all ones where not far
-            let blend = |p: f32, v: f32| {
-                let e = p + v * dt;
-                f32::from_bits((e.to_bits() & !keep) | (p.to_bits() & keep))
-            };
-            x[j] = blend(x[j], vx[j]);
-            y[j] = blend(y[j], vy[j]);
-            z[j] = blend(z[j], vz[j]);
+            x[j] = blend(x[j] + vx[j] * dt, x[j], keep);
+            y[j] = blend(y[j] + vy[j] * dt, y[j], keep);
+            z[j] = blend(z[j] + vz[j] * dt, z[j], keep);
             far[j] = u8::from(f);
         }
+    }
+
+    /// [`Pipeline::soa_first_pass`] for `Vec3` arrays (`positions` and `velocities`, of equal
+    /// length, at most [`CHUNK`]; particle `j` is particle `base + j` for the forces), when
+    /// the grid's cell index is exact in `f32`: the same operations as
+    /// [`Pipeline::run_chunk`]'s scalar pass, `far[j]` set to 1 for a particle moved, 0 for
+    /// a particle left at its start (its velocity has the forces).
+    #[inline(always)]
+    pub(super) fn aos_first_pass<G: Forces>(
+        &self,
+        frame: &Frame,
+        positions: &mut [Vec3],
+        velocities: &mut [Vec3],
+        base: usize,
+        forces: &G,
+        far: &mut [u8; CHUNK],
+    ) {
+        let m = positions.len().min(velocities.len()).min(CHUNK);
+        let grid = self.grid.cell_mapper();
+        let dt = frame.dt;
+        for ((ps, vs), (flags, b)) in positions[..m]
+            .chunks_mut(LANES)
+            .zip(velocities[..m].chunks_mut(LANES))
+            .zip(far.chunks_mut(LANES).zip((base..).step_by(LANES)))
+        {
+            let k = ps.len().min(vs.len()).min(LANES);
+            // 0. The particles into lanes (loads of stride three).
+            let mut l = [[0.0f32; LANES]; 6];
+            for (j, (p, v)) in ps[..k].iter().zip(vs[..k].iter()).enumerate() {
+                let [x, y, z, vx, vy, vz] = &mut l;
+                (x[j], y[j], z[j]) = (p.x, p.y, p.z);
+                (vx[j], vy[j], vz[j]) = (v.x, v.y, v.z);
+            }
+            let [x, y, z, vx, vy, vz] = &mut l;
+            // 1. Forces, |d|², the cell, then the table (a gather).
+            let mut l2 = [0.0f32; LANES];
+            let mut cell = [0u32; LANES];
+            let mut inside = [false; LANES];
+            for j in 0..k {
+                let p = Vec3::new(x[j], y[j], z[j]);
+                let v = forces.velocity(b + j, p, Vec3::new(vx[j], vy[j], vz[j]), dt);
+                (vx[j], vy[j], vz[j]) = (v.x, v.y, v.z);
+                l2[j] = (v * dt).length_squared();
+                (inside[j], cell[j]) = grid.cell_f32(p);
+            }
+            let near = self.table_bounds(&cell, k);
+            // 2. The far test and the move, blended on the bits, back into the particles.
+            for j in 0..k {
+                let f = inside[j] & (l2[j] < near[j]);
+                let keep = u32::from(f).wrapping_sub(1);
+                x[j] = blend(x[j] + vx[j] * dt, x[j], keep);
+                y[j] = blend(y[j] + vy[j] * dt, y[j], keep);
+                z[j] = blend(z[j] + vz[j] * dt, z[j], keep);
+                flags[j] = u8::from(f);
+            }
+            for (j, (p, v)) in ps[..k].iter_mut().zip(vs[..k].iter_mut()).enumerate() {
+                *p = Vec3::new(x[j], y[j], z[j]);
+                if !G::NONE {
+                    *v = Vec3::new(vx[j], vy[j], vz[j]);
+                }
+            }
+        }
+    }
+
+    /// The position table's squared bound of each of the first `m` cells (a gather; −1
+    /// for an index beyond the table).
+    #[inline(always)]
+    fn table_bounds<const N: usize>(&self, cell: &[u32; N], m: usize) -> [f32; N] {
+        let table: &[PositionEntry] = self.positions;
+        let mut near = [0.0f32; N];
+        for (n, &c) in near.iter_mut().zip(&cell[..m.min(N)]) {
+            *n = table.get(c as usize).map_or(-1.0, |e| e.near_sq);
+        }
+        near
     }
 
     /// The second pass for particle `i` of `chunk`, which the first pass listed (it is back at
@@ -397,4 +481,15 @@ pub(crate) fn for_each_listed(far: &[u8], mut listed: impl FnMut(usize)) -> u64 
         }
     }
     moved
+}
+
+/// Lanes of [`Pipeline::aos_first_pass`]'s blocks: arrays this short stay in registers
+/// and the stack's first cache lines.
+const LANES: usize = 32;
+
+/// `e` where `keep` is 0, `p` where it is all ones: a select on the bits, which compiles to
+/// vector instructions (no branch); the value is exactly one of the two.
+#[inline(always)]
+fn blend(e: f32, p: f32, keep: u32) -> f32 {
+    f32::from_bits((e.to_bits() & !keep) | (p.to_bits() & keep))
 }
