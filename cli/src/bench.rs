@@ -694,6 +694,23 @@ fn scene_lines(title: &str, t: &SceneTimes, say: &mut dyn FnMut(&str)) {
     say(&format!("  {}", t.ratios()));
 }
 
+/// The widest vector instructions this build may use (every variant, the baselines too, is
+/// compiled with them): `RUSTFLAGS="-C target-cpu=x86-64-v3"` gives AVX2, with the same
+/// bits (docs/performance.md).
+fn vector_width() -> &'static str {
+    if cfg!(target_feature = "avx512f") {
+        "AVX-512"
+    } else if cfg!(target_feature = "avx2") {
+        "AVX2"
+    } else if cfg!(target_arch = "x86_64") {
+        "SSE2 (the x86_64 baseline)"
+    } else if cfg!(target_arch = "aarch64") {
+        "NEON"
+    } else {
+        "this target's baseline"
+    }
+}
+
 /// Run every scene, printing each scene's figures through `say`; returns the summary (whose
 /// [`Summary::line`] the caller prints last).
 ///
@@ -708,8 +725,9 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
         .map_err(|e| format!("cannot start {threads} worker threads: {e}"))?;
     say(&format!(
         "pentagrid bench: {threads} thread(s), {} samples per variant, fast direction \
-         conversion, at most {MAX_BOUNCES} bounces",
-        options.samples.max(1)
+         conversion, at most {MAX_BOUNCES} bounces, built for {}",
+        options.samples.max(1),
+        vector_width()
     ));
     pool.install(|| {
         // The paper's scene at frame 40.
