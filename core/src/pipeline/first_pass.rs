@@ -241,7 +241,11 @@ impl<
             (inside[j], cell[j]) = grid.cell_f32(p);
         }
         // 2. The table (a gather).
-        let near = self.table_bounds(&cell, m);
+        let table: &[PositionEntry] = self.positions;
+        let mut near = [0.0f32; CHUNK];
+        for j in 0..m {
+            near[j] = table.get(cell[j] as usize).map_or(-1.0, |e| e.near_sq);
+        }
         // 3. The far test and the move, blended on the bits (no branch, so that it
         // vectorises; the values are exactly `p + d` or `p`).
         for j in 0..m {
@@ -271,6 +275,7 @@ impl<
     ) {
         let m = positions.len().min(velocities.len()).min(CHUNK);
         let grid = self.grid.cell_mapper();
+        let table: &[PositionEntry] = self.positions;
         let dt = frame.dt;
         for ((ps, vs), (flags, b)) in positions[..m]
             .chunks_mut(LANES)
@@ -297,7 +302,10 @@ impl<
                 l2[j] = (v * dt).length_squared();
                 (inside[j], cell[j]) = grid.cell_f32(p);
             }
-            let near = self.table_bounds(&cell, k);
+            let mut near = [0.0f32; LANES];
+            for j in 0..k {
+                near[j] = table.get(cell[j] as usize).map_or(-1.0, |e| e.near_sq);
+            }
             // 2. The far test and the move, blended on the bits, back into the particles.
             for j in 0..k {
                 let f = inside[j] & (l2[j] < near[j]);
@@ -314,18 +322,6 @@ impl<
                 }
             }
         }
-    }
-
-    /// The position table's squared bound of each of the first `m` cells (a gather; −1
-    /// for an index beyond the table).
-    #[inline(always)]
-    fn table_bounds<const N: usize>(&self, cell: &[u32; N], m: usize) -> [f32; N] {
-        let table: &[PositionEntry] = self.positions;
-        let mut near = [0.0f32; N];
-        for (n, &c) in near.iter_mut().zip(&cell[..m.min(N)]) {
-            *n = table.get(c as usize).map_or(-1.0, |e| e.near_sq);
-        }
-        near
     }
 
     /// The second pass for particle `i` of `chunk`, which the first pass listed (it is back at
