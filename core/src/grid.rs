@@ -394,7 +394,6 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
         let (iu, iv) = ((dc % NU) as f32, ((dc / NU) % NV) as f32);
         let az0 = self.az_min + iu * self.daz;
         let el0 = self.el_min + iv * self.del;
-        let el1 = el0 + self.del;
         let center = Spherical {
             azimuth: az0 + 0.5 * self.daz,
             elevation: el0 + 0.5 * self.del,
@@ -403,6 +402,16 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
             .window
             .frame
             .from_spherical(center, Conversion::Precise);
+        (
+            axis.normalize_or(self.window.frame.x),
+            self.row_half_angle(el0),
+        )
+    }
+
+    /// The half-angle bound of [`Grid::direction_cone`] for the row of direction cells whose
+    /// elevation starts at `el0`, margins included.
+    fn row_half_angle(&self, el0: f32) -> f32 {
+        let el1 = el0 + self.del;
         let cmax = if el0 <= 0.0 && el1 >= 0.0 {
             1.0
         } else {
@@ -411,7 +420,32 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
         };
         let half = 0.5 * self.del + 0.5 * self.daz * cmax;
         let margin = self.conversion.max_angle_error() + crate::cone::ANGLE_SLACK;
-        (axis.normalize_or(self.window.frame.x), half + margin)
+        half + margin
+    }
+
+    /// `(cos, sin)` of the centre azimuth of the direction cells of column `iu`: with
+    /// [`Grid::carried_row`], the axis of [`Grid::direction_cone`] in the window's frame,
+    /// `(ce ca, ce sa, se)`, the same products [`Frame::from_spherical`] forms. Two `sin_cos`.
+    #[must_use]
+    pub(crate) fn carried_column(&self, iu: usize) -> [f32; 2] {
+        let az0 = self.az_min + iu as f32 * self.daz;
+        let (sa, ca) = Conversion::Precise.sin_cos(az0 + 0.5 * self.daz);
+        [ca, sa]
+    }
+
+    /// `(cos, sin)` of the centre elevation of the direction cells of row `iv`, and the
+    /// carried-angles check's cosine bound: `cos(α) + 64 ε`, `α` the row's half-angle of
+    /// [`Grid::direction_cone`] (margins included). A displacement `d` whose computed
+    /// `local(d) · axis >= |d| · bound` is then within `α` of the cone's axis: the dot product
+    /// in the frame, the frame's rotation and the axis's normalisation are off by less than
+    /// `20 ε |d|`, `|d|` by less than `2 ε |d|` and the cosine by an ulp or two, so the
+    /// `64 ε` (7.6e-6) covers them whatever `α` (see [`crate::pipeline`], "Carried angles").
+    #[must_use]
+    pub(crate) fn carried_row(&self, iv: usize) -> [f32; 3] {
+        let el0 = self.el_min + iv as f32 * self.del;
+        let (se, ce) = Conversion::Precise.sin_cos(el0 + 0.5 * self.del);
+        let (_, cos_half) = Conversion::Precise.sin_cos(self.row_half_angle(el0));
+        [ce, se, cos_half + 64.0 * f32::EPSILON]
     }
 
     /// The cone of 5-D cell `key`: it contains every segment that starts in the cell's box

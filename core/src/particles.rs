@@ -9,9 +9,15 @@
 //! - a collision mask ([`Particles::with_mask`]): the group collides only with objects whose
 //!   layers share a bit with it ([`crate::Collider::with_layers`]);
 //! - a remaining lifetime per particle, in seconds ([`Particles::with_life`]), which contacts
-//!   shorten and kills set to zero ([`crate::Response`]).
+//!   shorten and kills set to zero ([`crate::Response`]);
+//! - each particle's direction as spherical angles in the grid's window frame
+//!   ([`Particles::with_angles`]): an effect that perturbs directions in angles anyway hands
+//!   them over, and the 5-D cells bin the particle from them, with no trigonometry, after a
+//!   check that its velocity is inside the chosen cell's cone (so stale or wrong angles cost
+//!   time, never a hit).
 
 use crate::clearance::{Balls, ClearanceKey, FreeBall};
+use crate::direction::Spherical;
 use crate::StepError;
 use glam::Vec3;
 
@@ -38,6 +44,7 @@ pub struct Particles<'a> {
     mask: u32,
     life: Option<&'a mut [f32]>,
     balls: Balls<'a>,
+    angles: Option<&'a [Spherical]>,
     base: usize,
 }
 
@@ -64,6 +71,7 @@ impl<'a> Particles<'a> {
             mask: u32::MAX,
             life: None,
             balls: Balls::None,
+            angles: None,
             base: 0,
         })
     }
@@ -131,6 +139,54 @@ impl<'a> Particles<'a> {
     pub fn with_life(mut self, life: &'a mut [f32]) -> Result<Self, StepError> {
         self.life = Some(lifetimes(life, self.position.len())?);
         Ok(self)
+    }
+
+    /// Each particle's direction of motion as spherical angles (radians) in the frame of the
+    /// pipeline's direction window, as [`crate::Grid::angles`] gives them: the pipeline bins
+    /// a particle that reaches the 5-D cells into the direction cell of its angles (two
+    /// multiply-subtracts and a conversion to integers) instead of computing them from its
+    /// velocity (two `atan2`s and a square root). Read only; keep them with the particles
+    /// (an effect that perturbs directions in angles has them anyway). Without angles nothing
+    /// changes and nothing is paid. [`StepError::LengthMismatch`] if the length differs.
+    ///
+    /// The angles are the caller's, so they are not trusted: the cell they name is used only
+    /// if the particle's displacement `v dt` lies inside that cell's cone (one dot product in
+    /// the window's frame against the cell's axis and the cosine of its half-angle, less a
+    /// rounding margin: see [`crate::pipeline`], "Carried angles"); a NaN, infinite, stale or
+    /// wrong angle, or one outside the window, falls back to the velocity's own direction
+    /// cell, exactly as without angles. The step's bits are those of the same step without
+    /// angles in conservative culling, whatever the angles. Read by [`crate::Pipeline::step`],
+    /// [`crate::Pipeline::step_with`] and the split API ([`crate::Pipeline::classify`]); a
+    /// view that also has [free balls](Particles::with_clearance) has its first pass's
+    /// listed particles binned from their velocities.
+    ///
+    /// ```
+    /// use pentagrid::{direction::Spherical, Particles};
+    /// use glam::Vec3;
+    /// let (mut p, mut v) = ([Vec3::ZERO; 2], [Vec3::Y; 2]);
+    /// let angles = [Spherical::default(); 2];
+    /// assert!(Particles::new(&mut p, &mut v).unwrap().with_angles(&angles).is_ok());
+    /// assert!(Particles::new(&mut p, &mut v).unwrap().with_angles(&angles[..1]).is_err());
+    /// ```
+    pub fn with_angles(mut self, angles: &'a [Spherical]) -> Result<Self, StepError> {
+        if angles.len() != self.position.len() {
+            return Err(StepError::LengthMismatch);
+        }
+        self.angles = Some(angles);
+        Ok(self)
+    }
+
+    /// The view's carried angles ([`Particles::with_angles`]), if any.
+    #[inline]
+    #[must_use]
+    pub fn angles(&self) -> Option<&'a [Spherical]> {
+        self.angles
+    }
+
+    /// Particle `i`'s carried angles, if the view has them.
+    #[inline(always)]
+    pub(crate) fn angle(&self, i: usize) -> Option<Spherical> {
+        self.angles.and_then(|a| a.get(i).copied())
     }
 
     /// A [free ball](crate::clearance) per particle, carried from step to step, and the key
@@ -260,6 +316,7 @@ impl<'a> Particles<'a> {
             mask,
             life,
             balls,
+            angles,
             base,
         } = self;
         let (pa, pb) = position.split_at_mut(mid);
@@ -279,6 +336,13 @@ impl<'a> Particles<'a> {
             None => (None, None),
         };
         let (ba, bb) = balls.split(mid);
+        let (aa, ab) = match angles {
+            Some(a) => {
+                let (x, y) = a.split_at(mid.min(a.len()));
+                (Some(x), Some(y))
+            }
+            None => (None, None),
+        };
         (
             Particles {
                 position: pa,
@@ -287,6 +351,7 @@ impl<'a> Particles<'a> {
                 mask,
                 life: la,
                 balls: ba,
+                angles: aa,
                 base,
             },
             Particles {
@@ -296,6 +361,7 @@ impl<'a> Particles<'a> {
                 mask,
                 life: lb,
                 balls: bb,
+                angles: ab,
                 base: base + mid,
             },
         )
@@ -320,6 +386,7 @@ impl<'a> Particles<'a> {
             mask: self.mask,
             life,
             balls: self.balls.range_mut(start, end),
+            angles: self.angles.map(|a| a.get(start..end).unwrap_or(&[])),
             base: self.base + start,
         }
     }
@@ -342,6 +409,7 @@ impl<'a> Particles<'a> {
             mask,
             life,
             balls: Balls::None,
+            angles: None,
             base,
         }
     }

@@ -42,6 +42,7 @@ impl<
         on_miss: OnMiss,
         stats: &mut StepStats,
     ) -> Class {
+        let angles = particles.angle(i);
         let (Some(position), Some(velocity)) =
             (particles.position.get_mut(i), particles.velocity.get_mut(i))
         else {
@@ -85,7 +86,7 @@ impl<
                 *position = p + d;
                 return Class::Done;
             }
-            self.classify_near(frame, pc, cell, position, velocity, on_miss, stats)
+            self.classify_near_carried(frame, pc, cell, position, velocity, angles, on_miss, stats)
         } else {
             self.classify_outside(position, velocity, stats)
         }
@@ -120,6 +121,26 @@ impl<
         cell: PositionEntry,
         position: &mut Vec3,
         velocity: &mut Vec3,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+    ) -> Class {
+        self.classify_near_carried(frame, pc, cell, position, velocity, None, on_miss, stats)
+    }
+
+    /// [`Pipeline::classify_near`] for a particle that may carry its angles
+    /// ([`Particles::with_angles`]): its direction cell is the one they name if its
+    /// displacement is inside that cell's cone ([`Pipeline::carried_cell`]), else its
+    /// velocity's.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn classify_near_carried(
+        &self,
+        frame: &Frame,
+        pc: u32,
+        cell: PositionEntry,
+        position: &mut Vec3,
+        velocity: &mut Vec3,
+        angles: Option<crate::direction::Spherical>,
         on_miss: OnMiss,
         stats: &mut StepStats,
     ) -> Class {
@@ -163,7 +184,8 @@ impl<
         if !self.settings.cells {
             return self.classify_listed(frame, pc, position, d, movers, on_miss, stats);
         }
-        let Some(dc) = self.grid.direction_cell(v) else {
+        let carried = angles.and_then(|s| self.carried_cell(s, d, l2));
+        let Some(dc) = carried.or_else(|| self.grid.direction_cell(v)) else {
             stats.particles += 1;
             stats.out_of_window += 1;
             return Class::Exact(ExactWork::FALLBACK);

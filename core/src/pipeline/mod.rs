@@ -60,6 +60,25 @@
 //! Sound for the same reason as the box bound of step 5: a particle of the cell that hits `k`
 //! travels at least `dist(box, k) - r`, so `k` is in the list of its class.
 //!
+//! # Carried angles
+//! A view with [`Particles::with_angles`] hands step 4 each particle's direction as angles
+//! in the window's frame. The direction cell is then their quantisation
+//! ([`Grid::direction_cell_of`]: no `atan2`), kept only if the particle's displacement `d`
+//! passes the chosen cell's cone test, `local(d) · a >= |d| (cos α + 64 ε)`, with `a` the
+//! cell's axis in the window's frame and `α` the half-angle of [`Grid::direction_cone`]
+//! (from a table of `NU + NV` rows filled when the pipeline is built: no trigonometry per
+//! particle). The computed dot product, the frame's rotation and the axis's normalisation
+//! are off by less than `20 ε |d|` and `|d|` by `2 ε |d|`, so a displacement that passes is
+//! within `α` of the axis of the cone the cell's entry was built from, hence inside the
+//! cone from anywhere in the box: the entry's list holds every object it can reach, as for
+//! its own cell. Angles that fail (stale after a bounce, wrong, rounded across a face by
+//! more than the margins, NaN, infinite, outside the window) bin the velocity as without
+//! angles. A cell only decides which objects the exact test may skip, and that test's
+//! result does not depend on which conservative list it is given, so in conservative mode
+//! the step's bits are those without angles, whatever the angles (`tests/angles.rs`);
+//! what may differ is which cells get entries, hence the counts of culled and tested
+//! particles. [`crate::SoaParticles`] carries no angles: its steps bin every velocity.
+//!
 //! # Particle radius
 //! A pipeline built with [`Settings::with_max_radius`] lowers every distance bound by that
 //! radius (the cone's apex is also moved back by `r / sin α`, so that the cone still holds
@@ -114,6 +133,7 @@ use crate::storage::{CellEntry, PlaneEntry, PoolEntry, PositionEntry, Storage};
 use crate::{ConfigError, StepError};
 use glam::Vec3;
 
+mod carried;
 mod cells;
 mod classify;
 mod finish;
@@ -192,6 +212,9 @@ pub struct Pipeline<
     direct: bool,
     /// The tables' key for free balls ([`crate::clearance`]).
     key: ClearanceKey,
+    /// The direction cells' axes and cosine bounds for carried angles
+    /// ([`Particles::with_angles`]).
+    carried: carried::CarriedTable<NU, NV>,
 }
 
 /// Squared distance bound, lowered by a relative 1e-5 against rounding in `|d|`.
@@ -315,6 +338,7 @@ impl<
             aged_at: 0,
             direct: false,
             key: ClearanceKey::NONE,
+            carried: carried::CarriedTable::new(&grid),
         };
         p.direct = match settings.strategy {
             Strategy::Grid => false,
@@ -527,17 +551,18 @@ impl<
             let end = (start + CHUNK).min(n);
             missing.clear();
             let mut chunk = particles.range_mut(start, end);
-            self.run_chunk(
-                &frame,
-                &mut chunk,
-                forces,
-                &mut near,
-                &mut stats,
-                &mut |i, key| {
-                    let _ = missing.push((i as u32, key));
-                },
-                events,
-            );
+            let mut defer = |i: usize, key: u32| {
+                let _ = missing.push((i as u32, key));
+            };
+            if self.carries(&mut chunk) {
+                self.run_chunk_carried(
+                    &frame, &mut chunk, forces, &mut near, &mut stats, &mut defer, events,
+                );
+            } else {
+                self.run_chunk(
+                    &frame, &mut chunk, forces, &mut near, &mut stats, &mut defer, events,
+                );
+            }
             // Cells first needed in this chunk, in particle order, then their particles.
             for &(i, key) in &missing {
                 self.insert_cell(key, &mut stats);
@@ -609,15 +634,17 @@ impl<
         let mut start = 0;
         while start < n {
             let end = (start + CHUNK).min(n);
-            self.run_chunk(
-                frame,
-                &mut particles.range_mut(start, end),
-                forces,
-                &mut near,
-                stats,
-                &mut |i, key| missing(start + i, key),
-                events,
-            );
+            let mut chunk = particles.range_mut(start, end);
+            let mut defer = |i: usize, key: u32| missing(start + i, key);
+            if self.carries(&mut chunk) {
+                self.run_chunk_carried(
+                    frame, &mut chunk, forces, &mut near, stats, &mut defer, events,
+                );
+            } else {
+                self.run_chunk(
+                    frame, &mut chunk, forces, &mut near, stats, &mut defer, events,
+                );
+            }
             start = end;
         }
     }
