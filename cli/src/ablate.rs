@@ -113,6 +113,12 @@ pub struct AblateArgs {
     /// Fewer timed steps per row (the same scenes and particles).
     #[arg(long)]
     pub quick: bool,
+    /// Hand the rows with 5-D cells each particle's direction angles
+    /// (`Particles::with_angles`, the grid's own angles of the state's velocities, computed
+    /// before the timed steps, as an effect that keeps its angles would have them): the
+    /// same rows, counts and bits, their times with carried angles.
+    #[arg(long)]
+    pub carried_angles: bool,
     /// Divide every scene's particles by N (for tests; the figures are not comparable).
     #[arg(long, hide = true, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub particle_divisor: u32,
@@ -166,6 +172,10 @@ impl Layers {
             .with_strategy(Strategy::Grid)
             .with_nearest_shortcut(shortcut)
             .with_cells(cells))
+    }
+
+    fn cells(self) -> bool {
+        matches!(self, Layers::Full | Layers::Paper)
     }
 
     fn planes(self) -> bool {
@@ -502,6 +512,20 @@ fn ideal_tests<
         .count() as u64
 }
 
+/// The particles as one view, with `angles` unless empty.
+fn view<'p>(
+    pos: &'p mut [Vec3],
+    vel: &'p mut [Vec3],
+    angles: &'p [Spherical],
+) -> Result<Particles<'p>, StepError> {
+    let parts = Particles::new(pos, vel)?;
+    if angles.is_empty() {
+        Ok(parts)
+    } else {
+        parts.with_angles(angles)
+    }
+}
+
 /// Measure every row of one scene on grid `NX × … × NV` over `bounds`.
 #[allow(clippy::too_many_arguments)]
 fn measure<
@@ -516,10 +540,16 @@ fn measure<
     bounds: pentagrid::Aabb,
     base: Vec3,
     samples: usize,
+    carried: bool,
     ablation: &mut Ablation,
 ) -> Result<(), AblateError> {
     let grid =
         Grid::<NX, NY, NZ, NU, NV>::new(bounds, DirectionWindow::full(base)?, Conversion::Fast)?;
+    let angles: Vec<Spherical> = if carried {
+        case.velocity.iter().map(|&v| grid.angles(v)).collect()
+    } else {
+        Vec::new()
+    };
     let ideal = ideal_tests(case, &grid);
     let (mut pos, mut vel) = (Vec::new(), Vec::new());
     // The reference: its bits, its counters, its median time.
@@ -556,10 +586,11 @@ fn measure<
             storage
         };
         let mut pipeline = Pipeline::new(grid, case.scene, layers.settings()?, storage)?;
+        let angles = if layers.cells() { &angles[..] } else { &[] };
         // The first step fills the tables; its counters are the row's.
         pos.clone_from(&case.position);
         vel.clone_from(&case.velocity);
-        let stats = pipeline.step(&mut Particles::new(&mut pos, &mut vel)?, case.dt)?;
+        let stats = pipeline.step(&mut view(&mut pos, &mut vel, angles)?, case.dt)?;
         let differ = (0..pos.len())
             .filter(|&i| bits(pos[i]) != bits(ref_pos[i]) || bits(vel[i]) != bits(ref_vel[i]))
             .count();
@@ -574,8 +605,9 @@ fn measure<
         for _ in 0..samples {
             pos.clone_from(&case.position);
             vel.clone_from(&case.velocity);
+            let mut parts = view(&mut pos, &mut vel, angles)?;
             let t = Instant::now();
-            pipeline.step(&mut Particles::new(&mut pos, &mut vel)?, case.dt)?;
+            pipeline.step(&mut parts, case.dt)?;
             times.push(t.elapsed().as_secs_f64() * 1.0e3);
         }
         ablation.rows.push(Row {
@@ -608,6 +640,7 @@ fn sweep_scene<S: Scene + Sync>(
     spec: &SceneSpec<S>,
     samples: usize,
     divisor: usize,
+    carried: bool,
     ablation: &mut Ablation,
 ) -> Result<(), AblateError> {
     let (position, velocity) = spec_state(spec, divisor)?;
@@ -619,7 +652,7 @@ fn sweep_scene<S: Scene + Sync>(
         position,
         velocity,
     };
-    measure::<S, 16, 16, 16, 32, 16>(&case, spec.bounds, spec.base, samples, ablation)
+    measure::<S, 16, 16, 16, 32, 16>(&case, spec.bounds, spec.base, samples, carried, ablation)
 }
 
 /// The room scene ([`pentagrid_scenarios::room`]) as a sweep scene.
@@ -646,17 +679,34 @@ fn room_scene() -> SceneSpec<room::RoomScene> {
 pub fn run(
     samples: usize,
     divisor: usize,
+    done: impl FnMut(&Ablation),
+) -> Result<Ablation, AblateError> {
+    run_with(samples, divisor, false, done)
+}
+
+/// [`run`], the rows with 5-D cells handed each particle's angles when `carried`
+/// (`pentagrid ablate --carried-angles`).
+pub fn run_with(
+    samples: usize,
+    divisor: usize,
+    carried: bool,
     mut done: impl FnMut(&Ablation),
 ) -> Result<Ablation, AblateError> {
     let (samples, divisor) = (samples.max(1), divisor.max(1));
     let mut a = Ablation::default();
-    sweep_scene(&trade::paper_scene(), samples, divisor, &mut a)?;
+    sweep_scene(&trade::paper_scene(), samples, divisor, carried, &mut a)?;
     done(&a);
-    sweep_scene(&trade::rain_scene(), samples, divisor, &mut a)?;
+    sweep_scene(&trade::rain_scene(), samples, divisor, carried, &mut a)?;
     done(&a);
-    sweep_scene(&trade::sparks_scene(), samples, divisor, &mut a)?;
+    sweep_scene(&trade::sparks_scene(), samples, divisor, carried, &mut a)?;
     done(&a);
-    sweep_scene(&trade::containment_scene(), samples, divisor, &mut a)?;
+    sweep_scene(
+        &trade::containment_scene(),
+        samples,
+        divisor,
+        carried,
+        &mut a,
+    )?;
     done(&a);
     let game_particles = (GAME_PARTICLES / divisor).max(1);
     let mut rock = game::Rock::new();
@@ -684,10 +734,10 @@ pub fn run(
             position: state.position,
             velocity: state.velocity,
         };
-        measure::<_, 32, 32, 32, 32, 16>(&case, game::bounds(), Vec3::Y, samples, &mut a)?;
+        measure::<_, 32, 32, 32, 32, 16>(&case, game::bounds(), Vec3::Y, samples, carried, &mut a)?;
         done(&a);
     }
-    sweep_scene(&room_scene(), samples, divisor, &mut a)?;
+    sweep_scene(&room_scene(), samples, divisor, carried, &mut a)?;
     done(&a);
     Ok(a)
 }
@@ -809,15 +859,23 @@ pub fn run_command(a: &AblateArgs) -> Result<String, AppError> {
         if a.quick { " --quick" } else { "" },
         SCENES.len()
     ));
-    let ablation = run(samples, a.particle_divisor as usize, |s| {
-        if let Some(scene) = s.scenes.last() {
-            say(&format!(
-                "\nscene {}: {} ({} objects)",
-                scene.name, scene.description, scene.objects
-            ));
-            say(s.table_text(scene.name).trim_end());
-        }
-    })
+    if a.carried_angles {
+        say("the rows with 5-D cells carry each particle's angles (Particles::with_angles)");
+    }
+    let ablation = run_with(
+        samples,
+        a.particle_divisor as usize,
+        a.carried_angles,
+        |s| {
+            if let Some(scene) = s.scenes.last() {
+                say(&format!(
+                    "\nscene {}: {} ({} objects)",
+                    scene.name, scene.description, scene.objects
+                ));
+                say(s.table_text(scene.name).trim_end());
+            }
+        },
+    )
     .map_err(|e| AppError::Failed(e.to_string()))?;
     write_outputs(&a.out, &ablation).map_err(AppError::Failed)?;
     if let Some((scene, gain, share)) = ablation.best_5d() {

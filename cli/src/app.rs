@@ -244,6 +244,11 @@ pub struct PaperArgs {
     /// default); `auto` lets the core choose (the direct strategy here); `direct` forces it.
     #[arg(long, value_enum, default_value_t = StrategyArg::Grid)]
     pub strategy: StrategyArg,
+    /// Hand the paper's method (the second run) each particle's direction angles as the
+    /// plume perturbed them (`Particles::with_angles`), so that its 5-D cells bin them
+    /// without trigonometry, as the paper does; `false` bins the velocities.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    pub carried_angles: bool,
     /// Threads, output directory, quiet.
     #[command(flatten)]
     pub common: CommonArgs,
@@ -528,6 +533,9 @@ pub fn run_paper(a: &PaperArgs) -> Result<String, AppError> {
     )
     .map_err(|e| AppError::Failed(e.to_string()))?;
     let mut method_population = Population::new(vec![paper::plume()]);
+    if a.carried_angles {
+        method_population = method_population.with_carried_angles();
+    }
     let (method_frames, _) = drive(
         &pool,
         &mut method_pipeline,

@@ -28,6 +28,7 @@
 
 use crate::report::{FrameReport, Lifetimes};
 use glam::Vec3;
+use pentagrid::direction::Spherical;
 use pentagrid::scene::Scene;
 use pentagrid::{KinematicSet, Particles, Pipeline, StepError, StepStats};
 use pentagrid_scenarios::scenario::Plume;
@@ -91,6 +92,10 @@ pub struct Population {
     runs: Vec<(usize, usize, usize)>,
     track_life: bool,
     scratch: (Vec<Vec3>, Vec<Vec3>),
+    /// Each particle's direction angles as its emitter last set them, when the population
+    /// carries them ([`Population::with_carried_angles`]; empty otherwise).
+    angles: Vec<Spherical>,
+    carry_angles: bool,
 }
 
 impl Population {
@@ -145,7 +150,21 @@ impl Population {
             runs: Vec::new(),
             track_life,
             scratch: (Vec::new(), Vec::new()),
+            angles: Vec::new(),
+            carry_angles: false,
         }
+    }
+
+    /// The population with each particle's direction angles kept as its emitter perturbs
+    /// and emits it ([`Plume::perturb_carrying`], [`Plume::emit_carrying`]) and handed to
+    /// the step ([`Particles::with_angles`]): the 5-D cells then bin from them. Angles in
+    /// each emitter's frame, which should be the grid window's (the paper's plume and grid
+    /// share theirs); angles made stale by a bounce or in another frame cost time, never a
+    /// hit. The particles are those of the same population without angles, bit for bit.
+    #[must_use]
+    pub fn with_carried_angles(mut self) -> Population {
+        self.carry_angles = true;
+        self
     }
 
     /// Number of particles.
@@ -210,19 +229,38 @@ impl Population {
     /// `plume.perturb(&mut velocity); plume.emit(&mut position, &mut velocity)`.
     pub fn advance(&mut self) {
         for &(start, len, e) in &self.runs {
-            self.emitters[e].perturb(&mut self.velocity[start..start + len]);
+            let velocity = &mut self.velocity[start..start + len];
+            if self.carry_angles {
+                self.emitters[e].perturb_carrying(velocity, &mut self.angles[start..start + len]);
+            } else {
+                self.emitters[e].perturb(velocity);
+            }
         }
         for e in 0..self.emitters.len() {
             let b = self.emitter_block[e];
             let at = self.blocks[b].start + self.blocks[b].len;
             let len = if at == self.position.len() {
-                self.emitters[e].emit(&mut self.position, &mut self.velocity);
+                if self.carry_angles {
+                    self.emitters[e].emit_carrying(
+                        &mut self.position,
+                        &mut self.velocity,
+                        &mut self.angles,
+                    );
+                } else {
+                    self.emitters[e].emit(&mut self.position, &mut self.velocity);
+                }
                 self.position.len() - at
             } else {
                 let (mut p, mut v) = std::mem::take(&mut self.scratch);
                 p.clear();
                 v.clear();
-                self.emitters[e].emit(&mut p, &mut v);
+                if self.carry_angles {
+                    let mut a = Vec::new();
+                    self.emitters[e].emit_carrying(&mut p, &mut v, &mut a);
+                    self.angles.splice(at..at, a);
+                } else {
+                    self.emitters[e].emit(&mut p, &mut v);
+                }
                 let n = p.len();
                 self.position.splice(at..at, p.drain(..));
                 self.velocity.splice(at..at, v.drain(..));
@@ -259,7 +297,14 @@ impl Population {
         } else {
             None
         };
-        views(&self.blocks, &mut self.position, &mut self.velocity, life)
+        let angles = self.carry_angles.then_some(&self.angles[..]);
+        views(
+            &self.blocks,
+            &mut self.position,
+            &mut self.velocity,
+            life,
+            angles,
+        )
     }
 }
 
@@ -269,10 +314,14 @@ fn views<'p>(
     position: &'p mut [Vec3],
     velocity: &'p mut [Vec3],
     life: Option<&'p mut [f32]>,
+    angles: Option<&'p [Spherical]>,
 ) -> Result<Vec<Particles<'p>>, StepError> {
     let mut rest = Particles::new(position, velocity)?;
     if let Some(l) = life {
         rest = rest.with_life(l)?;
+    }
+    if let Some(a) = angles {
+        rest = rest.with_angles(a)?;
     }
     let mut out = Vec::with_capacity(blocks.len());
     for b in blocks {
@@ -385,7 +434,7 @@ where
         let t = Instant::now();
         let mut reference_collisions = 0;
         let life = track.then_some(&mut ref_life[..]);
-        for mut view in views(&blocks, &mut ref_pos, &mut ref_vel, life)? {
+        for mut view in views(&blocks, &mut ref_pos, &mut ref_vel, life, None)? {
             let s = reference_step_with_kinematic(
                 pipeline.scene(),
                 pipeline.kinematic(),

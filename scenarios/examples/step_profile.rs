@@ -8,6 +8,12 @@
 //! forced), `soa` (game only: the particles as separate arrays, `Pipeline::step_soa`),
 //! `brute` or `floor`. Every step starts from the same state; the last line gives the
 //! median time of a step.
+//!
+//! The paper's method on the paper scene (the 5-D cells on, the nearest-object shortcut off,
+//! the grid strategy) steps the particles as frame 40's step receives them, fresh from the
+//! plume's perturbation: VARIANT `method` (directions binned from the velocities),
+//! `carried` (from the angles the plume perturbed, `Particles::with_angles`), or `angles`
+//! (both, alternating in one run, with a check that their bits agree; prints both medians).
 
 use pentagrid::{
     integrate, reference, Conversion, DirectionWindow, FixedStorage, Grid, PaperStorage, Particles,
@@ -85,6 +91,89 @@ fn run_soa(
     );
 }
 
+/// The paper's method on frame 40's step of the paper scene, with and/or without the
+/// plume's carried angles (see the module docs).
+fn paper_method(variant: &str, steps: usize) {
+    let scene = paper::scene();
+    let settings = Settings::default()
+        .with_nearest_shortcut(false)
+        .with_cells(true)
+        .with_strategy(Strategy::Grid);
+    let mut storage = [Box::new(PaperStorage::new()), Box::new(PaperStorage::new())];
+    let [a, b] = &mut storage;
+    let grid = paper::grid(Conversion::Fast);
+    let mut plain = Pipeline::new(grid, &scene, settings, a.as_storage()).expect("valid pipeline");
+    let mut carried =
+        Pipeline::new(grid, &scene, settings, b.as_storage()).expect("valid pipeline");
+    let (p0, v0, angles) = paper::staged(&mut plain, paper::FRAMES);
+    let n = p0.len();
+    // One untimed step each, so that both tables hold the cells the timed steps need.
+    let mut results = Vec::new();
+    for with_angles in [false, true] {
+        let (mut p, mut v) = (p0.clone(), v0.clone());
+        let mut parts = Particles::new(&mut p, &mut v).expect("equal lengths");
+        let stats = if with_angles {
+            parts = parts.with_angles(&angles).expect("equal lengths");
+            carried.step(&mut parts, paper::DT)
+        } else {
+            plain.step(&mut parts, paper::DT)
+        }
+        .expect("valid step");
+        println!(
+            "{}: culled {} candidates {} object tests {} collisions {}",
+            if with_angles {
+                "carried angles"
+            } else {
+                "velocities"
+            },
+            stats.culled,
+            stats.candidates,
+            stats.object_tests,
+            stats.collisions
+        );
+        results.push((p, v));
+    }
+    assert!(results[0] == results[1], "carried angles changed the bits");
+    let mut times = [Vec::new(), Vec::new()];
+    let sides: &[bool] = match variant {
+        "method" => &[false],
+        "carried" => &[true],
+        _ => &[false, true],
+    };
+    for _ in 0..steps {
+        for &with_angles in sides {
+            let (mut p, mut v) = (p0.clone(), v0.clone());
+            let mut parts = Particles::new(&mut p, &mut v).expect("equal lengths");
+            if with_angles {
+                parts = parts.with_angles(&angles).expect("equal lengths");
+            }
+            let pipeline = if with_angles {
+                &mut carried
+            } else {
+                &mut plain
+            };
+            let t = Instant::now();
+            timed_step(
+                &mut |ps: &mut Particles<'_>| ignore(pipeline.step(ps, paper::DT)),
+                &mut parts,
+            );
+            times[usize::from(with_angles)].push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    for (k, label) in [(0, "velocities"), (1, "carried angles")] {
+        let t = &mut times[k];
+        if t.is_empty() {
+            continue;
+        }
+        t.sort_by(f64::total_cmp);
+        let ms = t[t.len() / 2];
+        println!(
+            "paper's method, {label}: {n} particles, median {ms:.3} ms per step, {:.2} ns per particle",
+            ms * 1e6 / n as f64
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let scene_name = args.first().map_or("paper", String::as_str);
@@ -108,6 +197,10 @@ fn main() {
                     .expect("valid pipeline");
                 let state = paper::state(&mut pipeline, paper::FRAMES);
                 run(|ps| ignore(pipeline.step(ps, paper::DT)), &state, steps);
+                return;
+            }
+            if matches!(variant, "method" | "carried" | "angles") {
+                paper_method(variant, steps);
                 return;
             }
             let mut storage = Box::new(PaperStorage::new());

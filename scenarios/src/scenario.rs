@@ -118,6 +118,37 @@ pub mod paper {
         (p, v)
     }
 
+    /// The experiment's particles as the step of frame `frames` (from 1) receives them:
+    /// `frames - 1` frames stepped by `pipeline`, then the last frame's perturbation and
+    /// emission, unstepped; with every particle's carried angles ([`Plume::emit_carrying`],
+    /// [`Plume::perturb_carrying`]), fresh for this step. Positions and velocities are
+    /// those [`state`] steps in its last frame, bit for bit.
+    pub fn staged<
+        S: Scene,
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+    >(
+        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV>,
+        frames: usize,
+    ) -> (Vec<Vec3>, Vec<Vec3>, Vec<Spherical>) {
+        let mut plume = plume();
+        let (mut p, mut v, mut a) = (Vec::new(), Vec::new(), Vec::new());
+        for frame in 0..frames {
+            plume.perturb_carrying(&mut v, &mut a);
+            plume.emit_carrying(&mut p, &mut v, &mut a);
+            if frame + 1 == frames {
+                break;
+            }
+            if let Ok(mut particles) = Particles::new(&mut p, &mut v) {
+                let _ = pipeline.step(&mut particles, DT);
+            }
+        }
+        (p, v, a)
+    }
+
     /// The smoke plume emitter of the experiment.
     #[must_use]
     pub fn plume() -> Plume {
@@ -167,6 +198,29 @@ pub struct Plume {
 impl Plume {
     /// Append `per_frame` new particles.
     pub fn emit(&mut self, position: &mut Vec<Vec3>, velocity: &mut Vec<Vec3>) {
+        self.emit_with(position, velocity, |_| {});
+    }
+
+    /// [`Plume::emit`], appending to `angles` each new particle's direction as the
+    /// spherical angles (radians, in [`Plume::frame`]) its velocity was built from: what
+    /// [`Particles::with_angles`] takes when the grid's window has the same frame (the
+    /// paper's: [`paper::grid`] and [`paper::plume`] both put +Y at azimuth and elevation
+    /// 0). The particles are those of [`Plume::emit`], bit for bit.
+    pub fn emit_carrying(
+        &mut self,
+        position: &mut Vec<Vec3>,
+        velocity: &mut Vec<Vec3>,
+        angles: &mut Vec<Spherical>,
+    ) {
+        self.emit_with(position, velocity, |s| angles.push(s));
+    }
+
+    fn emit_with(
+        &mut self,
+        position: &mut Vec<Vec3>,
+        velocity: &mut Vec<Vec3>,
+        mut record: impl FnMut(Spherical),
+    ) {
         for _ in 0..self.per_frame {
             // Uniform on the disc, by rejection (deterministic sequence).
             let (a, b) = loop {
@@ -184,12 +238,30 @@ impl Plume {
             let speed = self.rng.range(self.speed.0, self.speed.1);
             position.push(p);
             velocity.push(self.frame.from_spherical(s, self.conversion) * speed);
+            record(s);
         }
     }
 
     /// Perturb every velocity's direction in its spherical angles, keeping its speed.
     pub fn perturb(&mut self, velocity: &mut [Vec3]) {
-        for v in velocity {
+        self.perturb_with(velocity, |_, _| {});
+    }
+
+    /// [`Plume::perturb`], writing to `angles[i]` the perturbed angles velocity `i` was
+    /// rebuilt from (radians, in [`Plume::frame`]; a particle at rest or with a non-finite
+    /// speed, which the perturbation skips, keeps its entry). `angles` as long as
+    /// `velocity` (extra entries are left alone, missing ones skipped). The velocities are
+    /// those of [`Plume::perturb`], bit for bit.
+    pub fn perturb_carrying(&mut self, velocity: &mut [Vec3], angles: &mut [Spherical]) {
+        self.perturb_with(velocity, |i, s| {
+            if let Some(a) = angles.get_mut(i) {
+                *a = s;
+            }
+        });
+    }
+
+    fn perturb_with(&mut self, velocity: &mut [Vec3], mut record: impl FnMut(usize, Spherical)) {
+        for (i, v) in velocity.iter_mut().enumerate() {
             let speed = v.length();
             if speed <= 0.0 || !speed.is_finite() {
                 continue;
@@ -199,6 +271,7 @@ impl Plume {
             s.elevation = (s.elevation * (1.0 - self.recenter) + self.rng.symmetric(self.jitter))
                 .clamp(-core::f32::consts::FRAC_PI_2, core::f32::consts::FRAC_PI_2);
             *v = self.frame.from_spherical(s, self.conversion) * speed;
+            record(i, s);
         }
     }
 }
