@@ -12,8 +12,9 @@
 //!   nearest-object shortcut on and off; and no collision is missed.
 //! - Angles off by half a cell do name other cells (the table's cells differ): the angles
 //!   are used, not ignored.
-//! - The split API (`step_slice`, `insert_cell`, `step_one`) and a view with free balls read
-//!   them too, with the same bits.
+//! - The split API (`step_slice`, `insert_cell`, `step_one`), a view with free balls and the
+//!   parallel stepper (`pentagrid_std`, both modes, two threads) read them too, with the
+//!   same bits.
 //!
 //! Run with `--nocapture` for the totals per kind of angles.
 
@@ -23,6 +24,7 @@ use pentagrid::{
     Aabb, ClearanceKey, Conversion, DirectionWindow, Frame, FreeBall, Grid, HeapStorage, OnMiss,
     Particles, Pipeline, Settings, StepError, StepStats,
 };
+use pentagrid_std::parallel::{ParallelStepper, StepMode};
 use pentagrid_tests::{
     assert_accounted, first_difference, random_particles, reference_step, Counts, HitCounts,
     MixedScene, Rng,
@@ -406,4 +408,34 @@ fn split_api_and_balls_read_angles() {
         )
         .unwrap();
     assert_eq!(first_difference(&bp, &bv, &pp, &pv), None, "free balls");
+
+    // The parallel stepper (both modes, two threads): the views it splits keep the angles.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    for mode in [StepMode::Fused, StepMode::Phased] {
+        let mut st = HeapStorage::new(TestGrid::POSITION_CELLS, 1 << 16, 1 << 20);
+        let mut par = Pipeline::new(grid, scene, settings, st.as_storage()).unwrap();
+        let (mut qp, mut qv) = (pos0.clone(), vel0.clone());
+        let mut stepper = ParallelStepper::with_chunk_size(512).with_mode(mode);
+        pool.install(|| {
+            stepper
+                .step(
+                    &mut par,
+                    &mut Particles::new(&mut qp, &mut qv)
+                        .unwrap()
+                        .with_angles(&angles)
+                        .unwrap(),
+                    DT,
+                )
+                .unwrap()
+        });
+        assert_eq!(first_difference(&qp, &qv, &pp, &pv), None, "{mode:?}");
+        assert_ne!(
+            par.cells_used(),
+            plain.cells_used(),
+            "{mode:?}: the angles were not read"
+        );
+    }
 }

@@ -436,10 +436,12 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
     /// `(cos, sin)` of the centre elevation of the direction cells of row `iv`, and the
     /// carried-angles check's cosine bound: `cos(α) + 64 ε`, `α` the row's half-angle of
     /// [`Grid::direction_cone`] (margins included). A displacement `d` whose computed
-    /// `local(d) · axis >= |d| · bound` is then within `α` of the cone's axis: the dot product
-    /// in the frame, the frame's rotation and the axis's normalisation are off by less than
-    /// `20 ε |d|`, `|d|` by less than `2 ε |d|` and the cosine by an ulp or two, so the
-    /// `64 ε` (7.6e-6) covers them whatever `α` (see [`crate::pipeline`], "Carried angles").
+    /// `local(d) · axis >= |d| · bound` is then within `α` of the cone's axis: `d` in the
+    /// frame (three dot products, `5.2 ε |d|` on the result), the products of the axis
+    /// (`ε`), the final dot product (`3 ε`), the cone's axis rebuilt in the world and
+    /// normalised (`5.2 ε` and `3 ε`), the frame's departure from orthonormality (`5 ε`),
+    /// `|d|` (`2 ε`) and the cosine (an ulp) add up to about `25 ε |d|`, so the `64 ε`
+    /// (7.6e-6) covers them whatever `α` (see [`crate::pipeline`], "Carried angles").
     #[must_use]
     pub(crate) fn carried_row(&self, iv: usize) -> [f32; 3] {
         let el0 = self.el_min + iv as f32 * self.del;

@@ -275,3 +275,35 @@ impl Plume {
         }
     }
 }
+
+#[cfg(test)]
+mod carried {
+    use super::*;
+
+    /// The carrying emission and perturbation make the plain ones' particles, bit for bit,
+    /// and their angles rebuild the velocities' directions.
+    #[test]
+    fn carrying_plume_is_the_plain_plume() {
+        let (mut plain, mut carrying) = (paper::plume(), paper::plume());
+        let (mut p, mut v) = (Vec::new(), Vec::new());
+        let (mut q, mut w, mut a) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..6 {
+            plain.perturb(&mut v);
+            plain.emit(&mut p, &mut v);
+            carrying.perturb_carrying(&mut w, &mut a);
+            carrying.emit_carrying(&mut q, &mut w, &mut a);
+        }
+        let bits = |x: &[Vec3]| -> Vec<[u32; 3]> {
+            x.iter().map(|u| u.to_array().map(f32::to_bits)).collect()
+        };
+        assert_eq!(bits(&p), bits(&q));
+        assert_eq!(bits(&v), bits(&w));
+        assert_eq!(a.len(), w.len());
+        for (s, u) in a.iter().zip(&w) {
+            let rebuilt = carrying.frame.from_spherical(*s, carrying.conversion);
+            // The chord between unit vectors (f32's `acos` cannot resolve tiny angles).
+            let chord = (rebuilt - u.normalize()).length();
+            assert!(chord < 1.0e-5, "{s:?} {u:?} {chord}");
+        }
+    }
+}

@@ -67,8 +67,9 @@
 //! passes the chosen cell's cone test, `local(d) · a >= |d| (cos α + 64 ε)`, with `a` the
 //! cell's axis in the window's frame and `α` the half-angle of [`Grid::direction_cone`]
 //! (from a table of `NU + NV` rows filled when the pipeline is built: no trigonometry per
-//! particle). The computed dot product, the frame's rotation and the axis's normalisation
-//! are off by less than `20 ε |d|` and `|d|` by `2 ε |d|`, so a displacement that passes is
+//! particle). The computed dot product, the frame's rotation, the axis's normalisation and
+//! `|d|` are off by about `25 ε |d|` together (`Grid::carried_row` counts them), so a
+//! displacement that passes is
 //! within `α` of the axis of the cone the cell's entry was built from, hence inside the
 //! cone from anywhere in the box: the entry's list holds every object it can reach, as for
 //! its own cell. Angles that fail (stale after a bounce, wrong, rounded across a face by
