@@ -14,6 +14,10 @@
 //! plume's perturbation: VARIANT `method` (directions binned from the velocities),
 //! `carried` (from the angles the plume perturbed, `Particles::with_angles`), or `angles`
 //! (both, alternating in one run, with a check that their bits agree; prints both medians).
+//! SCENE `room` (the ablation's room: sparks through 300 small spheres, frame 30, run by
+//! the reference) with VARIANT `angles` does the same for the ablation's two rows with 5-D
+//! cells (the default layers plus the cells, and the paper's arrangement), the angles the
+//! grid's own (`Grid::angles`, computed before the timed steps).
 
 use pentagrid::{
     integrate, reference, Conversion, DirectionWindow, FixedStorage, Grid, PaperStorage, Particles,
@@ -174,6 +178,94 @@ fn paper_method(variant: &str, steps: usize) {
     }
 }
 
+/// The room scene at frame 30 (every emitter's particles after it, stepped by the
+/// reference), timed with and without carried angles, alternating.
+fn room_angles(steps: usize) {
+    use pentagrid_scenarios::room;
+    let scene = room::scene();
+    let mut emitters = room::emitters();
+    let mut parts: Vec<(Vec<glam::Vec3>, Vec<glam::Vec3>)> =
+        emitters.iter().map(|_| (Vec::new(), Vec::new())).collect();
+    for frame in 0..room::FRAMES {
+        for (e, (p, v)) in emitters.iter_mut().zip(&mut parts) {
+            e.perturb(v);
+            e.emit(p, v);
+            if frame + 1 < room::FRAMES {
+                let mut ps = Particles::new(p, v).expect("equal lengths");
+                ignore(reference::step(&scene, &mut ps, room::DT, 4));
+            }
+        }
+    }
+    let p0: Vec<glam::Vec3> = parts.iter().flat_map(|x| x.0.iter().copied()).collect();
+    let v0: Vec<glam::Vec3> = parts.iter().flat_map(|x| x.1.iter().copied()).collect();
+    let grid = room::grid(Conversion::Fast);
+    let angles: Vec<pentagrid::Spherical> = v0.iter().map(|&v| grid.angles(v)).collect();
+    let n = p0.len();
+    for (label, shortcut) in [
+        ("default layers + 5-D cells", true),
+        ("paper's arrangement", false),
+    ] {
+        let settings = Settings::conservative(4)
+            .expect("valid settings")
+            .with_strategy(Strategy::Grid)
+            .with_nearest_shortcut(shortcut)
+            .with_cells(true);
+        let mut st = [
+            pentagrid::HeapStorage::new(room::RoomGrid::POSITION_CELLS, 1 << 17, 1 << 21),
+            pentagrid::HeapStorage::new(room::RoomGrid::POSITION_CELLS, 1 << 17, 1 << 21),
+            pentagrid::HeapStorage::new(room::RoomGrid::POSITION_CELLS, 1 << 17, 1 << 21),
+        ];
+        let [a, b, c] = &mut st;
+        // Velocities, carried angles, and the uniform grid (the 5-D cells off, the
+        // shortcut and the planes on: the ablation's row before the cells).
+        let mut pipes = [
+            Pipeline::new(grid, &scene, settings, a.as_storage()).expect("valid pipeline"),
+            Pipeline::new(grid, &scene, settings, b.as_storage()).expect("valid pipeline"),
+            Pipeline::new(
+                grid,
+                &scene,
+                settings.with_nearest_shortcut(true).with_cells(false),
+                c.as_storage(),
+            )
+            .expect("valid pipeline"),
+        ];
+        let mut times = [Vec::new(), Vec::new(), Vec::new()];
+        let mut results = Vec::new();
+        for round in 0..=steps {
+            for (k, pipe) in pipes.iter_mut().enumerate() {
+                let (mut p, mut v) = (p0.clone(), v0.clone());
+                let mut ps = Particles::new(&mut p, &mut v).expect("equal lengths");
+                if k == 1 {
+                    ps = ps.with_angles(&angles).expect("equal lengths");
+                }
+                let t = Instant::now();
+                timed_step(
+                    &mut |ps: &mut Particles<'_>| ignore(pipe.step(ps, room::DT)),
+                    &mut ps,
+                );
+                // The first round fills the tables and is not timed.
+                if round > 0 {
+                    times[k].push(t.elapsed().as_secs_f64() * 1e3);
+                } else {
+                    results.push((p, v));
+                }
+            }
+        }
+        assert!(results[0] == results[1], "carried angles changed the bits");
+        assert!(results[0] == results[2], "the 5-D cells changed the bits");
+        let med = |t: &mut Vec<f64>| {
+            t.sort_by(f64::total_cmp);
+            t[t.len() / 2]
+        };
+        let (m0, m1, m2) = (med(&mut times[0]), med(&mut times[1]), med(&mut times[2]));
+        println!(
+            "room, {label}: {n} particles, median {m0:.3} ms per step (velocities), {m1:.3} ms (carried angles); without the 5-D cells {m2:.3} ms: gain {:.2}x (velocities), {:.2}x (carried angles)",
+            m2 / m0,
+            m2 / m1
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let scene_name = args.first().map_or("paper", String::as_str);
@@ -185,6 +277,7 @@ fn main() {
         _ => Strategy::Auto,
     });
     match scene_name {
+        "room" => room_angles(steps),
         "paper" | "paper32" => {
             let scene = paper::scene();
             if scene_name == "paper32" {
