@@ -12,9 +12,9 @@
 //!   nearest-object shortcut on and off; and no collision is missed.
 //! - Angles off by half a cell do name other cells (the table's cells differ): the angles
 //!   are used, not ignored.
-//! - The split API (`step_slice`, `insert_cell`, `step_one`), a view with free balls and the
-//!   parallel stepper (`pentagrid_std`, both modes, two threads) read them too, with the
-//!   same bits.
+//! - The split API (`step_slice`, `insert_cell`, `step_one`), a view with free balls,
+//!   separate arrays (`SoaParticles::with_angles`) and the parallel stepper
+//!   (`pentagrid_std`, both modes, two threads) read them too, with the same bits.
 //!
 //! Run with `--nocapture` for the totals per kind of angles.
 
@@ -22,7 +22,7 @@ use glam::Vec3;
 use pentagrid::direction::Spherical;
 use pentagrid::{
     Aabb, ClearanceKey, Conversion, DirectionWindow, Frame, FreeBall, Grid, HeapStorage, OnMiss,
-    Particles, Pipeline, Settings, StepError, StepStats,
+    Particles, Pipeline, Settings, SoaParticles, StepError, StepStats,
 };
 use pentagrid_std::parallel::{ParallelStepper, StepMode};
 use pentagrid_tests::{
@@ -408,6 +408,48 @@ fn split_api_and_balls_read_angles() {
         )
         .unwrap();
     assert_eq!(first_difference(&bp, &bv, &pp, &pv), None, "free balls");
+
+    // Separate arrays: the vector first pass and the staged one (kinematic objects would
+    // force the latter; a free-ball-less plain pipeline takes the former).
+    let mut st = HeapStorage::new(TestGrid::POSITION_CELLS, 1 << 16, 1 << 20);
+    let mut soa = Pipeline::new(grid, scene, settings, st.as_storage()).unwrap();
+    let split3 = |v: &[Vec3]| -> [Vec<f32>; 3] {
+        [
+            v.iter().map(|a| a.x).collect(),
+            v.iter().map(|a| a.y).collect(),
+            v.iter().map(|a| a.z).collect(),
+        ]
+    };
+    let [mut x, mut y, mut z] = split3(&pos0);
+    let [mut vx, mut vy, mut vz] = split3(&vel0);
+    assert!(matches!(
+        SoaParticles::new(&mut x, &mut y, &mut z, &mut vx, &mut vy, &mut vz)
+            .unwrap()
+            .with_angles(&angles[..10]),
+        Err(StepError::LengthMismatch)
+    ));
+    soa.step_soa(
+        &mut SoaParticles::new(&mut x, &mut y, &mut z, &mut vx, &mut vy, &mut vz)
+            .unwrap()
+            .with_angles(&angles)
+            .unwrap(),
+        DT,
+    )
+    .unwrap();
+    let join = |a: &[f32], b: &[f32], c: &[f32]| -> Vec<Vec3> {
+        (0..a.len()).map(|i| Vec3::new(a[i], b[i], c[i])).collect()
+    };
+    let (op, ov) = (join(&x, &y, &z), join(&vx, &vy, &vz));
+    assert_eq!(
+        first_difference(&op, &ov, &pp, &pv),
+        None,
+        "separate arrays"
+    );
+    assert_ne!(
+        soa.cells_used(),
+        plain.cells_used(),
+        "separate arrays did not read the angles"
+    );
 
     // The parallel stepper (both modes, two threads): the views it splits keep the angles.
     let pool = rayon::ThreadPoolBuilder::new()

@@ -414,6 +414,14 @@ impl<'a> Particles<'a> {
         }
     }
 
+    /// A staged view ([`Particles::staged`]) with the angles of its particles (the caller
+    /// keeps the length equal; a shorter slice reads as no angles for the rest).
+    #[inline(always)]
+    pub(crate) fn with_staged_angles(mut self, angles: Option<&'a [Spherical]>) -> Self {
+        self.angles = angles;
+        self
+    }
+
     /// Check the view against a pipeline built for `max_radius`: slices of equal length, every
     /// radius at most `max_radius`
     /// ([`StepError::RadiusAboveMax`] otherwise).

@@ -26,6 +26,7 @@
 //! and no fused multiply-add: the bits do not depend on the layout, the target, or whether
 //! the compiler vectorised the loops.
 
+use crate::direction::Spherical;
 use crate::events::EventSink;
 use crate::forces::Forces;
 use crate::kinematic::KinematicSet;
@@ -70,6 +71,7 @@ pub struct SoaParticles<'a> {
     radius: Radius<'a>,
     mask: u32,
     life: Option<&'a mut [f32]>,
+    angles: Option<&'a [Spherical]>,
 }
 
 impl<'a> SoaParticles<'a> {
@@ -100,6 +102,7 @@ impl<'a> SoaParticles<'a> {
             radius: Radius::Uniform(0.0),
             mask: u32::MAX,
             life: None,
+            angles: None,
         })
     }
 
@@ -126,6 +129,17 @@ impl<'a> SoaParticles<'a> {
     /// Remaining lifetimes, one per particle, as [`Particles::with_life`].
     pub fn with_life(mut self, life: &'a mut [f32]) -> Result<Self, StepError> {
         self.life = Some(particles::lifetimes(life, self.x.len())?);
+        Ok(self)
+    }
+
+    /// Each particle's direction angles, as [`Particles::with_angles`] (the same check, the
+    /// same fall-back to the velocity's cell, the same bits), or
+    /// [`StepError::LengthMismatch`].
+    pub fn with_angles(mut self, angles: &'a [Spherical]) -> Result<Self, StepError> {
+        if angles.len() != self.x.len() {
+            return Err(StepError::LengthMismatch);
+        }
+        self.angles = Some(angles);
         Ok(self)
     }
 
@@ -198,7 +212,9 @@ fn with_one(parts: &mut SoaParticles<'_>, i: usize, run: impl FnOnce(&mut Partic
             Some(l) => l.get_mut(i..i + 1),
             None => None,
         };
-        let mut one = Particles::staged(&mut pos, &mut vel, radius, parts.mask, life, i);
+        let angles = parts.angles.map(|a| a.get(i..i + 1).unwrap_or(&[]));
+        let mut one = Particles::staged(&mut pos, &mut vel, radius, parts.mask, life, i)
+            .with_staged_angles(angles);
         run(&mut one);
     }
     parts.set(i, pos[0], vel[0]);
@@ -241,7 +257,7 @@ impl<
         match self.near_shortcut(frame, p, v, probe, stats) {
             Near::Moved(e) => (parts.x[i], parts.y[i], parts.z[i]) = (e.x, e.y, e.z),
             near => with_one(parts, i, |one| {
-                self.listed_rest(
+                self.rest_carried(
                     frame,
                     near,
                     one,
@@ -343,8 +359,10 @@ impl<
                         None => None,
                     };
                     let mask = particles.mask;
+                    let angles = particles.angles.map(|a| a.get(start..end).unwrap_or(&[]));
                     let mut chunk =
-                        Particles::staged(&mut pos[..m], &mut vel[..m], radius, mask, life, start);
+                        Particles::staged(&mut pos[..m], &mut vel[..m], radius, mask, life, start)
+                            .with_staged_angles(angles);
                     self.step_slice_forces(
                         &frame,
                         &mut chunk,

@@ -160,6 +160,25 @@ impl<
             mask: chunk.mask(),
         };
         let near = self.near_shortcut(frame, p, v, probe, stats);
+        self.rest_carried(frame, near, chunk, i, stats, missing, events);
+    }
+
+    /// After [`Pipeline::near_shortcut`] said `near` for particle `i` of `chunk`: its 5-D
+    /// cell from its carried angles if it has them (else from its velocity, the operations
+    /// of `Pipeline::listed_rest`), then the exact test, or `missing` for a cell not yet in
+    /// the table. Also the separate arrays' second pass ([`crate::soa`]).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn rest_carried<E: EventSink>(
+        &self,
+        frame: &Frame,
+        near: Near,
+        chunk: &mut Particles<'_>,
+        i: usize,
+        stats: &mut StepStats,
+        missing: &mut dyn FnMut(usize, u32),
+        events: &mut E,
+    ) {
         let angles = chunk.angle(i);
         let (Some(pos), Some(vel)) = (chunk.position.get_mut(i), chunk.velocity.get_mut(i)) else {
             return;

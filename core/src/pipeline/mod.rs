@@ -78,7 +78,7 @@
 //! result does not depend on which conservative list it is given, so in conservative mode
 //! the step's bits are those without angles, whatever the angles (`tests/angles.rs`);
 //! what may differ is which cells get entries, hence the counts of culled and tested
-//! particles. [`crate::SoaParticles`] carries no angles: its steps bin every velocity.
+//! particles. [`crate::SoaParticles::with_angles`] hands them over for separate arrays.
 //!
 //! # Particle radius
 //! A pipeline built with [`Settings::with_max_radius`] lowers every distance bound by that
