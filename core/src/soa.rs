@@ -257,7 +257,7 @@ impl<
         match self.near_shortcut(frame, p, v, probe, stats) {
             Near::Moved(e) => (parts.x[i], parts.y[i], parts.z[i]) = (e.x, e.y, e.z),
             near => with_one(parts, i, |one| {
-                self.rest_carried(
+                self.listed_rest(
                     frame,
                     near,
                     one,

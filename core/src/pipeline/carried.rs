@@ -1,18 +1,13 @@
 //! Carried angles ([`Particles::with_angles`]): binning a particle into its direction cell
 //! from the angles its caller keeps, as a quantisation, then one cone test of its actual
-//! displacement against the chosen cell, with no trigonometry; and the step's chunk driver
-//! that hands each listed particle its angles. See "Carried angles" in [`crate::pipeline`].
+//! displacement against the chosen cell, with no trigonometry (the second pass reads them,
+//! `Pipeline::listed_rest`). See "Carried angles" in [`crate::pipeline`].
 
-use super::{Class, Frame, Near, OnMiss, Pipeline, CHUNK};
+use super::Pipeline;
 use crate::direction::Spherical;
-use crate::events::EventSink;
-use crate::forces::Forces;
 use crate::grid::Grid;
 use crate::kinematic::KinematicSet;
-use crate::particles::Particles;
 use crate::scene::Scene;
-use crate::stats::StepStats;
-use crate::storage::PositionEntry;
 use glam::Vec3;
 
 /// Per column and per row of direction cells, what the carried-angles check reads: the
@@ -71,132 +66,6 @@ impl<
             Some(dc)
         } else {
             None
-        }
-    }
-
-    /// Whether a chunk is stepped by [`Pipeline::run_chunk_carried`]: it carries angles, the
-    /// pipeline uses its tables (not the direct strategy), and the first pass has no free
-    /// balls to keep (a view with balls and no kinematic objects goes through
-    /// [`Pipeline::run_chunk`], which bins its listed particles from their velocities).
-    #[inline]
-    pub(super) fn carries(&self, chunk: &mut Particles<'_>) -> bool {
-        !self.direct
-            && chunk.angles().is_some()
-            && (chunk.with_balls().0.is_none() || !self.movers.is_empty())
-    }
-
-    /// [`Pipeline::run_chunk`] for a view with carried angles and no free balls: the same
-    /// first pass (the same operations, so the same bits and counts), then each listed
-    /// particle's nearest-object shortcut and its 5-D cell binned from its angles
-    /// ([`Pipeline::classify_near_carried`]); `missing` gets indices within the chunk.
-    #[inline(never)]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn run_chunk_carried<G: Forces, E: EventSink>(
-        &self,
-        frame: &Frame,
-        chunk: &mut Particles<'_>,
-        forces: &G,
-        near: &mut [(u32, Vec3); CHUNK],
-        stats: &mut StepStats,
-        missing: &mut dyn FnMut(usize, u32),
-        events: &mut E,
-    ) {
-        let end = chunk.len().min(CHUNK);
-        let base = chunk.base();
-        let mut count = 0usize;
-        let grid = self.grid.cell_mapper();
-        let table: &[PositionEntry] = self.positions;
-        let dt = frame.dt;
-        let no_movers = self.movers.is_empty();
-        for (j, (pos, vel)) in chunk.position[..end]
-            .iter_mut()
-            .zip(&mut chunk.velocity[..end])
-            .enumerate()
-        {
-            let p = *pos;
-            let v = forces.velocity(base + j, p, *vel, dt);
-            if !G::NONE {
-                *vel = v;
-            }
-            let d = v * dt;
-            let l2 = d.length_squared();
-            let (inside, pc) = grid.cell(p);
-            let near_sq = table.get(pc as usize).map_or(-1.0, |c| c.near_sq);
-            let clear = no_movers || l2 < self.kin.get(pc as usize).copied().unwrap_or(-1.0);
-            let far = inside & (l2 < near_sq) & clear;
-            *pos = p + d;
-            near[count & (CHUNK - 1)] = (j as u32, p);
-            count += usize::from(!far);
-        }
-        let m = end as u64;
-        let listed = count.min(CHUNK);
-        stats.particles += m - listed as u64;
-        stats.far += m - listed as u64;
-        for &(j, p) in &near[..listed] {
-            let i = j as usize;
-            chunk.position[i] = p;
-            self.listed_carried(frame, chunk, i, stats, missing, events);
-        }
-    }
-
-    /// The second pass of [`Pipeline::run_chunk_carried`] for particle `i` (back at its
-    /// start): the nearest-object shortcut, else its 5-D cell from its carried angles, then
-    /// the exact test, or `missing` for a cell not yet in the table.
-    #[inline(always)]
-    fn listed_carried<E: EventSink>(
-        &self,
-        frame: &Frame,
-        chunk: &mut Particles<'_>,
-        i: usize,
-        stats: &mut StepStats,
-        missing: &mut dyn FnMut(usize, u32),
-        events: &mut E,
-    ) {
-        let (Some(&p), Some(&v)) = (chunk.position.get(i), chunk.velocity.get(i)) else {
-            return;
-        };
-        let probe = crate::scene::Probe {
-            radius: chunk.radius_of(i),
-            mask: chunk.mask(),
-        };
-        let near = self.near_shortcut(frame, p, v, probe, stats);
-        self.rest_carried(frame, near, chunk, i, stats, missing, events);
-    }
-
-    /// After [`Pipeline::near_shortcut`] said `near` for particle `i` of `chunk`: its 5-D
-    /// cell from its carried angles if it has them (else from its velocity, the operations
-    /// of `Pipeline::listed_rest`), then the exact test, or `missing` for a cell not yet in
-    /// the table. Also the separate arrays' second pass ([`crate::soa`]).
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn rest_carried<E: EventSink>(
-        &self,
-        frame: &Frame,
-        near: Near,
-        chunk: &mut Particles<'_>,
-        i: usize,
-        stats: &mut StepStats,
-        missing: &mut dyn FnMut(usize, u32),
-        events: &mut E,
-    ) {
-        let angles = chunk.angle(i);
-        let (Some(pos), Some(vel)) = (chunk.position.get_mut(i), chunk.velocity.get_mut(i)) else {
-            return;
-        };
-        let class = match near {
-            Near::Moved(e) => {
-                *pos = e;
-                return;
-            }
-            Near::Outside => self.classify_outside(pos, vel, stats),
-            Near::Cell(pc, cell) => {
-                self.classify_near_carried(frame, pc, cell, pos, vel, angles, OnMiss::Defer, stats)
-            }
-        };
-        match class {
-            Class::Done => {}
-            Class::Exact(work) => self.finish_with(frame, work, chunk, i, stats, events),
-            Class::Missing(key) => missing(i, key),
         }
     }
 }

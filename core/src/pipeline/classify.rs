@@ -86,7 +86,7 @@ impl<
                 *position = p + d;
                 return Class::Done;
             }
-            self.classify_near_carried(frame, pc, cell, position, velocity, angles, on_miss, stats)
+            self.classify_near(frame, pc, cell, position, velocity, angles, on_miss, stats)
         } else {
             self.classify_outside(position, velocity, stats)
         }
@@ -111,29 +111,12 @@ impl<
     }
 
     /// [`Pipeline::classify`] for a particle whose travel reaches its cell's nearest object
-    /// or a kinematic object's sweep.
+    /// or a kinematic object's sweep. A particle that carries its angles
+    /// ([`Particles::with_angles`]) takes the direction cell they name if its displacement is
+    /// inside that cell's cone ([`Pipeline::carried_cell`]), else its velocity's.
     #[inline(never)]
     #[allow(clippy::too_many_arguments)]
     pub(super) fn classify_near(
-        &self,
-        frame: &Frame,
-        pc: u32,
-        cell: PositionEntry,
-        position: &mut Vec3,
-        velocity: &mut Vec3,
-        on_miss: OnMiss,
-        stats: &mut StepStats,
-    ) -> Class {
-        self.classify_near_carried(frame, pc, cell, position, velocity, None, on_miss, stats)
-    }
-
-    /// [`Pipeline::classify_near`] for a particle that may carry its angles
-    /// ([`Particles::with_angles`]): its direction cell is the one they name if its
-    /// displacement is inside that cell's cone ([`Pipeline::carried_cell`]), else its
-    /// velocity's.
-    #[inline(never)]
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn classify_near_carried(
         &self,
         frame: &Frame,
         pc: u32,

@@ -423,8 +423,10 @@ impl<
     }
 
     /// The rest of the second pass for particle `i` of `chunk` after
-    /// [`Pipeline::near_shortcut`] said `near` (not [`Near::Moved`]): its 5-D cell, then the
-    /// exact test; a particle whose cell has no entry goes to `missing`, untouched.
+    /// [`Pipeline::near_shortcut`] said `near` (not [`Near::Moved`]): its 5-D cell (from its
+    /// carried angles if the view has them, [`Pipeline::carried_cell`], else from its
+    /// velocity), then the exact test; a particle whose cell has no entry goes to `missing`,
+    /// untouched. Also the separate arrays' second pass ([`crate::soa`]).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn listed_rest<E: EventSink>(
@@ -437,6 +439,7 @@ impl<
         missing: &mut dyn FnMut(usize, u32),
         events: &mut E,
     ) {
+        let angles = chunk.angle(i);
         let (Some(pos), Some(vel)) = (chunk.position.get_mut(i), chunk.velocity.get_mut(i)) else {
             return;
         };
@@ -447,7 +450,7 @@ impl<
             }
             Near::Outside => self.classify_outside(pos, vel, stats),
             Near::Cell(pc, cell) => {
-                self.classify_near(frame, pc, cell, pos, vel, OnMiss::Defer, stats)
+                self.classify_near(frame, pc, cell, pos, vel, angles, OnMiss::Defer, stats)
             }
         };
         match class {

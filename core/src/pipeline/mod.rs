@@ -555,15 +555,9 @@ impl<
             let mut defer = |i: usize, key: u32| {
                 let _ = missing.push((i as u32, key));
             };
-            if self.carries(&mut chunk) {
-                self.run_chunk_carried(
-                    &frame, &mut chunk, forces, &mut near, &mut stats, &mut defer, events,
-                );
-            } else {
-                self.run_chunk(
-                    &frame, &mut chunk, forces, &mut near, &mut stats, &mut defer, events,
-                );
-            }
+            self.run_chunk(
+                &frame, &mut chunk, forces, &mut near, &mut stats, &mut defer, events,
+            );
             // Cells first needed in this chunk, in particle order, then their particles.
             for &(i, key) in &missing {
                 self.insert_cell(key, &mut stats);
@@ -637,15 +631,9 @@ impl<
             let end = (start + CHUNK).min(n);
             let mut chunk = particles.range_mut(start, end);
             let mut defer = |i: usize, key: u32| missing(start + i, key);
-            if self.carries(&mut chunk) {
-                self.run_chunk_carried(
-                    frame, &mut chunk, forces, &mut near, stats, &mut defer, events,
-                );
-            } else {
-                self.run_chunk(
-                    frame, &mut chunk, forces, &mut near, stats, &mut defer, events,
-                );
-            }
+            self.run_chunk(
+                frame, &mut chunk, forces, &mut near, stats, &mut defer, events,
+            );
             start = end;
         }
     }
