@@ -7,7 +7,7 @@
 
 #[cfg(doc)]
 use super::Settings;
-use super::{Class, ExactWork, Frame, OnMiss, Pipeline};
+use super::{Class, ExactWork, Frame, OnMiss, Pipeline, Work};
 use crate::grid::Grid;
 use crate::kinematic::KinematicSet;
 use crate::particles::Particles;
@@ -148,10 +148,7 @@ impl<
                 *position = p + d;
                 return Class::Done;
             }
-            return Class::Exact(ExactWork {
-                slot: ExactWork::ONE,
-                travel: f32::from(cell.nearest),
-            });
+            return Class::Exact(ExactWork(Work::One(cell.nearest)));
         }
         if v == Vec3::ZERO || !(l2 >= cell.near_sq) {
             // At rest, or only a kinematic object within reach.
@@ -174,32 +171,16 @@ impl<
             return Class::Exact(ExactWork::FALLBACK);
         };
         let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, dc);
-        let Some(slot) = self.find(key) else {
-            if on_miss == OnMiss::Defer {
-                return Class::Missing(key);
-            }
-            stats.particles += 1;
-            stats.over_capacity += 1;
-            return Class::Exact(ExactWork::FALLBACK);
-        };
-        stats.particles += 1;
-        let e = &self.cells[slot];
-        stats.occupied_cells += u64::from(e.touch(frame.stamp));
-        let travel = libm::sqrtf(l2);
-        if travel < e.t_min || !(e.all || self.listed_reach(e, p, travel)) {
-            if movers {
-                stats.candidates += 1;
-                return Class::Exact(ExactWork::NOTHING);
-            }
-            stats.culled += 1;
-            *position = p + d;
-            return Class::Done;
-        }
-        stats.candidates += 1;
-        Class::Exact(ExactWork {
-            slot: if e.all { u32::MAX } else { slot as u32 },
-            travel,
-        })
+        self.cell_entry(
+            frame,
+            key,
+            position,
+            d,
+            libm::sqrtf(l2),
+            movers,
+            on_miss,
+            stats,
+        )
     }
 
     /// [`Pipeline::classify_near`] without the 5-D cells ([`Settings::with_cells`]): the
@@ -218,9 +199,30 @@ impl<
         on_miss: OnMiss,
         stats: &mut StepStats,
     ) -> Class {
-        let p = *position;
         let travel = libm::sqrtf(d.length_squared());
         let key = Grid::<NX, NY, NZ, NU, NV>::key(pc, self.reach_class(travel));
+        self.cell_entry(frame, key, position, d, travel, movers, on_miss, stats)
+    }
+
+    /// The cell-table entry of `key` (a 5-D cell, or a position cell's travel class) for a
+    /// particle at `*position` moving by `d` (`travel = |d|`): no entry yet is
+    /// [`Class::Missing`] with [`OnMiss::Defer`], else every object; an entry whose objects
+    /// the particle cannot reach moves it (culled), or leaves only the kinematic objects;
+    /// else the exact test of the entry's list (of every object if the list did not fit).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn cell_entry(
+        &self,
+        frame: &Frame,
+        key: u32,
+        position: &mut Vec3,
+        d: Vec3,
+        travel: f32,
+        movers: bool,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+    ) -> Class {
+        let p = *position;
         let Some(slot) = self.find(key) else {
             if on_miss == OnMiss::Defer {
                 return Class::Missing(key);
@@ -242,9 +244,13 @@ impl<
             return Class::Done;
         }
         stats.candidates += 1;
-        Class::Exact(ExactWork {
-            slot: if e.all { u32::MAX } else { slot as u32 },
-            travel,
+        Class::Exact(if e.all {
+            ExactWork::FALLBACK
+        } else {
+            ExactWork(Work::Listed {
+                slot: slot as u32,
+                travel,
+            })
         })
     }
 

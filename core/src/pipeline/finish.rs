@@ -6,7 +6,7 @@
 
 #[cfg(doc)]
 use super::{Class, Settings};
-use super::{ExactWork, Frame, Pipeline};
+use super::{ExactWork, Frame, Pipeline, Work};
 use crate::events::{EventSink, NoEvents};
 use crate::kinematic::KinematicSet;
 use crate::particles::{Body, Particles};
@@ -139,23 +139,22 @@ impl<
         stats: &mut StepStats,
         events: &mut E,
     ) {
-        let first = if work.slot == ExactWork::ONE {
-            FirstTest::One(work.travel as usize)
-        } else if work.slot == ExactWork::NOTHING.slot {
-            FirstTest::Nothing
-        } else {
-            match self.cells.get(work.slot as usize) {
+        let first = match work.0 {
+            Work::One(k) => FirstTest::One(usize::from(k)),
+            Work::Kinematic => FirstTest::Nothing,
+            Work::Every => FirstTest::Near,
+            Work::Listed { slot, travel } => match self.cells.get(slot as usize) {
                 None => FirstTest::Near,
                 Some(e) => {
                     let start = e.start as usize;
                     let list = self.pool.get(start..start + e.len as usize).unwrap_or(&[]);
                     FirstTest::Listed {
                         list,
-                        travel: work.travel,
+                        travel,
                         pad: self.point_pad,
                     }
                 }
-            }
+            },
         };
         let p = *body.position;
         let v = *body.velocity;

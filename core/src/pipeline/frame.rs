@@ -62,33 +62,34 @@ pub enum Class {
     Missing(u32),
 }
 
-/// An exact test still to do (from [`Pipeline::classify`]).
+/// An exact test still to do (from [`Pipeline::classify`]): which objects it must try.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ExactWork {
-    /// Cell-table slot whose object list to use, or `u32::MAX` for every object.
-    pub(super) slot: u32,
-    pub(super) travel: f32,
+pub struct ExactWork(pub(super) Work);
+
+/// The objects an [`ExactWork`] tries first.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Work {
+    /// Every object: a fallback (outside the grid or the window, no room in the cell
+    /// table), or a cell whose list did not fit the pool.
+    Every,
+    /// The position cell's nearest object only (the nearest-object shortcut).
+    One(u16),
+    /// No static object: only kinematic ones are within reach.
+    Kinematic,
+    /// The list of the cell-table slot `slot`, for a travel of `travel` world units.
+    Listed { slot: u32, travel: f32 },
 }
 
 impl ExactWork {
-    pub(super) const FALLBACK: ExactWork = ExactWork {
-        slot: u32::MAX,
-        travel: f32::INFINITY,
-    };
-    /// Marks a single-object test; `travel` then holds the object index (exact in f32).
-    pub(super) const ONE: u32 = u32::MAX - 1;
-    /// Marks a particle that reaches no static object, only kinematic ones.
-    pub(super) const NOTHING: ExactWork = ExactWork {
-        slot: u32::MAX - 2,
-        travel: 0.0,
-    };
+    pub(super) const FALLBACK: ExactWork = ExactWork(Work::Every);
+    pub(super) const NOTHING: ExactWork = ExactWork(Work::Kinematic);
 
     /// Whether the particle is tested against every object (a fallback, or a cell whose list
     /// did not fit the pool) rather than its cell's list.
     #[inline]
     #[must_use]
     pub fn is_fallback(&self) -> bool {
-        self.slot == u32::MAX
+        self.0 == Work::Every
     }
 }
 

@@ -147,6 +147,7 @@ mod settings;
 pub use cells::AGEING_INTERVAL;
 pub(crate) use first_pass::{for_each_listed, Near};
 pub(crate) use frame::check_dt;
+use frame::Work;
 pub use frame::{Class, ExactWork, Frame, OnMiss, Outcome};
 pub use settings::{Culling, Settings, Strategy, DIRECT_MAX_COST, MAX_RAYS};
 
