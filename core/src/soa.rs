@@ -314,7 +314,7 @@ impl<
         let mut stats = StepStats::default();
         let n = particles.len();
         // Deferred particles (index, cell key), one at most per particle of a chunk.
-        let mut missing = heapless::Vec::<(u32, u32), CHUNK>::new();
+        let mut missing = crate::pipeline::Deferred::new();
         let vector = self.soa_first_pass_applies();
         let mut start = 0;
         while start < n {
@@ -371,17 +371,7 @@ impl<
                         &mut report,
                         events,
                     );
-                    for &(i, key) in &missing {
-                        self.insert_cell(key, &mut stats);
-                        self.step_one_with(
-                            &frame,
-                            &mut chunk,
-                            i as usize,
-                            OnMiss::Exact,
-                            &mut stats,
-                            events,
-                        );
-                    }
+                    self.step_deferred(&frame, &missing, &mut chunk, &mut stats, events);
                 }
                 for j in 0..m {
                     particles.set(start + j, pos[j], vel[j]);

@@ -559,22 +559,28 @@ impl<
             self.run_chunk(
                 &frame, &mut chunk, forces, &mut near, &mut stats, &mut defer, events,
             );
-            // Cells first needed in this chunk, in particle order, then their particles.
-            for &(i, key) in &missing {
-                self.insert_cell(key, &mut stats);
-                self.step_one_with(
-                    &frame,
-                    &mut chunk,
-                    i as usize,
-                    OnMiss::Exact,
-                    &mut stats,
-                    events,
-                );
-            }
+            self.step_deferred(&frame, &missing, &mut chunk, &mut stats, events);
             start = end;
         }
         self.end_frame(&frame, &mut stats);
         Ok(stats)
+    }
+
+    /// The particles of a chunk that `run_chunk` deferred (`missing`: index in `chunk`, cell
+    /// key): each cell is inserted in particle order, then its particle stepped with
+    /// [`OnMiss::Exact`], which is what the split API's callers do too.
+    pub(crate) fn step_deferred<E: EventSink>(
+        &mut self,
+        frame: &Frame,
+        missing: &Deferred,
+        chunk: &mut Particles<'_>,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) {
+        for &(i, key) in missing {
+            self.insert_cell(key, stats);
+            self.step_one_with(frame, chunk, i as usize, OnMiss::Exact, stats, events);
+        }
     }
 
     /// Step a run of particles within `frame` (`&self`: threads may step disjoint runs at
