@@ -677,18 +677,25 @@ impl Scan<'_> {
         }
     }
 
-    /// Test the pair `a`, `b` (in either order) and, if `out` is given, add its contact's
-    /// sums.
+    /// Test the pair of particles `a` and `b` (in either order), listed in slots `sa` and
+    /// `sb`, and, if `out` is given, add its contact's sums into those slots.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn pair<F: FnMut(usize, usize, f32)>(
         &self,
         a: usize,
         b: usize,
+        sa: usize,
+        sb: usize,
         m: &mut Measure,
         out: Option<&mut [PairScratch]>,
         visit: &mut F,
     ) {
-        let (i, j) = if a < b { (a, b) } else { (b, a) };
+        let (i, j, si, sj) = if a < b {
+            (a, b, sa, sb)
+        } else {
+            (b, a, sb, sa)
+        };
         if let Some(masks) = self.masks {
             let (Some(mi), Some(mj)) = (masks.get(i), masks.get(j)) else {
                 return;
@@ -737,14 +744,14 @@ impl Scan<'_> {
         // `j` gets `+push` and `+dv`, `i` their exact negatives.
         let dp = [fixed(push.x), fixed(push.y), fixed(push.z)];
         let dq = [fixed(dv.x), fixed(dv.y), fixed(dv.z)];
-        if let Some(s) = out.get_mut(j) {
+        if let Some(s) = out.get_mut(sj) {
             for k in 0..3 {
                 s.dp[k] = s.dp[k].wrapping_add(dp[k]);
                 s.dv[k] = s.dv[k].wrapping_add(dq[k]);
             }
             s.contacts += 1;
         }
-        if let Some(s) = out.get_mut(i) {
+        if let Some(s) = out.get_mut(si) {
             for k in 0..3 {
                 s.dp[k] = s.dp[k].wrapping_sub(dp[k]);
                 s.dv[k] = s.dv[k].wrapping_sub(dq[k]);
@@ -773,23 +780,6 @@ fn bucket(p: Vec3, inv: f32, m: i64) -> usize {
     let c = |x: f32| floor(x * inv) & (m - 1);
     (c(p.x) + m * (c(p.y) + m * c(p.z))) as usize
 }
-
-/// The 13 forward neighbour offsets (of 26: one of each opposite pair).
-const FORWARD: [(i64, i64, i64); 13] = [
-    (1, 0, 0),
-    (-1, 1, 0),
-    (0, 1, 0),
-    (1, 1, 0),
-    (-1, -1, 1),
-    (0, -1, 1),
-    (1, -1, 1),
-    (-1, 0, 1),
-    (0, 0, 1),
-    (1, 0, 1),
-    (-1, 1, 1),
-    (0, 1, 1),
-    (1, 1, 1),
-];
 
 fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
     particles: &mut Particles<'_>,
@@ -880,7 +870,18 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                 limit,
             );
             match visit.as_deref_mut() {
-                Some(visit) => scan_part(&scan, starts, storage.order, m, limit, 0, 1, out, visit),
+                Some(visit) => scan_part(
+                    &scan,
+                    starts,
+                    storage.order,
+                    m,
+                    limit,
+                    listed,
+                    0,
+                    1,
+                    out,
+                    visit,
+                ),
                 None => {
                     let job = PairJob {
                         scan,
@@ -888,6 +889,7 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                         order: storage.order,
                         m,
                         limit,
+                        listed,
                     };
                     runner.run(&job, out)
                 }
@@ -914,15 +916,20 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
             return Ok(stats);
         }
         let dt = f64::from(settings.push_dt);
-        for ((p, v), s) in particles
-            .position
-            .iter_mut()
-            .zip(particles.velocity.iter_mut())
-            .zip(scratch.iter())
-        {
+        // Slot `k` holds particle `order[k]` (listed) or `limit + k - listed` (overflow).
+        for (k, s) in scratch.iter().enumerate() {
             if s.contacts == 0 {
                 continue;
             }
+            let i = if k < listed {
+                storage.order.get(k).map_or(n, |&i| i as usize)
+            } else {
+                limit + (k - listed)
+            };
+            let (Some(p), Some(v)) = (particles.position.get_mut(i), particles.velocity.get_mut(i))
+            else {
+                continue;
+            };
             let c = f64::from(s.contacts);
             let mean = |x: i64| (x as f64 / SCALE / c) as f32;
             let sum = |x: i64| (x as f64 / SCALE) as f32;
@@ -985,6 +992,12 @@ fn sort<'t>(
 /// pairs of the buckets whose `z` lies in the part's slab (each bucket with itself and its 13
 /// forward neighbours), then every overflow particle `limit + k` with `k ≡ part (mod parts)`
 /// against all others (a pair of two overflow particles once, from the lower index).
+///
+/// The sums go into the particles' *slots*: slot `k < listed` is the `k`-th entry of the cell
+/// lists (`order[k]`), slot `listed + (i - limit)` overflow particle `i`. A bucket's slots
+/// are contiguous and a row's buckets follow each other, so the 13 forward neighbours of
+/// bucket `x` of a row are 5 runs of slots: the rest of the bucket and bucket `x + 1`, then
+/// buckets `x - 1 ..= x + 1` of the four forward rows (split in two where the row wraps).
 #[allow(clippy::too_many_arguments)]
 fn scan_part<F: FnMut(usize, usize, f32)>(
     scan: &Scan<'_>,
@@ -992,6 +1005,7 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
     order: &[u32],
     m: usize,
     limit: usize,
+    listed: usize,
     part: usize,
     parts: usize,
     mut out: Option<&mut [PairScratch]>,
@@ -999,41 +1013,63 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
 ) -> Measure {
     let mut meas = Measure::default();
     let n = scan.pos.len();
-    let mi = m as i64;
     let parts = parts.max(1);
-    let (z0, z1) = ((m * part / parts) as i64, (m * (part + 1) / parts) as i64);
-    let range = |b: usize| -> (usize, usize) {
-        match (starts.get(b), starts.get(b + 1)) {
-            (Some(&s0), Some(&s1)) => (s0 as usize, s1 as usize),
-            _ => (0, 0),
-        }
-    };
+    let w = m.wrapping_sub(1);
+    let (z0, z1) = (m * part / parts, m * (part + 1) / parts);
+    let start = |b: usize| -> usize { starts.get(b).map_or(0, |&s| s as usize) };
+    let id = |k: usize| -> usize { order.get(k).map_or(0, |&i| i as usize) };
     for z in z0..z1 {
-        for y in 0..mi {
-            for x in 0..mi {
-                let b = (x + mi * (y + mi * z)) as usize;
-                let (s0, s1) = range(b);
+        let zn = (z + 1) & w;
+        for y in 0..m {
+            let (yp, ym) = ((y + 1) & w, (y + w) & w);
+            let row = m * (y + m * z);
+            // The rows of the forward offsets with `dy` or `dz` not 0: (y + 1, z),
+            // (y - 1, z + 1), (y, z + 1), (y + 1, z + 1).
+            let rows = [
+                m * (yp + m * z),
+                m * (ym + m * zn),
+                m * (y + m * zn),
+                m * (yp + m * zn),
+            ];
+            for x in 0..m {
+                let (s0, s1) = (start(row + x), start(row + x + 1));
                 if s0 >= s1 {
                     continue;
                 }
-                let own = order.get(s0..s1).unwrap_or(&[]);
-                for (k, &a) in own.iter().enumerate() {
-                    for &c in &own[k + 1..] {
-                        scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
+                // Runs of neighbour slots: bucket `x + 1` of the row (after the bucket's own
+                // slots when it does not wrap), then `x - 1 ..= x + 1` of the four rows.
+                let mut runs = [(0usize, 0usize); 9];
+                let mut k = 0;
+                let same_end = if x + 1 < m {
+                    start(row + x + 2)
+                } else {
+                    runs[0] = (start(row), start(row + 1));
+                    k = 1;
+                    s1
+                };
+                for &r in &rows {
+                    if x == 0 {
+                        runs[k] = (start(r + m - 1), start(r + m));
+                        runs[k + 1] = (start(r), start(r + 2));
+                        k += 2;
+                    } else if x + 1 == m {
+                        runs[k] = (start(r + m - 2), start(r + m));
+                        runs[k + 1] = (start(r), start(r + 1));
+                        k += 2;
+                    } else {
+                        runs[k] = (start(r + x - 1), start(r + x + 2));
+                        k += 1;
                     }
                 }
-                for &(dx, dy, dz) in &FORWARD {
-                    let w = mi - 1;
-                    let nb =
-                        (((x + dx) & w) + mi * (((y + dy) & w) + mi * ((z + dz) & w))) as usize;
-                    let (t0, t1) = range(nb);
-                    if t0 >= t1 {
-                        continue;
+                let runs = &runs[..k];
+                for sa in s0..s1 {
+                    let a = id(sa);
+                    for sb in sa + 1..same_end {
+                        scan.pair(a, id(sb), sa, sb, &mut meas, out.as_deref_mut(), visit);
                     }
-                    let other = order.get(t0..t1).unwrap_or(&[]);
-                    for &a in own {
-                        for &c in other {
-                            scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
+                    for &(t0, t1) in runs {
+                        for sb in t0..t1 {
+                            scan.pair(a, id(sb), sa, sb, &mut meas, out.as_deref_mut(), visit);
                         }
                     }
                 }
@@ -1043,11 +1079,15 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
     let mut i = limit + part;
     while i < n {
         if finite(scan.pos[i], scan.vel[i]) {
-            for j in 0..n {
-                if j == i || (j >= limit && j < i) || !finite(scan.pos[j], scan.vel[j]) {
-                    continue;
+            let si = listed + (i - limit);
+            for sb in 0..listed {
+                scan.pair(i, id(sb), si, sb, &mut meas, out.as_deref_mut(), visit);
+            }
+            for j in i + 1..n {
+                if finite(scan.pos[j], scan.vel[j]) {
+                    let sj = listed + (j - limit);
+                    scan.pair(i, j, si, sj, &mut meas, out.as_deref_mut(), visit);
                 }
-                scan.pair(i, j, &mut meas, out.as_deref_mut(), visit);
             }
         }
         i += parts;
@@ -1063,6 +1103,7 @@ pub struct PairJob<'s> {
     order: &'s [u32],
     m: usize,
     limit: usize,
+    listed: usize,
 }
 
 impl PairJob<'_> {
@@ -1080,7 +1121,8 @@ impl PairJob<'_> {
 
     /// Test the pairs of part `part` of `parts` (`0 <= part < parts`; a part beyond has no
     /// pairs), adding their sums into `out` (zeroed by the caller, [`PairJob::len`] long) if
-    /// given. The parts of `0..parts` together test every candidate pair once.
+    /// given. The table is indexed by the cell lists' slots, not by particle: every part
+    /// uses the same slots, so adding tables entry by entry is right. The parts of `0..parts` together test every candidate pair once.
     pub fn scan(&self, part: usize, parts: usize, out: Option<&mut [PairScratch]>) -> PartMeasure {
         scan_part(
             &self.scan,
@@ -1088,6 +1130,7 @@ impl PairJob<'_> {
             self.order,
             self.m,
             self.limit,
+            self.listed,
             part,
             parts,
             out,
