@@ -140,6 +140,7 @@
 
 use crate::particles::{Particles, Radius};
 use core::fmt;
+use core::ops::Range;
 use glam::Vec3;
 
 /// The fixed-point scale of the sums: `2^32`.
@@ -657,6 +658,21 @@ impl PartMeasure {
 
 type Measure = PartMeasure;
 
+/// Scan kinds (bits of a const parameter, so that each kind's pair loop has no test of it):
+/// with masks, with predicted positions, with per-particle radii.
+const MASKS: u8 = 1;
+const AHEAD: u8 = 2;
+const RADII: u8 = 4;
+
+/// One particle of a pair loop: index, slot, (predicted) position, radius and mask.
+struct Probe {
+    i: usize,
+    slot: usize,
+    p: Vec3,
+    r: f32,
+    mask: u32,
+}
+
 impl Scan<'_> {
     /// Particle `i`'s position (predicted `ahead` seconds on).
     #[inline(always)]
@@ -677,43 +693,115 @@ impl Scan<'_> {
         }
     }
 
-    /// Test the pair of particles `a` and `b` (in either order), listed in slots `sa` and
-    /// `sb`, and, if `out` is given, add its contact's sums into those slots.
+    /// Particle `i` in slot `slot`, loaded once for its pair loop (`None`: it meets nobody).
+    #[inline(always)]
+    fn probe<const K: u8>(&self, i: usize, slot: usize) -> Option<Probe> {
+        let mask = match self.masks {
+            Some(masks) if K & MASKS != 0 => *masks.get(i)?,
+            _ => u32::MAX,
+        };
+        Some(Probe {
+            i,
+            slot,
+            p: self.at_k::<K>(i)?,
+            r: self.radius_k::<K>(i),
+            mask,
+        })
+    }
+
+    /// [`Scan::at`] for a scan of kind `K` (its `AHEAD` bit set if and only if `ahead > 0`).
+    #[inline(always)]
+    fn at_k<const K: u8>(&self, i: usize) -> Option<Vec3> {
+        let p = *self.pos.get(i)?;
+        if K & AHEAD != 0 {
+            Some(p + *self.vel.get(i)? * self.ahead)
+        } else {
+            Some(p)
+        }
+    }
+
+    /// [`Scan::radius`] for a scan of kind `K` (its `RADII` bit set if and only if the radii
+    /// are per particle).
+    #[inline(always)]
+    fn radius_k<const K: u8>(&self, i: usize) -> f32 {
+        match self.radius {
+            Radius::PerParticle(r) if K & RADII != 0 => r.get(i).copied().unwrap_or(0.0),
+            Radius::Uniform(r) if K & RADII == 0 => r,
+            _ => self.radius(i),
+        }
+    }
+
+    /// The kind of this scan: which of masks, predictions and per-particle radii it has.
+    fn kind(&self) -> u8 {
+        let mut k = 0;
+        if self.masks.is_some() {
+            k |= MASKS;
+        }
+        if self.ahead > 0.0 {
+            k |= AHEAD;
+        }
+        if let Radius::PerParticle(_) = self.radius {
+            k |= RADII;
+        }
+        k
+    }
+
+    /// Test the pair of `a` and particle `b` in slot `sb` (the distance test on `x_b - x_a`,
+    /// the exact negative of `x_j - x_i` when `b` is the lower index: the same bits) and, if
+    /// they touch, [`Scan::contact`].
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn pair<F: FnMut(usize, usize, f32)>(
+    fn test<const K: u8, F: FnMut(usize, usize, f32)>(
         &self,
-        a: usize,
+        a: &Probe,
         b: usize,
-        sa: usize,
         sb: usize,
         m: &mut Measure,
-        out: Option<&mut [PairScratch]>,
+        out: Option<&mut Out<'_>>,
         visit: &mut F,
     ) {
-        let (i, j, si, sj) = if a < b {
-            (a, b, sa, sb)
-        } else {
-            (b, a, sb, sa)
-        };
-        if let Some(masks) = self.masks {
-            let (Some(mi), Some(mj)) = (masks.get(i), masks.get(j)) else {
+        if let (true, Some(masks)) = (K & MASKS != 0, self.masks) {
+            let Some(mb) = masks.get(b) else {
                 return;
             };
-            if mi & mj == 0 {
+            if a.mask & mb == 0 {
                 return;
             }
         }
-        let (Some(pi), Some(pj)) = (self.at(i), self.at(j)) else {
+        let Some(pb) = self.at_k::<K>(b) else {
             return;
         };
         m.tested += 1;
-        let d = pj - pi;
-        let d2 = d.dot(d);
-        let rs = self.radius(i) + self.radius(j);
+        let e = pb - a.p;
+        let d2 = e.dot(e);
+        let rs = a.r + self.radius_k::<K>(b);
         if !(d2 < rs * rs) {
             return;
         }
+        if a.i < b {
+            self.contact(a.i, b, a.slot, sb, e, d2, rs, m, out, visit);
+        } else {
+            self.contact(b, a.i, sb, a.slot, -e, d2, rs, m, out, visit);
+        }
+    }
+
+    /// The contact of particles `i < j` in slots `si`, `sj`, `d = x_j - x_i`, `d2 = |d|^2 <
+    /// rs^2`: measured and, if `out` is given, its sums added into those slots.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn contact<F: FnMut(usize, usize, f32)>(
+        &self,
+        i: usize,
+        j: usize,
+        si: usize,
+        sj: usize,
+        d: Vec3,
+        d2: f32,
+        rs: f32,
+        m: &mut Measure,
+        out: Option<&mut Out<'_>>,
+        visit: &mut F,
+    ) {
         let dist = libm::sqrtf(d2);
         let n = if dist > 0.0 { d / dist } else { Vec3::X };
         let overlap = rs - dist;
@@ -744,14 +832,14 @@ impl Scan<'_> {
         // `j` gets `+push` and `+dv`, `i` their exact negatives.
         let dp = [fixed(push.x), fixed(push.y), fixed(push.z)];
         let dq = [fixed(dv.x), fixed(dv.y), fixed(dv.z)];
-        if let Some(s) = out.get_mut(sj) {
+        if let Some(s) = out.table.get_mut(out.win.index(sj)) {
             for k in 0..3 {
                 s.dp[k] = s.dp[k].wrapping_add(dp[k]);
                 s.dv[k] = s.dv[k].wrapping_add(dq[k]);
             }
             s.contacts += 1;
         }
-        if let Some(s) = out.get_mut(si) {
+        if let Some(s) = out.table.get_mut(out.win.index(si)) {
             for k in 0..3 {
                 s.dp[k] = s.dp[k].wrapping_sub(dp[k]);
                 s.dv[k] = s.dv[k].wrapping_sub(dq[k]);
@@ -879,7 +967,10 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                     listed,
                     0,
                     1,
-                    out,
+                    out.map(|table| Out {
+                        win: Window::all(table.len()),
+                        table,
+                    }),
                     visit,
                 ),
                 None => {
@@ -988,6 +1079,50 @@ fn sort<'t>(
     starts
 }
 
+/// The slots a part's table holds: slots `a0..a1` at `0..`, then `b0..b1` after them.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    a0: usize,
+    a1: usize,
+    b0: usize,
+    b1: usize,
+}
+
+impl Window {
+    /// Every slot below `n`, in place.
+    fn all(n: usize) -> Window {
+        Window {
+            a0: 0,
+            a1: n,
+            b0: 0,
+            b1: 0,
+        }
+    }
+
+    /// The table entry of slot `s` (`usize::MAX`, no entry, outside the window).
+    #[inline(always)]
+    fn index(&self, s: usize) -> usize {
+        if s >= self.a0 && s < self.a1 {
+            s - self.a0
+        } else if s >= self.b0 && s < self.b1 {
+            self.a1 - self.a0 + (s - self.b0)
+        } else {
+            usize::MAX
+        }
+    }
+
+    /// Entries of the table.
+    fn len(&self) -> usize {
+        (self.a1 - self.a0) + (self.b1 - self.b0)
+    }
+}
+
+/// A part's table of sums and the slots it holds.
+struct Out<'o> {
+    table: &'o mut [PairScratch],
+    win: Window,
+}
+
 /// Test every candidate pair of part `part` of `parts` of the sorted cell lists: the listed
 /// pairs of the buckets whose `z` lies in the part's slab (each bucket with itself and its 13
 /// forward neighbours), then every overflow particle `limit + k` with `k ≡ part (mod parts)`
@@ -1008,7 +1143,30 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
     listed: usize,
     part: usize,
     parts: usize,
-    mut out: Option<&mut [PairScratch]>,
+    out: Option<Out<'_>>,
+    visit: &mut F,
+) -> Measure {
+    let args = (starts, order, m, limit, listed, part, parts);
+    match scan.kind() {
+        0 => scan_kind::<0, F>(scan, args, out, visit),
+        1 => scan_kind::<1, F>(scan, args, out, visit),
+        2 => scan_kind::<2, F>(scan, args, out, visit),
+        3 => scan_kind::<3, F>(scan, args, out, visit),
+        4 => scan_kind::<4, F>(scan, args, out, visit),
+        5 => scan_kind::<5, F>(scan, args, out, visit),
+        6 => scan_kind::<6, F>(scan, args, out, visit),
+        _ => scan_kind::<7, F>(scan, args, out, visit),
+    }
+}
+
+/// The cell lists and the part of a scan: starts, order, `m`, limit, listed, part, parts.
+type PartArgs<'a> = (&'a [u32], &'a [u32], usize, usize, usize, usize, usize);
+
+/// [`scan_part`] for a scan of kind `K`.
+fn scan_kind<const K: u8, F: FnMut(usize, usize, f32)>(
+    scan: &Scan<'_>,
+    (starts, order, m, limit, listed, part, parts): PartArgs<'_>,
+    mut out: Option<Out<'_>>,
     visit: &mut F,
 ) -> Measure {
     let mut meas = Measure::default();
@@ -1017,7 +1175,6 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
     let w = m.wrapping_sub(1);
     let (z0, z1) = (m * part / parts, m * (part + 1) / parts);
     let start = |b: usize| -> usize { starts.get(b).map_or(0, |&s| s as usize) };
-    let id = |k: usize| -> usize { order.get(k).map_or(0, |&i| i as usize) };
     for z in z0..z1 {
         let zn = (z + 1) & w;
         for y in 0..m {
@@ -1038,13 +1195,16 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
                 }
                 // Runs of neighbour slots: bucket `x + 1` of the row (after the bucket's own
                 // slots when it does not wrap), then `x - 1 ..= x + 1` of the four rows.
-                let mut runs = [(0usize, 0usize); 9];
-                let mut k = 0;
+                // Runs of neighbour slots: run 0 the rest of the bucket and bucket `x + 1`
+                // (set per particle; bucket `x + 1` apart when the row wraps), then buckets
+                // `x - 1 ..= x + 1` of the four rows.
+                let mut runs = [(0usize, 0usize); 10];
+                let mut k = 1;
                 let same_end = if x + 1 < m {
                     start(row + x + 2)
                 } else {
-                    runs[0] = (start(row), start(row + 1));
-                    k = 1;
+                    runs[1] = (start(row), start(row + 1));
+                    k = 2;
                     s1
                 };
                 for &r in &rows {
@@ -1061,15 +1221,24 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
                         k += 1;
                     }
                 }
-                let runs = &runs[..k];
-                for sa in s0..s1 {
-                    let a = id(sa);
-                    for sb in sa + 1..same_end {
-                        scan.pair(a, id(sb), sa, sb, &mut meas, out.as_deref_mut(), visit);
-                    }
-                    for &(t0, t1) in runs {
-                        for sb in t0..t1 {
-                            scan.pair(a, id(sb), sa, sb, &mut meas, out.as_deref_mut(), visit);
+                let own = order.get(s0..s1).unwrap_or(&[]);
+                for (l, &a) in own.iter().enumerate() {
+                    let sa = s0 + l;
+                    let Some(a) = scan.probe::<K>(a as usize, sa) else {
+                        continue;
+                    };
+                    runs[0] = (sa + 1, same_end);
+                    for &(t0, t1) in &runs[..k] {
+                        let other = order.get(t0..t1).unwrap_or(&[]);
+                        for (l, &b) in other.iter().enumerate() {
+                            scan.test::<K, F>(
+                                &a,
+                                b as usize,
+                                t0 + l,
+                                &mut meas,
+                                out.as_mut(),
+                                visit,
+                            );
                         }
                     }
                 }
@@ -1078,15 +1247,15 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
     }
     let mut i = limit + part;
     while i < n {
-        if finite(scan.pos[i], scan.vel[i]) {
-            let si = listed + (i - limit);
-            for sb in 0..listed {
-                scan.pair(i, id(sb), si, sb, &mut meas, out.as_deref_mut(), visit);
+        let si = listed + (i - limit);
+        if let (true, Some(a)) = (finite(scan.pos[i], scan.vel[i]), scan.probe::<K>(i, si)) {
+            for (sb, &b) in order.get(..listed).unwrap_or(&[]).iter().enumerate() {
+                scan.test::<K, F>(&a, b as usize, sb, &mut meas, out.as_mut(), visit);
             }
             for j in i + 1..n {
                 if finite(scan.pos[j], scan.vel[j]) {
                     let sj = listed + (j - limit);
-                    scan.pair(i, j, si, sj, &mut meas, out.as_deref_mut(), visit);
+                    scan.test::<K, F>(&a, j, sj, &mut meas, out.as_mut(), visit);
                 }
             }
         }
@@ -1124,6 +1293,67 @@ impl PairJob<'_> {
     /// given. The table is indexed by the cell lists' slots, not by particle: every part
     /// uses the same slots, so adding tables entry by entry is right. The parts of `0..parts` together test every candidate pair once.
     pub fn scan(&self, part: usize, parts: usize, out: Option<&mut [PairScratch]>) -> PartMeasure {
+        let out = out.map(|table| Out {
+            win: Window::all(table.len()),
+            table,
+        });
+        self.scan_window(part, parts, out)
+    }
+
+    /// The slots part `part` of `parts` writes (its sums are 0 elsewhere), as two ranges of
+    /// the full table: without overflow, the slots of its slab of buckets and of the plane
+    /// after it (the second range holds plane 0's slots when the slab ends at the last
+    /// plane); with overflow (overflow particles meet everyone), every slot.
+    #[must_use]
+    pub fn slots(&self, part: usize, parts: usize) -> [Range<usize>; 2] {
+        let w = self.window(part, parts);
+        [w.a0..w.a1, w.b0..w.b1]
+    }
+
+    /// [`PairJob::scan`] into a table holding only the slots of [`PairJob::slots`]: the first
+    /// range's entries, then the second's (`out` zeroed by the caller, at least as long as
+    /// both ranges together). Adding the table into the full one at those ranges gives what
+    /// [`PairJob::scan`] would have added.
+    pub fn scan_slots(&self, part: usize, parts: usize, out: &mut [PairScratch]) -> PartMeasure {
+        let win = self.window(part, parts);
+        self.scan_window(part, parts, Some(Out { table: out, win }))
+    }
+
+    fn window(&self, part: usize, parts: usize) -> Window {
+        let n = self.len();
+        if self.limit < n {
+            return Window::all(n);
+        }
+        let (m, parts) = (self.m, parts.max(1));
+        let (z0, z1) = (m * part / parts, m * (part + 1) / parts);
+        if z0 >= z1 {
+            return Window::all(0);
+        }
+        let plane = |z: usize| -> usize {
+            self.starts
+                .get(m * m * z)
+                .map_or(self.listed, |&s| s as usize)
+        };
+        if z1 < m {
+            Window {
+                a0: plane(z0),
+                a1: plane(z1 + 1),
+                b0: 0,
+                b1: 0,
+            }
+        } else if z0 == 0 {
+            Window::all(self.listed)
+        } else {
+            Window {
+                a0: plane(z0),
+                a1: plane(m),
+                b0: plane(0),
+                b1: plane(1),
+            }
+        }
+    }
+
+    fn scan_window(&self, part: usize, parts: usize, out: Option<Out<'_>>) -> PartMeasure {
         scan_part(
             &self.scan,
             self.starts,
@@ -1136,6 +1366,12 @@ impl PairJob<'_> {
             out,
             &mut |_, _, _| {},
         )
+    }
+
+    /// Entries of part `part`'s table for [`PairJob::scan_slots`].
+    #[must_use]
+    pub fn slots_len(&self, part: usize, parts: usize) -> usize {
+        self.window(part, parts).len()
     }
 }
 
