@@ -68,28 +68,30 @@ impl PairRunner for ParallelPairs {
                 .map(|k| job.scan(k, parts, None))
                 .reduce(PartMeasure::default, PartMeasure::combine);
         };
-        let n = job.len();
-        self.tables.resize_with(parts - 1, Vec::new);
-        for t in &mut self.tables {
+        // Every part into a table of its own slots only (its slab of buckets and the plane
+        // after it: about n / parts entries), then the tables added into `main` in part order.
+        self.tables.resize_with(parts, Vec::new);
+        for (k, t) in self.tables.iter_mut().enumerate() {
             t.clear();
-            t.resize(n, PairScratch::EMPTY);
+            t.resize(job.slots_len(k, parts), PairScratch::EMPTY);
         }
-        let (first, rest) = rayon::join(
-            || job.scan(0, parts, Some(&mut *main)),
-            || {
-                self.tables
-                    .par_iter_mut()
-                    .enumerate()
-                    .map(|(k, t)| job.scan(k + 1, parts, Some(t)))
-                    .reduce(PartMeasure::default, PartMeasure::combine)
-            },
-        );
-        for t in &self.tables {
-            main.par_iter_mut()
-                .zip(t.par_iter())
-                .for_each(|(m, s)| m.add(s));
+        let measure = self
+            .tables
+            .par_iter_mut()
+            .enumerate()
+            .map(|(k, t)| job.scan_slots(k, parts, t))
+            .reduce(PartMeasure::default, PartMeasure::combine);
+        for (k, t) in self.tables.iter().enumerate() {
+            let [a, b] = job.slots(k, parts);
+            let (ta, tb) = t.split_at(a.len());
+            for (m, s) in main[a].iter_mut().zip(ta) {
+                m.add(s);
+            }
+            for (m, s) in main[b].iter_mut().zip(tb) {
+                m.add(s);
+            }
         }
-        first.combine(rest)
+        measure
     }
 }
 
