@@ -331,6 +331,24 @@ impl PairScratch {
         self.contacts = self.contacts.wrapping_add(other.contacts);
     }
 
+    /// The six sums as words, for the sort's use of the table.
+    #[inline(always)]
+    fn words(&mut self) -> [&mut i64; 6] {
+        let [a, b, c] = &mut self.dp;
+        let [d, e, f] = &mut self.dv;
+        [a, b, c, d, e, f]
+    }
+
+    /// Word `w` of [`PairScratch::words`] (0 beyond).
+    #[inline(always)]
+    fn word(&self, w: usize) -> i64 {
+        match w {
+            0..=2 => self.dp[w],
+            3..=5 => self.dv[w - 3],
+            _ => 0,
+        }
+    }
+
     /// An empty entry, for initialising storage.
     pub const EMPTY: PairScratch = PairScratch {
         dp: [0; 3],
@@ -944,19 +962,28 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                 friction: settings.friction,
                 ahead: settings.push_dt,
             };
+            // The sort: every particle's bucket into the scratch table (six per entry; split
+            // by the runner), then the counting sort from them; then the table is zeroed for
+            // the sums.
+            let temp = limit.div_ceil(6).min(scratch.len());
+            let job = BucketJob {
+                scan: &scan,
+                inv,
+                mi: m as i64,
+                limit,
+            };
+            runner.buckets(&job, &mut scratch[..temp]);
+            let starts = place(
+                &scratch[..temp],
+                storage.starts,
+                storage.order,
+                buckets,
+                limit,
+            );
             if correct {
                 scratch.fill(PairScratch::EMPTY);
             }
             let out = if correct { Some(&mut *scratch) } else { None };
-            let starts = sort(
-                &scan,
-                storage.starts,
-                storage.order,
-                buckets,
-                inv,
-                m as i64,
-                limit,
-            );
             match visit.as_deref_mut() {
                 Some(visit) => scan_part(
                     &scan,
@@ -1035,6 +1062,78 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
         }
         stats.corrections += 1;
     }
+}
+
+/// The first pass of a scan's sort, split by a [`PairRunner`]: the bucket of every particle
+/// below the cell lists' limit, six particles per [`PairScratch`] entry (the step's scratch
+/// table, before it holds the sums). Shared by reference between threads.
+pub struct BucketJob<'s> {
+    scan: &'s Scan<'s>,
+    inv: f32,
+    mi: i64,
+    limit: usize,
+}
+
+impl BucketJob<'_> {
+    /// Entries of the table the job fills (one per six particles).
+    #[must_use]
+    pub fn entries(&self) -> usize {
+        self.limit.div_ceil(6)
+    }
+
+    /// Fill entries `first .. first + out.len()` of the table: particle `6 e + w`'s bucket in
+    /// word `w` of entry `e` (`-1` for a particle that is not listed). Any split of the table
+    /// gives the same table.
+    pub fn fill(&self, first: usize, out: &mut [PairScratch]) {
+        for (e, entry) in out.iter_mut().enumerate() {
+            for (w, word) in entry.words().into_iter().enumerate() {
+                let i = (first + e) * 6 + w;
+                *word = match (self.scan.pos.get(i), self.scan.vel.get(i)) {
+                    (Some(&p), Some(&v)) if i < self.limit && finite(p, v) => {
+                        bucket(self.scan.at(i).unwrap_or(p), self.inv, self.mi) as i64
+                    }
+                    _ => -1,
+                };
+            }
+        }
+    }
+}
+
+/// The counting sort from the buckets of [`BucketJob::fill`]: counts, inclusive prefix sums,
+/// then placement from the back (a bucket's indices ascend): the same cell lists as [`sort`].
+fn place<'t>(
+    temp: &[PairScratch],
+    starts: &'t mut [u32],
+    order: &mut [u32],
+    buckets: usize,
+    limit: usize,
+) -> &'t mut [u32] {
+    let starts = &mut starts[..=buckets];
+    starts.fill(0);
+    let word = |i: usize| -> Option<usize> {
+        let w = temp.get(i / 6)?.word(i % 6);
+        usize::try_from(w).ok()
+    };
+    for i in 0..limit {
+        if let Some(s) = word(i).and_then(|b| starts.get_mut(b)) {
+            *s += 1;
+        }
+    }
+    let mut total = 0u32;
+    for s in starts[..buckets].iter_mut() {
+        total += *s;
+        *s = total;
+    }
+    starts[buckets] = total;
+    for i in (0..limit).rev() {
+        if let Some(s) = word(i).and_then(|b| starts.get_mut(b)) {
+            *s -= 1;
+            if let Some(o) = order.get_mut(*s as usize) {
+                *o = i as u32;
+            }
+        }
+    }
+    starts
 }
 
 /// Counting sort of the finite particles below `limit` into the buckets: counts, inclusive
@@ -1385,6 +1484,12 @@ pub trait PairRunner {
     /// zeroed); without `main` (a measuring scan), scan with no table. Return the parts'
     /// measurements combined.
     fn run(&mut self, job: &PairJob<'_>, main: Option<&mut [PairScratch]>) -> PartMeasure;
+
+    /// Run [`BucketJob::fill`] over `table` ([`BucketJob::entries`] long) in chunks of your
+    /// choice (by default, one).
+    fn buckets(&mut self, job: &BucketJob<'_>, table: &mut [PairScratch]) {
+        job.fill(0, table);
+    }
 }
 
 /// The serial runner: one part.

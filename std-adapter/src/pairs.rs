@@ -31,7 +31,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use pentagrid::pairs::{self, PairJob, PairRunner, PairScratch, PartMeasure};
+use pentagrid::pairs::{self, BucketJob, PairJob, PairRunner, PairScratch, PartMeasure};
 use rayon::prelude::*;
 
 /// Runs a pair step's scans in `parts` parts on the current rayon pool: see the
@@ -92,6 +92,14 @@ impl PairRunner for ParallelPairs {
             }
         }
         measure
+    }
+
+    fn buckets(&mut self, job: &BucketJob<'_>, table: &mut [PairScratch]) {
+        let chunk = table.len().div_ceil(self.parts).max(1);
+        table
+            .par_chunks_mut(chunk)
+            .enumerate()
+            .for_each(|(k, t)| job.fill(k * chunk, t));
     }
 }
 
