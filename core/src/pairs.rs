@@ -363,12 +363,14 @@ pub struct PairStorage<'a> {
     starts: &'a mut [u32],
     order: &'a mut [u32],
     scratch: &'a mut [PairScratch],
+    near: &'a mut [[f32; 4]],
 }
 
 impl<'a> PairStorage<'a> {
     /// Storage from caller slices: `starts` (its length `L` gives `m³` buckets, `m` the
-    /// largest power of two with `m³ + 1 <= L`; at least 65, `m = 4`), `order` (the cell lists' capacity, in
-    /// particles) and `scratch` (at least one per particle). Their contents are overwritten.
+    /// largest power of two with `m³ + 1 <= L`; at least 65, `m = 4`), `order` (the cell
+    /// lists' capacity, in particles) and `scratch` (at least one per particle). Their
+    /// contents are overwritten.
     #[must_use]
     pub fn new(
         starts: &'a mut [u32],
@@ -379,7 +381,20 @@ impl<'a> PairStorage<'a> {
             starts,
             order,
             scratch,
+            near: &mut [],
         }
+    }
+
+    /// With a table of the listed particles' positions (predicted, if so) and radii in the
+    /// cell lists' order (16 bytes per entry, as long as `order`; overwritten): the sort
+    /// writes it, and the scans read the neighbours' positions from it in order instead of
+    /// from the particles' arrays at random. The same bits with or without it; a table
+    /// shorter than the listed particles is not used. [`FixedPairStorage`] and
+    /// [`HeapPairStorage`] have one.
+    #[must_use]
+    pub fn with_positions(mut self, near: &'a mut [[f32; 4]]) -> PairStorage<'a> {
+        self.near = near;
+        self
     }
 
     /// Buckets per axis (`m`; 0 if the start table has fewer than 65 entries).
@@ -394,6 +409,7 @@ impl<'a> PairStorage<'a> {
         core::mem::size_of_val(self.starts)
             + core::mem::size_of_val(self.order)
             + core::mem::size_of_val(self.scratch)
+            + core::mem::size_of_val(self.near)
     }
 }
 
@@ -411,13 +427,14 @@ fn side(len: usize) -> usize {
     m
 }
 
-/// Fixed-capacity storage: `S` start entries (buckets + 1) and `N` particles (cell lists and
-/// scratch).
+/// Fixed-capacity storage: `S` start entries (buckets + 1) and `N` particles (cell lists,
+/// their positions and scratch).
 #[derive(Debug)]
 pub struct FixedPairStorage<const S: usize, const N: usize> {
     starts: [u32; S],
     order: [u32; N],
     scratch: [PairScratch; N],
+    near: [[f32; 4]; N],
 }
 
 impl<const S: usize, const N: usize> FixedPairStorage<S, N> {
@@ -428,16 +445,18 @@ impl<const S: usize, const N: usize> FixedPairStorage<S, N> {
             starts: [0; S],
             order: [0; N],
             scratch: [PairScratch::EMPTY; N],
+            near: [[0.0; 4]; N],
         }
     }
 
     /// Borrow as [`PairStorage`].
     pub fn as_storage(&mut self) -> PairStorage<'_> {
         PairStorage::new(&mut self.starts, &mut self.order, &mut self.scratch)
+            .with_positions(&mut self.near)
     }
 
     /// Bytes this storage occupies.
-    pub const BYTES: usize = S * 4 + N * 4 + N * core::mem::size_of::<PairScratch>();
+    pub const BYTES: usize = S * 4 + N * 4 + N * core::mem::size_of::<PairScratch>() + N * 16;
 }
 
 impl<const S: usize, const N: usize> Default for FixedPairStorage<S, N> {
@@ -460,6 +479,7 @@ pub struct HeapPairStorage {
     starts: alloc::boxed::Box<[u32]>,
     order: alloc::boxed::Box<[u32]>,
     scratch: alloc::boxed::Box<[PairScratch]>,
+    near: alloc::boxed::Box<[[f32; 4]]>,
 }
 
 #[cfg(feature = "alloc")]
@@ -477,12 +497,14 @@ impl HeapPairStorage {
             starts: alloc::vec![0; buckets.max(64) + 1].into_boxed_slice(),
             order: alloc::vec![0; listed].into_boxed_slice(),
             scratch: alloc::vec![PairScratch::EMPTY; particles].into_boxed_slice(),
+            near: alloc::vec![[0.0; 4]; listed].into_boxed_slice(),
         }
     }
 
     /// Borrow as [`PairStorage`].
     pub fn as_storage(&mut self) -> PairStorage<'_> {
         PairStorage::new(&mut self.starts, &mut self.order, &mut self.scratch)
+            .with_positions(&mut self.near)
     }
 }
 
@@ -648,6 +670,9 @@ struct Scan<'s> {
     friction: f32,
     /// The prediction's time step (0: the positions themselves).
     ahead: f32,
+    /// The listed particles' positions and radii by slot, or empty (see
+    /// [`PairStorage::with_positions`]).
+    near: &'s [[f32; 4]],
 }
 
 /// What one part of a scan measured (see [`PairRunner`]): combine the parts' with
@@ -681,6 +706,8 @@ type Measure = PartMeasure;
 const MASKS: u8 = 1;
 const AHEAD: u8 = 2;
 const RADII: u8 = 4;
+/// With the table of positions by slot.
+const NEAR: u8 = 8;
 
 /// One particle of a pair loop: index, slot, (predicted) position, radius and mask.
 struct Probe {
@@ -712,6 +739,64 @@ impl Scan<'_> {
     }
 
     /// Particle `i` in slot `slot`, loaded once for its pair loop (`None`: it meets nobody).
+    /// [`Scan::probe`] of the listed particle `i` in slot `slot`: from the table of positions
+    /// if the scan has one.
+    #[inline(always)]
+    fn probe_listed<const K: u8>(&self, i: usize, slot: usize) -> Option<Probe> {
+        if K & NEAR == 0 {
+            return self.probe::<K>(i, slot);
+        }
+        let c = self.near.get(slot)?;
+        let mask = match self.masks {
+            Some(masks) if K & MASKS != 0 => *masks.get(i)?,
+            _ => u32::MAX,
+        };
+        Some(Probe {
+            i,
+            slot,
+            p: Vec3::new(c[0], c[1], c[2]),
+            r: c[3],
+            mask,
+        })
+    }
+
+    /// [`Scan::test`] of `a` and the listed particle `b` in slot `sb`, whose position and
+    /// radius are `c` (the table's entry).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn test_near<const K: u8, F: FnMut(usize, usize, f32)>(
+        &self,
+        a: &Probe,
+        b: usize,
+        sb: usize,
+        c: &[f32; 4],
+        tested: &mut u64,
+        m: &mut Measure,
+        out: Option<&mut Out<'_>>,
+        visit: &mut F,
+    ) {
+        if let (true, Some(masks)) = (K & MASKS != 0, self.masks) {
+            let Some(mb) = masks.get(b) else {
+                return;
+            };
+            if a.mask & mb == 0 {
+                return;
+            }
+        }
+        *tested += 1;
+        let e = Vec3::new(c[0], c[1], c[2]) - a.p;
+        let d2 = e.dot(e);
+        let rs = a.r + c[3];
+        if !(d2 < rs * rs) {
+            return;
+        }
+        if a.i < b {
+            self.contact(a.i, b, a.slot, sb, e, d2, rs, m, out, visit);
+        } else {
+            self.contact(b, a.i, sb, a.slot, -e, d2, rs, m, out, visit);
+        }
+    }
+
     #[inline(always)]
     fn probe<const K: u8>(&self, i: usize, slot: usize) -> Option<Probe> {
         let mask = match self.masks {
@@ -761,6 +846,9 @@ impl Scan<'_> {
         if let Radius::PerParticle(_) = self.radius {
             k |= RADII;
         }
+        if !self.near.is_empty() {
+            k |= NEAR;
+        }
         k
     }
 
@@ -774,6 +862,7 @@ impl Scan<'_> {
         a: &Probe,
         b: usize,
         sb: usize,
+        tested: &mut u64,
         m: &mut Measure,
         out: Option<&mut Out<'_>>,
         visit: &mut F,
@@ -789,7 +878,7 @@ impl Scan<'_> {
         let Some(pb) = self.at_k::<K>(b) else {
             return;
         };
-        m.tested += 1;
+        *tested += 1;
         let e = pb - a.p;
         let d2 = e.dot(e);
         let rs = a.r + self.radius_k::<K>(b);
@@ -961,6 +1050,7 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                 restitution: settings.restitution,
                 friction: settings.friction,
                 ahead: settings.push_dt,
+                near: &[],
             };
             // The sort: every particle's bucket into the scratch table (six per entry; split
             // by the runner), then the counting sort from them; then the table is zeroed for
@@ -973,6 +1063,11 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                 limit,
             };
             runner.buckets(&job, &mut scratch[..temp]);
+            let near = if storage.near.len() >= listed {
+                &mut storage.near[..listed]
+            } else {
+                &mut []
+            };
             let starts = place(
                 &scratch[..temp],
                 storage.starts,
@@ -980,6 +1075,18 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                 buckets,
                 limit,
             );
+            // The positions in the cell lists' order (read in order: the particles' index
+            // table is sequential here).
+            for (c, &i) in near.iter_mut().zip(storage.order.iter()) {
+                let i = i as usize;
+                if let Some(p) = scan.at(i) {
+                    *c = [p.x, p.y, p.z, scan.radius(i)];
+                }
+            }
+            let scan = Scan {
+                near: &*near,
+                ..scan
+            };
             if correct {
                 scratch.fill(PairScratch::EMPTY);
             }
@@ -1254,7 +1361,15 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
         4 => scan_kind::<4, F>(scan, args, out, visit),
         5 => scan_kind::<5, F>(scan, args, out, visit),
         6 => scan_kind::<6, F>(scan, args, out, visit),
-        _ => scan_kind::<7, F>(scan, args, out, visit),
+        7 => scan_kind::<7, F>(scan, args, out, visit),
+        8 => scan_kind::<8, F>(scan, args, out, visit),
+        9 => scan_kind::<9, F>(scan, args, out, visit),
+        10 => scan_kind::<10, F>(scan, args, out, visit),
+        11 => scan_kind::<11, F>(scan, args, out, visit),
+        12 => scan_kind::<12, F>(scan, args, out, visit),
+        13 => scan_kind::<13, F>(scan, args, out, visit),
+        14 => scan_kind::<14, F>(scan, args, out, visit),
+        _ => scan_kind::<15, F>(scan, args, out, visit),
     }
 }
 
@@ -1323,23 +1438,30 @@ fn scan_kind<const K: u8, F: FnMut(usize, usize, f32)>(
                 let own = order.get(s0..s1).unwrap_or(&[]);
                 for (l, &a) in own.iter().enumerate() {
                     let sa = s0 + l;
-                    let Some(a) = scan.probe::<K>(a as usize, sa) else {
+                    let Some(a) = scan.probe_listed::<K>(a as usize, sa) else {
                         continue;
                     };
                     runs[0] = (sa + 1, same_end);
+                    // Counted apart from `meas` (which the contacts update), so that the
+                    // count stays in a register instead of a store per test.
+                    let mut tested = 0u64;
                     for &(t0, t1) in &runs[..k] {
                         let other = order.get(t0..t1).unwrap_or(&[]);
-                        for (l, &b) in other.iter().enumerate() {
-                            scan.test::<K, F>(
-                                &a,
-                                b as usize,
-                                t0 + l,
-                                &mut meas,
-                                out.as_mut(),
-                                visit,
-                            );
+                        if K & NEAR != 0 {
+                            let near = scan.near.get(t0..t1).unwrap_or(&[]);
+                            for (l, (&b, c)) in other.iter().zip(near).enumerate() {
+                                let (o, sb, t) = (out.as_mut(), t0 + l, &mut tested);
+                                let b = b as usize;
+                                scan.test_near::<K, F>(&a, b, sb, c, t, &mut meas, o, visit);
+                            }
+                        } else {
+                            for (l, &b) in other.iter().enumerate() {
+                                let (o, sb, t) = (out.as_mut(), t0 + l, &mut tested);
+                                scan.test::<K, F>(&a, b as usize, sb, t, &mut meas, o, visit);
+                            }
                         }
                     }
+                    meas.tested += tested;
                 }
             }
         }
@@ -1348,15 +1470,19 @@ fn scan_kind<const K: u8, F: FnMut(usize, usize, f32)>(
     while i < n {
         let si = listed + (i - limit);
         if let (true, Some(a)) = (finite(scan.pos[i], scan.vel[i]), scan.probe::<K>(i, si)) {
+            let mut tested = 0u64;
             for (sb, &b) in order.get(..listed).unwrap_or(&[]).iter().enumerate() {
-                scan.test::<K, F>(&a, b as usize, sb, &mut meas, out.as_mut(), visit);
+                let (o, t) = (out.as_mut(), &mut tested);
+                scan.test::<K, F>(&a, b as usize, sb, t, &mut meas, o, visit);
             }
             for j in i + 1..n {
                 if finite(scan.pos[j], scan.vel[j]) {
                     let sj = listed + (j - limit);
-                    scan.test::<K, F>(&a, j, sj, &mut meas, out.as_mut(), visit);
+                    let (o, t) = (out.as_mut(), &mut tested);
+                    scan.test::<K, F>(&a, j, sj, t, &mut meas, o, visit);
                 }
             }
+            meas.tested += tested;
         }
         i += parts;
     }
@@ -1662,6 +1788,7 @@ pub fn density_step(
         restitution: settings.restitution,
         friction: 0.0,
         ahead: 0.0,
+        near: &[],
     };
     let starts = sort(
         &scan,
