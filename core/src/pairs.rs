@@ -47,11 +47,16 @@
 //! (each term saturates there).
 //!
 //! # Threads
-//! [`step_with_runner`] hands each scan, once its cell lists are sorted, to a [`PairRunner`]
-//! that may split it into parts ([`PairJob::scan`]: slabs of buckets, the overflow dealt
-//! round them) on threads, each into its own scratch table, and add the tables
-//! ([`PairScratch::add`]); the std adapter's `pentagrid_std::pairs::ParallelPairs` does it on
-//! rayon. Integer sums make the split invisible: the same bits and counters as [`step`].
+//! [`step_with_runner`] hands two pieces of each scan to a [`PairRunner`]: the sort's first
+//! pass ([`BucketJob`]: every particle's bucket, computed once, which any split of the
+//! particles gives alike), and, once the cell lists are sorted, the pair tests, which it may
+//! split into parts ([`PairJob::scan`]: slabs of buckets, the overflow dealt round them) on
+//! threads, each into a table of its own — only as long as the slots the part writes
+//! ([`PairJob::slots`], [`PairJob::scan_slots`]: its slab and the plane after it, about
+//! `n / parts` entries) — and add the tables ([`PairScratch::add`]); the std adapter's
+//! `pentagrid_std::pairs::ParallelPairs` does both on rayon. Integer sums make the split
+//! invisible: the same bits and counters as [`step`]. The sort's counting and placement,
+//! the merge and the apply pass stay serial.
 //!
 //! # The cell lists
 //! Contacts are found in a uniform grid of cubes of side `h` ([`PairSettings::with_cell_size`],
@@ -60,12 +65,24 @@
 //! *buckets* (`m` per axis, the largest power of two, at least 4, with `m³ + 1 <=` the
 //! length of the start table), bucket `(cx mod m) + m (cy mod m) + m² (cz mod m)`. A
 //! counting sort (stable: ascending particle index inside a bucket) writes the particles'
-//! indices bucket by bucket.
+//! indices bucket by bucket: the `k`-th entry of the lists is the particle's *slot*.
 //! Two particles in contact are at most `h` apart, so their cells differ by at most one on
 //! each axis and their buckets are equal or torus neighbours; with `m >= 3` the 26
 //! neighbours of a bucket are distinct, so each bucket is paired with itself and 13 forward
 //! neighbours and every candidate pair is visited exactly once. Cells far apart that fold
 //! onto the same bucket only add distance tests, never a wrong or a missed contact.
+//!
+//! The scans work in slots. A row's buckets follow each other in the lists, so the 13
+//! forward neighbours of a bucket are 5 runs of consecutive slots (the rest of the bucket
+//! and the next bucket of the row; three buckets of each of four rows), walked without a
+//! look-up per bucket. The sums go into the scratch table by slot, so a bucket's writes are
+//! neighbours in memory too (the apply pass maps slots back to particles). With a table of
+//! positions ([`PairStorage::with_positions`]: the listed particles' positions, predicted if
+//! so, and radii, copied in slot order after the sort) the neighbours' positions are read in
+//! order instead of from the caller's arrays at random. A particle's loop loads it once;
+//! each kind of scan (masks or not, predictions or not, one radius or many, the table or
+//! not) has its own compiled loop, with no test of the kind inside. None of this moves a
+//! bit: every contact computes the same `f32` values, and the sums do not depend on order.
 //!
 //! # Overflow: never dropped
 //! The cell lists hold as many particles as their index table (`order`); the particles
@@ -87,13 +104,11 @@
 //! and one distance test per candidate pair (a pair in the same or a neighbouring bucket);
 //! with a bucket count around the particle count or more and `h = 2 r`, that is about 14
 //! bucket visits and a few tests per particle. Storage: 4 bytes per bucket (`m³ + 1`
-//! entries), 4 per listed particle, 56 per particle of scratch;
-//! [`FixedPairStorage`] is the no-heap form. For 100,000 particles: 64³ buckets (1 MiB),
-//! 400 KB of indices, 5.6 MB of scratch. Measured (`cargo run --release --example
-//! pairs_bench`, 100,000 balls at a volume fraction of 0.3, one thread of a shared 2-core
-//! machine): 17 ms to find the contacts, 52 ms for a step of one correction — 7.6x and 5.2x
-//! faster than a sorted spatial hash with a `HashMap` of cell ranges. The scans are
-//! memory-bound: particles stored in cell order make the neighbours' loads local.
+//! entries), 4 per listed particle and 16 more for the table of positions, 56 per particle
+//! of scratch; [`FixedPairStorage`] is the no-heap form. For 100,000 particles: 64³ buckets
+//! (1 MiB), 400 KB of indices, 1.6 MB of positions, 5.6 MB of scratch. Measured figures
+//! (`cargo run --release --example pairs_bench`, 100,000 balls at a volume fraction of 0.3)
+//! are in `docs/features.md`.
 //!
 //! # In one frame with the scene
 //! Two orders, one per push-out mode:
@@ -390,7 +405,7 @@ impl<'a> PairStorage<'a> {
     /// writes it, and the scans read the neighbours' positions from it in order instead of
     /// from the particles' arrays at random. The same bits with or without it; a table
     /// shorter than the listed particles is not used. [`FixedPairStorage`] and
-    /// [`HeapPairStorage`] have one.
+    /// `HeapPairStorage` have one.
     #[must_use]
     pub fn with_positions(mut self, near: &'a mut [[f32; 4]]) -> PairStorage<'a> {
         self.near = near;
@@ -1516,7 +1531,8 @@ impl PairJob<'_> {
     /// Test the pairs of part `part` of `parts` (`0 <= part < parts`; a part beyond has no
     /// pairs), adding their sums into `out` (zeroed by the caller, [`PairJob::len`] long) if
     /// given. The table is indexed by the cell lists' slots, not by particle: every part
-    /// uses the same slots, so adding tables entry by entry is right. The parts of `0..parts` together test every candidate pair once.
+    /// uses the same slots, so adding tables entry by entry is right. The parts of
+    /// `0..parts` together test every candidate pair once.
     pub fn scan(&self, part: usize, parts: usize, out: Option<&mut [PairScratch]>) -> PartMeasure {
         let out = out.map(|table| Out {
             win: Window::all(table.len()),
@@ -1607,8 +1623,9 @@ pub trait PairRunner {
     /// Run [`PairJob::scan`] for every part of a split of your choice, each into a zeroed
     /// scratch table of its own, and add every part's table into `main` with
     /// [`PairScratch::add`] (part 0 may write into `main` directly, which the step has
-    /// zeroed); without `main` (a measuring scan), scan with no table. Return the parts'
-    /// measurements combined.
+    /// zeroed; or [`PairJob::scan_slots`] into tables of the part's slots only, added at
+    /// [`PairJob::slots`]); without `main` (a measuring scan), scan with no table. Return
+    /// the parts' measurements combined.
     fn run(&mut self, job: &PairJob<'_>, main: Option<&mut [PairScratch]>) -> PartMeasure;
 
     /// Run [`BucketJob::fill`] over `table` ([`BucketJob::entries`] long) in chunks of your

@@ -1,13 +1,14 @@
 //! The particle–particle step ([`pentagrid::pairs`]) on rayon threads, with the core's bits.
 //!
-//! [`ParallelPairs`] is a [`PairRunner`]: it splits each scan of
-//! [`pairs::step_with_runner`] into `parts` slabs of buckets (and the overflow particles
-//! dealt round them), scans them on the current rayon pool, each part into a scratch table of
-//! its own (one per part, kept between steps: `parts × 56` bytes per particle), and adds the
-//! tables into the step's in part order. The sums are integers, so the particles' bits and
-//! every counter are those of the serial [`pairs::step`] whatever the number of parts or
-//! threads (`tests/pairs.rs` checks 1, 2, 3 and 8 threads). The sort of the cell lists, the
-//! merge and the apply pass stay serial.
+//! [`ParallelPairs`] is a [`PairRunner`]: it computes the particles' buckets for each scan's
+//! sort in `parts` chunks, and splits each scan of [`pairs::step_with_runner`] into `parts`
+//! slabs of buckets (and the overflow particles dealt round them), scanned on the current
+//! rayon pool, each part into a table of its own holding only the slots it writes (its slab
+//! and the plane after it: about `56 n / parts` bytes, kept between steps; every slot with
+//! overflow), and adds the tables into the step's in part order. The sums are integers, so
+//! the particles' bits and every counter are those of the serial [`pairs::step`] whatever
+//! the number of parts or threads (`tests/pairs.rs` checks 1, 2, 3 and 8 threads). The
+//! sort's counting and placement, the merge and the apply pass stay serial.
 //!
 //! ```
 //! use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
