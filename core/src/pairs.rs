@@ -1422,8 +1422,6 @@ fn scan_kind<const K: u8, F: FnMut(usize, usize, f32)>(
                 if s0 >= s1 {
                     continue;
                 }
-                // Runs of neighbour slots: bucket `x + 1` of the row (after the bucket's own
-                // slots when it does not wrap), then `x - 1 ..= x + 1` of the four rows.
                 // Runs of neighbour slots: run 0 the rest of the bucket and bucket `x + 1`
                 // (set per particle; bucket `x + 1` apart when the row wraps), then buckets
                 // `x - 1 ..= x + 1` of the four rows.
