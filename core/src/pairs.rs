@@ -47,11 +47,16 @@
 //! (each term saturates there).
 //!
 //! # Threads
-//! [`step_with_runner`] hands each scan, once its cell lists are sorted, to a [`PairRunner`]
-//! that may split it into parts ([`PairJob::scan`]: slabs of buckets, the overflow dealt
-//! round them) on threads, each into its own scratch table, and add the tables
-//! ([`PairScratch::add`]); the std adapter's `pentagrid_std::pairs::ParallelPairs` does it on
-//! rayon. Integer sums make the split invisible: the same bits and counters as [`step`].
+//! [`step_with_runner`] hands two pieces of each scan to a [`PairRunner`]: the sort's first
+//! pass ([`BucketJob`]: every particle's bucket, computed once, which any split of the
+//! particles gives alike), and, once the cell lists are sorted, the pair tests, which it may
+//! split into parts ([`PairJob::scan`]: slabs of buckets, the overflow dealt round them) on
+//! threads, each into a table of its own — only as long as the slots the part writes
+//! ([`PairJob::slots`], [`PairJob::scan_slots`]: its slab and the plane after it, about
+//! `n / parts` entries) — and add the tables ([`PairScratch::add`]); the std adapter's
+//! `pentagrid_std::pairs::ParallelPairs` does both on rayon. Integer sums make the split
+//! invisible: the same bits and counters as [`step`]. The sort's counting and placement,
+//! the merge and the apply pass stay serial.
 //!
 //! # The cell lists
 //! Contacts are found in a uniform grid of cubes of side `h` ([`PairSettings::with_cell_size`],
@@ -60,12 +65,24 @@
 //! *buckets* (`m` per axis, the largest power of two, at least 4, with `m³ + 1 <=` the
 //! length of the start table), bucket `(cx mod m) + m (cy mod m) + m² (cz mod m)`. A
 //! counting sort (stable: ascending particle index inside a bucket) writes the particles'
-//! indices bucket by bucket.
+//! indices bucket by bucket: the `k`-th entry of the lists is the particle's *slot*.
 //! Two particles in contact are at most `h` apart, so their cells differ by at most one on
 //! each axis and their buckets are equal or torus neighbours; with `m >= 3` the 26
 //! neighbours of a bucket are distinct, so each bucket is paired with itself and 13 forward
 //! neighbours and every candidate pair is visited exactly once. Cells far apart that fold
 //! onto the same bucket only add distance tests, never a wrong or a missed contact.
+//!
+//! The scans work in slots. A row's buckets follow each other in the lists, so the 13
+//! forward neighbours of a bucket are 5 runs of consecutive slots (the rest of the bucket
+//! and the next bucket of the row; three buckets of each of four rows), walked without a
+//! look-up per bucket. The sums go into the scratch table by slot, so a bucket's writes are
+//! neighbours in memory too (the apply pass maps slots back to particles). With a table of
+//! positions ([`PairStorage::with_positions`]: the listed particles' positions, predicted if
+//! so, and radii, copied in slot order after the sort) the neighbours' positions are read in
+//! order instead of from the caller's arrays at random. A particle's loop loads it once;
+//! each kind of scan (masks or not, predictions or not, one radius or many, the table or
+//! not) has its own compiled loop, with no test of the kind inside. None of this moves a
+//! bit: every contact computes the same `f32` values, and the sums do not depend on order.
 //!
 //! # Overflow: never dropped
 //! The cell lists hold as many particles as their index table (`order`); the particles
@@ -87,13 +104,11 @@
 //! and one distance test per candidate pair (a pair in the same or a neighbouring bucket);
 //! with a bucket count around the particle count or more and `h = 2 r`, that is about 14
 //! bucket visits and a few tests per particle. Storage: 4 bytes per bucket (`m³ + 1`
-//! entries), 4 per listed particle, 56 per particle of scratch;
-//! [`FixedPairStorage`] is the no-heap form. For 100,000 particles: 64³ buckets (1 MiB),
-//! 400 KB of indices, 5.6 MB of scratch. Measured (`cargo run --release --example
-//! pairs_bench`, 100,000 balls at a volume fraction of 0.3, one thread of a shared 2-core
-//! machine): 17 ms to find the contacts, 52 ms for a step of one correction — 7.6x and 5.2x
-//! faster than a sorted spatial hash with a `HashMap` of cell ranges. The scans are
-//! memory-bound: particles stored in cell order make the neighbours' loads local.
+//! entries), 4 per listed particle and 16 more for the table of positions, 56 per particle
+//! of scratch; [`FixedPairStorage`] is the no-heap form. For 100,000 particles: 64³ buckets
+//! (1 MiB), 400 KB of indices, 1.6 MB of positions, 5.6 MB of scratch. Measured figures
+//! (`cargo run --release --example pairs_bench`, 100,000 balls at a volume fraction of 0.3)
+//! are in `docs/features.md`.
 //!
 //! # In one frame with the scene
 //! Two orders, one per push-out mode:
@@ -140,6 +155,7 @@
 
 use crate::particles::{Particles, Radius};
 use core::fmt;
+use core::ops::Range;
 use glam::Vec3;
 
 /// The fixed-point scale of the sums: `2^32`.
@@ -330,6 +346,24 @@ impl PairScratch {
         self.contacts = self.contacts.wrapping_add(other.contacts);
     }
 
+    /// The six sums as words, for the sort's use of the table.
+    #[inline(always)]
+    fn words(&mut self) -> [&mut i64; 6] {
+        let [a, b, c] = &mut self.dp;
+        let [d, e, f] = &mut self.dv;
+        [a, b, c, d, e, f]
+    }
+
+    /// Word `w` of [`PairScratch::words`] (0 beyond).
+    #[inline(always)]
+    fn word(&self, w: usize) -> i64 {
+        match w {
+            0..=2 => self.dp[w],
+            3..=5 => self.dv[w - 3],
+            _ => 0,
+        }
+    }
+
     /// An empty entry, for initialising storage.
     pub const EMPTY: PairScratch = PairScratch {
         dp: [0; 3],
@@ -344,12 +378,14 @@ pub struct PairStorage<'a> {
     starts: &'a mut [u32],
     order: &'a mut [u32],
     scratch: &'a mut [PairScratch],
+    near: &'a mut [[f32; 4]],
 }
 
 impl<'a> PairStorage<'a> {
     /// Storage from caller slices: `starts` (its length `L` gives `m³` buckets, `m` the
-    /// largest power of two with `m³ + 1 <= L`; at least 65, `m = 4`), `order` (the cell lists' capacity, in
-    /// particles) and `scratch` (at least one per particle). Their contents are overwritten.
+    /// largest power of two with `m³ + 1 <= L`; at least 65, `m = 4`), `order` (the cell
+    /// lists' capacity, in particles) and `scratch` (at least one per particle). Their
+    /// contents are overwritten.
     #[must_use]
     pub fn new(
         starts: &'a mut [u32],
@@ -360,7 +396,20 @@ impl<'a> PairStorage<'a> {
             starts,
             order,
             scratch,
+            near: &mut [],
         }
+    }
+
+    /// With a table of the listed particles' positions (predicted, if so) and radii in the
+    /// cell lists' order (16 bytes per entry, as long as `order`; overwritten): the sort
+    /// writes it, and the scans read the neighbours' positions from it in order instead of
+    /// from the particles' arrays at random. The same bits with or without it; a table
+    /// shorter than the listed particles is not used. [`FixedPairStorage`] and
+    /// `HeapPairStorage` have one.
+    #[must_use]
+    pub fn with_positions(mut self, near: &'a mut [[f32; 4]]) -> PairStorage<'a> {
+        self.near = near;
+        self
     }
 
     /// Buckets per axis (`m`; 0 if the start table has fewer than 65 entries).
@@ -375,6 +424,7 @@ impl<'a> PairStorage<'a> {
         core::mem::size_of_val(self.starts)
             + core::mem::size_of_val(self.order)
             + core::mem::size_of_val(self.scratch)
+            + core::mem::size_of_val(self.near)
     }
 }
 
@@ -392,13 +442,14 @@ fn side(len: usize) -> usize {
     m
 }
 
-/// Fixed-capacity storage: `S` start entries (buckets + 1) and `N` particles (cell lists and
-/// scratch).
+/// Fixed-capacity storage: `S` start entries (buckets + 1) and `N` particles (cell lists,
+/// their positions and scratch).
 #[derive(Debug)]
 pub struct FixedPairStorage<const S: usize, const N: usize> {
     starts: [u32; S],
     order: [u32; N],
     scratch: [PairScratch; N],
+    near: [[f32; 4]; N],
 }
 
 impl<const S: usize, const N: usize> FixedPairStorage<S, N> {
@@ -409,16 +460,18 @@ impl<const S: usize, const N: usize> FixedPairStorage<S, N> {
             starts: [0; S],
             order: [0; N],
             scratch: [PairScratch::EMPTY; N],
+            near: [[0.0; 4]; N],
         }
     }
 
     /// Borrow as [`PairStorage`].
     pub fn as_storage(&mut self) -> PairStorage<'_> {
         PairStorage::new(&mut self.starts, &mut self.order, &mut self.scratch)
+            .with_positions(&mut self.near)
     }
 
     /// Bytes this storage occupies.
-    pub const BYTES: usize = S * 4 + N * 4 + N * core::mem::size_of::<PairScratch>();
+    pub const BYTES: usize = S * 4 + N * 4 + N * core::mem::size_of::<PairScratch>() + N * 16;
 }
 
 impl<const S: usize, const N: usize> Default for FixedPairStorage<S, N> {
@@ -441,6 +494,7 @@ pub struct HeapPairStorage {
     starts: alloc::boxed::Box<[u32]>,
     order: alloc::boxed::Box<[u32]>,
     scratch: alloc::boxed::Box<[PairScratch]>,
+    near: alloc::boxed::Box<[[f32; 4]]>,
 }
 
 #[cfg(feature = "alloc")]
@@ -458,12 +512,14 @@ impl HeapPairStorage {
             starts: alloc::vec![0; buckets.max(64) + 1].into_boxed_slice(),
             order: alloc::vec![0; listed].into_boxed_slice(),
             scratch: alloc::vec![PairScratch::EMPTY; particles].into_boxed_slice(),
+            near: alloc::vec![[0.0; 4]; listed].into_boxed_slice(),
         }
     }
 
     /// Borrow as [`PairStorage`].
     pub fn as_storage(&mut self) -> PairStorage<'_> {
         PairStorage::new(&mut self.starts, &mut self.order, &mut self.scratch)
+            .with_positions(&mut self.near)
     }
 }
 
@@ -629,6 +685,9 @@ struct Scan<'s> {
     friction: f32,
     /// The prediction's time step (0: the positions themselves).
     ahead: f32,
+    /// The listed particles' positions and radii by slot, or empty (see
+    /// [`PairStorage::with_positions`]).
+    near: &'s [[f32; 4]],
 }
 
 /// What one part of a scan measured (see [`PairRunner`]): combine the parts' with
@@ -657,6 +716,23 @@ impl PartMeasure {
 
 type Measure = PartMeasure;
 
+/// Scan kinds (bits of a const parameter, so that each kind's pair loop has no test of it):
+/// with masks, with predicted positions, with per-particle radii.
+const MASKS: u8 = 1;
+const AHEAD: u8 = 2;
+const RADII: u8 = 4;
+/// With the table of positions by slot.
+const NEAR: u8 = 8;
+
+/// One particle of a pair loop: index, slot, (predicted) position, radius and mask.
+struct Probe {
+    i: usize,
+    slot: usize,
+    p: Vec3,
+    r: f32,
+    mask: u32,
+}
+
 impl Scan<'_> {
     /// Particle `i`'s position (predicted `ahead` seconds on).
     #[inline(always)]
@@ -677,36 +753,177 @@ impl Scan<'_> {
         }
     }
 
-    /// Test the pair `a`, `b` (in either order) and, if `out` is given, add its contact's
-    /// sums.
+    /// Particle `i` in slot `slot`, loaded once for its pair loop (`None`: it meets nobody).
+    /// [`Scan::probe`] of the listed particle `i` in slot `slot`: from the table of positions
+    /// if the scan has one.
     #[inline(always)]
-    fn pair<F: FnMut(usize, usize, f32)>(
+    fn probe_listed<const K: u8>(&self, i: usize, slot: usize) -> Option<Probe> {
+        if K & NEAR == 0 {
+            return self.probe::<K>(i, slot);
+        }
+        let c = self.near.get(slot)?;
+        let mask = match self.masks {
+            Some(masks) if K & MASKS != 0 => *masks.get(i)?,
+            _ => u32::MAX,
+        };
+        Some(Probe {
+            i,
+            slot,
+            p: Vec3::new(c[0], c[1], c[2]),
+            r: c[3],
+            mask,
+        })
+    }
+
+    /// [`Scan::test`] of `a` and the listed particle `b` in slot `sb`, whose position and
+    /// radius are `c` (the table's entry).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn test_near<const K: u8, F: FnMut(usize, usize, f32)>(
         &self,
-        a: usize,
+        a: &Probe,
         b: usize,
+        sb: usize,
+        c: &[f32; 4],
+        tested: &mut u64,
         m: &mut Measure,
-        out: Option<&mut [PairScratch]>,
+        out: Option<&mut Out<'_>>,
         visit: &mut F,
     ) {
-        let (i, j) = if a < b { (a, b) } else { (b, a) };
-        if let Some(masks) = self.masks {
-            let (Some(mi), Some(mj)) = (masks.get(i), masks.get(j)) else {
+        if let (true, Some(masks)) = (K & MASKS != 0, self.masks) {
+            let Some(mb) = masks.get(b) else {
                 return;
             };
-            if mi & mj == 0 {
+            if a.mask & mb == 0 {
                 return;
             }
         }
-        let (Some(pi), Some(pj)) = (self.at(i), self.at(j)) else {
-            return;
-        };
-        m.tested += 1;
-        let d = pj - pi;
-        let d2 = d.dot(d);
-        let rs = self.radius(i) + self.radius(j);
+        *tested += 1;
+        let e = Vec3::new(c[0], c[1], c[2]) - a.p;
+        let d2 = e.dot(e);
+        let rs = a.r + c[3];
         if !(d2 < rs * rs) {
             return;
         }
+        if a.i < b {
+            self.contact(a.i, b, a.slot, sb, e, d2, rs, m, out, visit);
+        } else {
+            self.contact(b, a.i, sb, a.slot, -e, d2, rs, m, out, visit);
+        }
+    }
+
+    #[inline(always)]
+    fn probe<const K: u8>(&self, i: usize, slot: usize) -> Option<Probe> {
+        let mask = match self.masks {
+            Some(masks) if K & MASKS != 0 => *masks.get(i)?,
+            _ => u32::MAX,
+        };
+        Some(Probe {
+            i,
+            slot,
+            p: self.at_k::<K>(i)?,
+            r: self.radius_k::<K>(i),
+            mask,
+        })
+    }
+
+    /// [`Scan::at`] for a scan of kind `K` (its `AHEAD` bit set if and only if `ahead > 0`).
+    #[inline(always)]
+    fn at_k<const K: u8>(&self, i: usize) -> Option<Vec3> {
+        let p = *self.pos.get(i)?;
+        if K & AHEAD != 0 {
+            Some(p + *self.vel.get(i)? * self.ahead)
+        } else {
+            Some(p)
+        }
+    }
+
+    /// [`Scan::radius`] for a scan of kind `K` (its `RADII` bit set if and only if the radii
+    /// are per particle).
+    #[inline(always)]
+    fn radius_k<const K: u8>(&self, i: usize) -> f32 {
+        match self.radius {
+            Radius::PerParticle(r) if K & RADII != 0 => r.get(i).copied().unwrap_or(0.0),
+            Radius::Uniform(r) if K & RADII == 0 => r,
+            _ => self.radius(i),
+        }
+    }
+
+    /// The kind of this scan: which of masks, predictions and per-particle radii it has.
+    fn kind(&self) -> u8 {
+        let mut k = 0;
+        if self.masks.is_some() {
+            k |= MASKS;
+        }
+        if self.ahead > 0.0 {
+            k |= AHEAD;
+        }
+        if let Radius::PerParticle(_) = self.radius {
+            k |= RADII;
+        }
+        if !self.near.is_empty() {
+            k |= NEAR;
+        }
+        k
+    }
+
+    /// Test the pair of `a` and particle `b` in slot `sb` (the distance test on `x_b - x_a`,
+    /// the exact negative of `x_j - x_i` when `b` is the lower index: the same bits) and, if
+    /// they touch, [`Scan::contact`].
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn test<const K: u8, F: FnMut(usize, usize, f32)>(
+        &self,
+        a: &Probe,
+        b: usize,
+        sb: usize,
+        tested: &mut u64,
+        m: &mut Measure,
+        out: Option<&mut Out<'_>>,
+        visit: &mut F,
+    ) {
+        if let (true, Some(masks)) = (K & MASKS != 0, self.masks) {
+            let Some(mb) = masks.get(b) else {
+                return;
+            };
+            if a.mask & mb == 0 {
+                return;
+            }
+        }
+        let Some(pb) = self.at_k::<K>(b) else {
+            return;
+        };
+        *tested += 1;
+        let e = pb - a.p;
+        let d2 = e.dot(e);
+        let rs = a.r + self.radius_k::<K>(b);
+        if !(d2 < rs * rs) {
+            return;
+        }
+        if a.i < b {
+            self.contact(a.i, b, a.slot, sb, e, d2, rs, m, out, visit);
+        } else {
+            self.contact(b, a.i, sb, a.slot, -e, d2, rs, m, out, visit);
+        }
+    }
+
+    /// The contact of particles `i < j` in slots `si`, `sj`, `d = x_j - x_i`, `d2 = |d|^2 <
+    /// rs^2`: measured and, if `out` is given, its sums added into those slots.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn contact<F: FnMut(usize, usize, f32)>(
+        &self,
+        i: usize,
+        j: usize,
+        si: usize,
+        sj: usize,
+        d: Vec3,
+        d2: f32,
+        rs: f32,
+        m: &mut Measure,
+        out: Option<&mut Out<'_>>,
+        visit: &mut F,
+    ) {
         let dist = libm::sqrtf(d2);
         let n = if dist > 0.0 { d / dist } else { Vec3::X };
         let overlap = rs - dist;
@@ -737,14 +954,14 @@ impl Scan<'_> {
         // `j` gets `+push` and `+dv`, `i` their exact negatives.
         let dp = [fixed(push.x), fixed(push.y), fixed(push.z)];
         let dq = [fixed(dv.x), fixed(dv.y), fixed(dv.z)];
-        if let Some(s) = out.get_mut(j) {
+        if let Some(s) = out.table.get_mut(out.win.index(sj)) {
             for k in 0..3 {
                 s.dp[k] = s.dp[k].wrapping_add(dp[k]);
                 s.dv[k] = s.dv[k].wrapping_add(dq[k]);
             }
             s.contacts += 1;
         }
-        if let Some(s) = out.get_mut(i) {
+        if let Some(s) = out.table.get_mut(out.win.index(si)) {
             for k in 0..3 {
                 s.dp[k] = s.dp[k].wrapping_sub(dp[k]);
                 s.dv[k] = s.dv[k].wrapping_sub(dq[k]);
@@ -773,23 +990,6 @@ fn bucket(p: Vec3, inv: f32, m: i64) -> usize {
     let c = |x: f32| floor(x * inv) & (m - 1);
     (c(p.x) + m * (c(p.y) + m * c(p.z))) as usize
 }
-
-/// The 13 forward neighbour offsets (of 26: one of each opposite pair).
-const FORWARD: [(i64, i64, i64); 13] = [
-    (1, 0, 0),
-    (-1, 1, 0),
-    (0, 1, 0),
-    (1, 1, 0),
-    (-1, -1, 1),
-    (0, -1, 1),
-    (1, -1, 1),
-    (-1, 0, 1),
-    (0, 0, 1),
-    (1, 0, 1),
-    (-1, 1, 1),
-    (0, 1, 1),
-    (1, 1, 1),
-];
 
 fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
     particles: &mut Particles<'_>,
@@ -865,22 +1065,63 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                 restitution: settings.restitution,
                 friction: settings.friction,
                 ahead: settings.push_dt,
+                near: &[],
+            };
+            // The sort: every particle's bucket into the scratch table (six per entry; split
+            // by the runner), then the counting sort from them; then the table is zeroed for
+            // the sums.
+            let temp = limit.div_ceil(6).min(scratch.len());
+            let job = BucketJob {
+                scan: &scan,
+                inv,
+                mi: m as i64,
+                limit,
+            };
+            runner.buckets(&job, &mut scratch[..temp]);
+            let near = if storage.near.len() >= listed {
+                &mut storage.near[..listed]
+            } else {
+                &mut []
+            };
+            let starts = place(
+                &scratch[..temp],
+                storage.starts,
+                storage.order,
+                buckets,
+                limit,
+            );
+            // The positions in the cell lists' order (read in order: the particles' index
+            // table is sequential here).
+            for (c, &i) in near.iter_mut().zip(storage.order.iter()) {
+                let i = i as usize;
+                if let Some(p) = scan.at(i) {
+                    *c = [p.x, p.y, p.z, scan.radius(i)];
+                }
+            }
+            let scan = Scan {
+                near: &*near,
+                ..scan
             };
             if correct {
                 scratch.fill(PairScratch::EMPTY);
             }
             let out = if correct { Some(&mut *scratch) } else { None };
-            let starts = sort(
-                &scan,
-                storage.starts,
-                storage.order,
-                buckets,
-                inv,
-                m as i64,
-                limit,
-            );
             match visit.as_deref_mut() {
-                Some(visit) => scan_part(&scan, starts, storage.order, m, limit, 0, 1, out, visit),
+                Some(visit) => scan_part(
+                    &scan,
+                    starts,
+                    storage.order,
+                    m,
+                    limit,
+                    listed,
+                    0,
+                    1,
+                    out.map(|table| Out {
+                        win: Window::all(table.len()),
+                        table,
+                    }),
+                    visit,
+                ),
                 None => {
                     let job = PairJob {
                         scan,
@@ -888,6 +1129,7 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
                         order: storage.order,
                         m,
                         limit,
+                        listed,
                     };
                     runner.run(&job, out)
                 }
@@ -914,15 +1156,20 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
             return Ok(stats);
         }
         let dt = f64::from(settings.push_dt);
-        for ((p, v), s) in particles
-            .position
-            .iter_mut()
-            .zip(particles.velocity.iter_mut())
-            .zip(scratch.iter())
-        {
+        // Slot `k` holds particle `order[k]` (listed) or `limit + k - listed` (overflow).
+        for (k, s) in scratch.iter().enumerate() {
             if s.contacts == 0 {
                 continue;
             }
+            let i = if k < listed {
+                storage.order.get(k).map_or(n, |&i| i as usize)
+            } else {
+                limit + (k - listed)
+            };
+            let (Some(p), Some(v)) = (particles.position.get_mut(i), particles.velocity.get_mut(i))
+            else {
+                continue;
+            };
             let c = f64::from(s.contacts);
             let mean = |x: i64| (x as f64 / SCALE / c) as f32;
             let sum = |x: i64| (x as f64 / SCALE) as f32;
@@ -937,6 +1184,78 @@ fn run<F: FnMut(usize, usize, f32), R: PairRunner + ?Sized>(
         }
         stats.corrections += 1;
     }
+}
+
+/// The first pass of a scan's sort, split by a [`PairRunner`]: the bucket of every particle
+/// below the cell lists' limit, six particles per [`PairScratch`] entry (the step's scratch
+/// table, before it holds the sums). Shared by reference between threads.
+pub struct BucketJob<'s> {
+    scan: &'s Scan<'s>,
+    inv: f32,
+    mi: i64,
+    limit: usize,
+}
+
+impl BucketJob<'_> {
+    /// Entries of the table the job fills (one per six particles).
+    #[must_use]
+    pub fn entries(&self) -> usize {
+        self.limit.div_ceil(6)
+    }
+
+    /// Fill entries `first .. first + out.len()` of the table: particle `6 e + w`'s bucket in
+    /// word `w` of entry `e` (`-1` for a particle that is not listed). Any split of the table
+    /// gives the same table.
+    pub fn fill(&self, first: usize, out: &mut [PairScratch]) {
+        for (e, entry) in out.iter_mut().enumerate() {
+            for (w, word) in entry.words().into_iter().enumerate() {
+                let i = (first + e) * 6 + w;
+                *word = match (self.scan.pos.get(i), self.scan.vel.get(i)) {
+                    (Some(&p), Some(&v)) if i < self.limit && finite(p, v) => {
+                        bucket(self.scan.at(i).unwrap_or(p), self.inv, self.mi) as i64
+                    }
+                    _ => -1,
+                };
+            }
+        }
+    }
+}
+
+/// The counting sort from the buckets of [`BucketJob::fill`]: counts, inclusive prefix sums,
+/// then placement from the back (a bucket's indices ascend): the same cell lists as [`sort`].
+fn place<'t>(
+    temp: &[PairScratch],
+    starts: &'t mut [u32],
+    order: &mut [u32],
+    buckets: usize,
+    limit: usize,
+) -> &'t mut [u32] {
+    let starts = &mut starts[..=buckets];
+    starts.fill(0);
+    let word = |i: usize| -> Option<usize> {
+        let w = temp.get(i / 6)?.word(i % 6);
+        usize::try_from(w).ok()
+    };
+    for i in 0..limit {
+        if let Some(s) = word(i).and_then(|b| starts.get_mut(b)) {
+            *s += 1;
+        }
+    }
+    let mut total = 0u32;
+    for s in starts[..buckets].iter_mut() {
+        total += *s;
+        *s = total;
+    }
+    starts[buckets] = total;
+    for i in (0..limit).rev() {
+        if let Some(s) = word(i).and_then(|b| starts.get_mut(b)) {
+            *s -= 1;
+            if let Some(o) = order.get_mut(*s as usize) {
+                *o = i as u32;
+            }
+        }
+    }
+    starts
 }
 
 /// Counting sort of the finite particles below `limit` into the buckets: counts, inclusive
@@ -981,10 +1300,60 @@ fn sort<'t>(
     starts
 }
 
+/// The slots a part's table holds: slots `a0..a1` at `0..`, then `b0..b1` after them.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    a0: usize,
+    a1: usize,
+    b0: usize,
+    b1: usize,
+}
+
+impl Window {
+    /// Every slot below `n`, in place.
+    fn all(n: usize) -> Window {
+        Window {
+            a0: 0,
+            a1: n,
+            b0: 0,
+            b1: 0,
+        }
+    }
+
+    /// The table entry of slot `s` (`usize::MAX`, no entry, outside the window).
+    #[inline(always)]
+    fn index(&self, s: usize) -> usize {
+        if s >= self.a0 && s < self.a1 {
+            s - self.a0
+        } else if s >= self.b0 && s < self.b1 {
+            self.a1 - self.a0 + (s - self.b0)
+        } else {
+            usize::MAX
+        }
+    }
+
+    /// Entries of the table.
+    fn len(&self) -> usize {
+        (self.a1 - self.a0) + (self.b1 - self.b0)
+    }
+}
+
+/// A part's table of sums and the slots it holds.
+struct Out<'o> {
+    table: &'o mut [PairScratch],
+    win: Window,
+}
+
 /// Test every candidate pair of part `part` of `parts` of the sorted cell lists: the listed
 /// pairs of the buckets whose `z` lies in the part's slab (each bucket with itself and its 13
 /// forward neighbours), then every overflow particle `limit + k` with `k ≡ part (mod parts)`
 /// against all others (a pair of two overflow particles once, from the lower index).
+///
+/// The sums go into the particles' *slots*: slot `k < listed` is the `k`-th entry of the cell
+/// lists (`order[k]`), slot `listed + (i - limit)` overflow particle `i`. A bucket's slots
+/// are contiguous and a row's buckets follow each other, so the 13 forward neighbours of
+/// bucket `x` of a row are 5 runs of slots: the rest of the bucket and bucket `x + 1`, then
+/// buckets `x - 1 ..= x + 1` of the four forward rows (split in two where the row wraps).
 #[allow(clippy::too_many_arguments)]
 fn scan_part<F: FnMut(usize, usize, f32)>(
     scan: &Scan<'_>,
@@ -992,63 +1361,141 @@ fn scan_part<F: FnMut(usize, usize, f32)>(
     order: &[u32],
     m: usize,
     limit: usize,
+    listed: usize,
     part: usize,
     parts: usize,
-    mut out: Option<&mut [PairScratch]>,
+    out: Option<Out<'_>>,
+    visit: &mut F,
+) -> Measure {
+    let args = (starts, order, m, limit, listed, part, parts);
+    match scan.kind() {
+        0 => scan_kind::<0, F>(scan, args, out, visit),
+        1 => scan_kind::<1, F>(scan, args, out, visit),
+        2 => scan_kind::<2, F>(scan, args, out, visit),
+        3 => scan_kind::<3, F>(scan, args, out, visit),
+        4 => scan_kind::<4, F>(scan, args, out, visit),
+        5 => scan_kind::<5, F>(scan, args, out, visit),
+        6 => scan_kind::<6, F>(scan, args, out, visit),
+        7 => scan_kind::<7, F>(scan, args, out, visit),
+        8 => scan_kind::<8, F>(scan, args, out, visit),
+        9 => scan_kind::<9, F>(scan, args, out, visit),
+        10 => scan_kind::<10, F>(scan, args, out, visit),
+        11 => scan_kind::<11, F>(scan, args, out, visit),
+        12 => scan_kind::<12, F>(scan, args, out, visit),
+        13 => scan_kind::<13, F>(scan, args, out, visit),
+        14 => scan_kind::<14, F>(scan, args, out, visit),
+        _ => scan_kind::<15, F>(scan, args, out, visit),
+    }
+}
+
+/// The cell lists and the part of a scan: starts, order, `m`, limit, listed, part, parts.
+type PartArgs<'a> = (&'a [u32], &'a [u32], usize, usize, usize, usize, usize);
+
+/// [`scan_part`] for a scan of kind `K`.
+fn scan_kind<const K: u8, F: FnMut(usize, usize, f32)>(
+    scan: &Scan<'_>,
+    (starts, order, m, limit, listed, part, parts): PartArgs<'_>,
+    mut out: Option<Out<'_>>,
     visit: &mut F,
 ) -> Measure {
     let mut meas = Measure::default();
     let n = scan.pos.len();
-    let mi = m as i64;
     let parts = parts.max(1);
-    let (z0, z1) = ((m * part / parts) as i64, (m * (part + 1) / parts) as i64);
-    let range = |b: usize| -> (usize, usize) {
-        match (starts.get(b), starts.get(b + 1)) {
-            (Some(&s0), Some(&s1)) => (s0 as usize, s1 as usize),
-            _ => (0, 0),
-        }
-    };
+    let w = m.wrapping_sub(1);
+    let (z0, z1) = (m * part / parts, m * (part + 1) / parts);
+    let start = |b: usize| -> usize { starts.get(b).map_or(0, |&s| s as usize) };
     for z in z0..z1 {
-        for y in 0..mi {
-            for x in 0..mi {
-                let b = (x + mi * (y + mi * z)) as usize;
-                let (s0, s1) = range(b);
+        let zn = (z + 1) & w;
+        for y in 0..m {
+            let (yp, ym) = ((y + 1) & w, (y + w) & w);
+            let row = m * (y + m * z);
+            // The rows of the forward offsets with `dy` or `dz` not 0: (y + 1, z),
+            // (y - 1, z + 1), (y, z + 1), (y + 1, z + 1).
+            let rows = [
+                m * (yp + m * z),
+                m * (ym + m * zn),
+                m * (y + m * zn),
+                m * (yp + m * zn),
+            ];
+            for x in 0..m {
+                let (s0, s1) = (start(row + x), start(row + x + 1));
                 if s0 >= s1 {
                     continue;
                 }
-                let own = order.get(s0..s1).unwrap_or(&[]);
-                for (k, &a) in own.iter().enumerate() {
-                    for &c in &own[k + 1..] {
-                        scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
+                // Runs of neighbour slots: run 0 the rest of the bucket and bucket `x + 1`
+                // (set per particle; bucket `x + 1` apart when the row wraps), then buckets
+                // `x - 1 ..= x + 1` of the four rows.
+                let mut runs = [(0usize, 0usize); 10];
+                let mut k = 1;
+                let same_end = if x + 1 < m {
+                    start(row + x + 2)
+                } else {
+                    runs[1] = (start(row), start(row + 1));
+                    k = 2;
+                    s1
+                };
+                for &r in &rows {
+                    if x == 0 {
+                        runs[k] = (start(r + m - 1), start(r + m));
+                        runs[k + 1] = (start(r), start(r + 2));
+                        k += 2;
+                    } else if x + 1 == m {
+                        runs[k] = (start(r + m - 2), start(r + m));
+                        runs[k + 1] = (start(r), start(r + 1));
+                        k += 2;
+                    } else {
+                        runs[k] = (start(r + x - 1), start(r + x + 2));
+                        k += 1;
                     }
                 }
-                for &(dx, dy, dz) in &FORWARD {
-                    let w = mi - 1;
-                    let nb =
-                        (((x + dx) & w) + mi * (((y + dy) & w) + mi * ((z + dz) & w))) as usize;
-                    let (t0, t1) = range(nb);
-                    if t0 >= t1 {
+                let own = order.get(s0..s1).unwrap_or(&[]);
+                for (l, &a) in own.iter().enumerate() {
+                    let sa = s0 + l;
+                    let Some(a) = scan.probe_listed::<K>(a as usize, sa) else {
                         continue;
-                    }
-                    let other = order.get(t0..t1).unwrap_or(&[]);
-                    for &a in own {
-                        for &c in other {
-                            scan.pair(a as usize, c as usize, &mut meas, out.as_deref_mut(), visit);
+                    };
+                    runs[0] = (sa + 1, same_end);
+                    // Counted apart from `meas` (which the contacts update), so that the
+                    // count stays in a register instead of a store per test.
+                    let mut tested = 0u64;
+                    for &(t0, t1) in &runs[..k] {
+                        let other = order.get(t0..t1).unwrap_or(&[]);
+                        if K & NEAR != 0 {
+                            let near = scan.near.get(t0..t1).unwrap_or(&[]);
+                            for (l, (&b, c)) in other.iter().zip(near).enumerate() {
+                                let (o, sb, t) = (out.as_mut(), t0 + l, &mut tested);
+                                let b = b as usize;
+                                scan.test_near::<K, F>(&a, b, sb, c, t, &mut meas, o, visit);
+                            }
+                        } else {
+                            for (l, &b) in other.iter().enumerate() {
+                                let (o, sb, t) = (out.as_mut(), t0 + l, &mut tested);
+                                scan.test::<K, F>(&a, b as usize, sb, t, &mut meas, o, visit);
+                            }
                         }
                     }
+                    meas.tested += tested;
                 }
             }
         }
     }
     let mut i = limit + part;
     while i < n {
-        if finite(scan.pos[i], scan.vel[i]) {
-            for j in 0..n {
-                if j == i || (j >= limit && j < i) || !finite(scan.pos[j], scan.vel[j]) {
-                    continue;
-                }
-                scan.pair(i, j, &mut meas, out.as_deref_mut(), visit);
+        let si = listed + (i - limit);
+        if let (true, Some(a)) = (finite(scan.pos[i], scan.vel[i]), scan.probe::<K>(i, si)) {
+            let mut tested = 0u64;
+            for (sb, &b) in order.get(..listed).unwrap_or(&[]).iter().enumerate() {
+                let (o, t) = (out.as_mut(), &mut tested);
+                scan.test::<K, F>(&a, b as usize, sb, t, &mut meas, o, visit);
             }
+            for j in i + 1..n {
+                if finite(scan.pos[j], scan.vel[j]) {
+                    let sj = listed + (j - limit);
+                    let (o, t) = (out.as_mut(), &mut tested);
+                    scan.test::<K, F>(&a, j, sj, t, &mut meas, o, visit);
+                }
+            }
+            meas.tested += tested;
         }
         i += parts;
     }
@@ -1063,6 +1510,7 @@ pub struct PairJob<'s> {
     order: &'s [u32],
     m: usize,
     limit: usize,
+    listed: usize,
 }
 
 impl PairJob<'_> {
@@ -1080,19 +1528,89 @@ impl PairJob<'_> {
 
     /// Test the pairs of part `part` of `parts` (`0 <= part < parts`; a part beyond has no
     /// pairs), adding their sums into `out` (zeroed by the caller, [`PairJob::len`] long) if
-    /// given. The parts of `0..parts` together test every candidate pair once.
+    /// given. The table is indexed by the cell lists' slots, not by particle: every part
+    /// uses the same slots, so adding tables entry by entry is right. The parts of
+    /// `0..parts` together test every candidate pair once.
     pub fn scan(&self, part: usize, parts: usize, out: Option<&mut [PairScratch]>) -> PartMeasure {
+        let out = out.map(|table| Out {
+            win: Window::all(table.len()),
+            table,
+        });
+        self.scan_window(part, parts, out)
+    }
+
+    /// The slots part `part` of `parts` writes (its sums are 0 elsewhere), as two ranges of
+    /// the full table: without overflow, the slots of its slab of buckets and of the plane
+    /// after it (the second range holds plane 0's slots when the slab ends at the last
+    /// plane); with overflow (overflow particles meet everyone), every slot.
+    #[must_use]
+    pub fn slots(&self, part: usize, parts: usize) -> [Range<usize>; 2] {
+        let w = self.window(part, parts);
+        [w.a0..w.a1, w.b0..w.b1]
+    }
+
+    /// [`PairJob::scan`] into a table holding only the slots of [`PairJob::slots`]: the first
+    /// range's entries, then the second's (`out` zeroed by the caller, at least as long as
+    /// both ranges together). Adding the table into the full one at those ranges gives what
+    /// [`PairJob::scan`] would have added.
+    pub fn scan_slots(&self, part: usize, parts: usize, out: &mut [PairScratch]) -> PartMeasure {
+        let win = self.window(part, parts);
+        self.scan_window(part, parts, Some(Out { table: out, win }))
+    }
+
+    fn window(&self, part: usize, parts: usize) -> Window {
+        let n = self.len();
+        if self.limit < n {
+            return Window::all(n);
+        }
+        let (m, parts) = (self.m, parts.max(1));
+        let (z0, z1) = (m * part / parts, m * (part + 1) / parts);
+        if z0 >= z1 {
+            return Window::all(0);
+        }
+        let plane = |z: usize| -> usize {
+            self.starts
+                .get(m * m * z)
+                .map_or(self.listed, |&s| s as usize)
+        };
+        if z1 < m {
+            Window {
+                a0: plane(z0),
+                a1: plane(z1 + 1),
+                b0: 0,
+                b1: 0,
+            }
+        } else if z0 == 0 {
+            Window::all(self.listed)
+        } else {
+            Window {
+                a0: plane(z0),
+                a1: plane(m),
+                b0: plane(0),
+                b1: plane(1),
+            }
+        }
+    }
+
+    fn scan_window(&self, part: usize, parts: usize, out: Option<Out<'_>>) -> PartMeasure {
         scan_part(
             &self.scan,
             self.starts,
             self.order,
             self.m,
             self.limit,
+            self.listed,
             part,
             parts,
             out,
             &mut |_, _, _| {},
         )
+    }
+
+    /// Entries of part `part`'s table for [`PairJob::scan_slots`].
+    #[must_use]
+    pub fn slots_len(&self, part: usize, parts: usize) -> usize {
+        self.window(part, parts).len()
     }
 }
 
@@ -1103,9 +1621,16 @@ pub trait PairRunner {
     /// Run [`PairJob::scan`] for every part of a split of your choice, each into a zeroed
     /// scratch table of its own, and add every part's table into `main` with
     /// [`PairScratch::add`] (part 0 may write into `main` directly, which the step has
-    /// zeroed); without `main` (a measuring scan), scan with no table. Return the parts'
-    /// measurements combined.
+    /// zeroed; or [`PairJob::scan_slots`] into tables of the part's slots only, added at
+    /// [`PairJob::slots`]); without `main` (a measuring scan), scan with no table. Return
+    /// the parts' measurements combined.
     fn run(&mut self, job: &PairJob<'_>, main: Option<&mut [PairScratch]>) -> PartMeasure;
+
+    /// Run [`BucketJob::fill`] over `table` ([`BucketJob::entries`] long) in chunks of your
+    /// choice (by default, one).
+    fn buckets(&mut self, job: &BucketJob<'_>, table: &mut [PairScratch]) {
+        job.fill(0, table);
+    }
 }
 
 /// The serial runner: one part.
@@ -1278,6 +1803,7 @@ pub fn density_step(
         restitution: settings.restitution,
         friction: 0.0,
         ahead: 0.0,
+        near: &[],
     };
     let starts = sort(
         &scan,

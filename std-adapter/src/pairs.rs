@@ -1,13 +1,14 @@
 //! The particle–particle step ([`pentagrid::pairs`]) on rayon threads, with the core's bits.
 //!
-//! [`ParallelPairs`] is a [`PairRunner`]: it splits each scan of
-//! [`pairs::step_with_runner`] into `parts` slabs of buckets (and the overflow particles
-//! dealt round them), scans them on the current rayon pool, each part into a scratch table of
-//! its own (one per part, kept between steps: `parts × 56` bytes per particle), and adds the
-//! tables into the step's in part order. The sums are integers, so the particles' bits and
-//! every counter are those of the serial [`pairs::step`] whatever the number of parts or
-//! threads (`tests/pairs.rs` checks 1, 2, 3 and 8 threads). The sort of the cell lists, the
-//! merge and the apply pass stay serial.
+//! [`ParallelPairs`] is a [`PairRunner`]: it computes the particles' buckets for each scan's
+//! sort in `parts` chunks, and splits each scan of [`pairs::step_with_runner`] into `parts`
+//! slabs of buckets (and the overflow particles dealt round them), scanned on the current
+//! rayon pool, each part into a table of its own holding only the slots it writes (its slab
+//! and the plane after it: about `56 n / parts` bytes, kept between steps; every slot with
+//! overflow), and adds the tables into the step's in part order. The sums are integers, so
+//! the particles' bits and every counter are those of the serial [`pairs::step`] whatever
+//! the number of parts or threads (`tests/pairs.rs` checks 1, 2, 3 and 8 threads). The
+//! sort's counting and placement, the merge and the apply pass stay serial.
 //!
 //! ```
 //! use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
@@ -31,7 +32,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use pentagrid::pairs::{self, PairJob, PairRunner, PairScratch, PartMeasure};
+use pentagrid::pairs::{self, BucketJob, PairJob, PairRunner, PairScratch, PartMeasure};
 use rayon::prelude::*;
 
 /// Runs a pair step's scans in `parts` parts on the current rayon pool: see the
@@ -68,28 +69,38 @@ impl PairRunner for ParallelPairs {
                 .map(|k| job.scan(k, parts, None))
                 .reduce(PartMeasure::default, PartMeasure::combine);
         };
-        let n = job.len();
-        self.tables.resize_with(parts - 1, Vec::new);
-        for t in &mut self.tables {
+        // Every part into a table of its own slots only (its slab of buckets and the plane
+        // after it: about n / parts entries), then the tables added into `main` in part order.
+        self.tables.resize_with(parts, Vec::new);
+        for (k, t) in self.tables.iter_mut().enumerate() {
             t.clear();
-            t.resize(n, PairScratch::EMPTY);
+            t.resize(job.slots_len(k, parts), PairScratch::EMPTY);
         }
-        let (first, rest) = rayon::join(
-            || job.scan(0, parts, Some(&mut *main)),
-            || {
-                self.tables
-                    .par_iter_mut()
-                    .enumerate()
-                    .map(|(k, t)| job.scan(k + 1, parts, Some(t)))
-                    .reduce(PartMeasure::default, PartMeasure::combine)
-            },
-        );
-        for t in &self.tables {
-            main.par_iter_mut()
-                .zip(t.par_iter())
-                .for_each(|(m, s)| m.add(s));
+        let measure = self
+            .tables
+            .par_iter_mut()
+            .enumerate()
+            .map(|(k, t)| job.scan_slots(k, parts, t))
+            .reduce(PartMeasure::default, PartMeasure::combine);
+        for (k, t) in self.tables.iter().enumerate() {
+            let [a, b] = job.slots(k, parts);
+            let (ta, tb) = t.split_at(a.len());
+            for (m, s) in main[a].iter_mut().zip(ta) {
+                m.add(s);
+            }
+            for (m, s) in main[b].iter_mut().zip(tb) {
+                m.add(s);
+            }
         }
-        first.combine(rest)
+        measure
+    }
+
+    fn buckets(&mut self, job: &BucketJob<'_>, table: &mut [PairScratch]) {
+        let chunk = table.len().div_ceil(self.parts).max(1);
+        table
+            .par_chunks_mut(chunk)
+            .enumerate()
+            .for_each(|(k, t)| job.fill(k * chunk, t));
     }
 }
 
