@@ -591,7 +591,9 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
     }
 }
 
-/// The supported instantiations.
+/// The supported instantiations. One lives in each boxed `PgPipeline`, built once, so the
+/// variants' sizes (the direction tables grow with `NU` and `NV`) cost nothing per step.
+#[allow(clippy::large_enum_variant)]
 enum Grids {
     Coarse(Owned<8, 8, 8, 16, 8>),
     Paper(Owned<16, 16, 16, 32, 16>),
