@@ -109,7 +109,10 @@ impl<
                 }
             }
             stats.carried += carried;
-        } else if self.movers.is_empty() && crate::grid::CellMapper::<NX, NY, NZ>::FLOAT_INDEX {
+        } else if VECTOR_TARGET
+            && self.movers.is_empty()
+            && crate::grid::CellMapper::<NX, NY, NZ>::FLOAT_INDEX
+        {
             // Three loops over the chunk that compile to vector instructions, as for separate
             // arrays; a listed particle stays at its start.
             let mut far = [0u8; CHUNK];
@@ -481,6 +484,17 @@ pub(crate) fn for_each_listed(far: &[u8], mut listed: impl FnMut(usize)) -> u64 
     }
     moved
 }
+
+/// Whether the target has vector registers for [`Pipeline::aos_first_pass`]'s lanes. Without
+/// them (a Cortex-M4F) the copies into lanes and back are pure cost: the canary's steady
+/// frame took 34,344 ticks with the blocks against 13,123 with the scalar loop.
+const VECTOR_TARGET: bool = cfg!(any(
+    target_arch = "x86_64",
+    target_arch = "aarch64",
+    all(target_arch = "x86", target_feature = "sse2"),
+    all(target_arch = "arm", target_feature = "neon"),
+    all(target_arch = "wasm32", target_feature = "simd128"),
+));
 
 /// Lanes of [`Pipeline::aos_first_pass`]'s blocks: arrays this short stay in registers
 /// and the stack's first cache lines.
