@@ -50,7 +50,8 @@
 //! [`step_with_runner`] hands two pieces of each scan to a [`PairRunner`]: the sort's first
 //! pass ([`BucketJob`]: every particle's bucket, computed once, which any split of the
 //! particles gives alike), and, once the cell lists are sorted, the pair tests, which it may
-//! split into parts ([`PairJob::scan`]: slabs of buckets, the overflow dealt round them) on
+//! split into parts ([`PairJob::scan`]: slabs of whole planes of buckets holding about as
+//! many particles each, the overflow dealt round them) on
 //! threads, each into a table of its own — only as long as the slots the part writes
 //! ([`PairJob::slots`], [`PairJob::scan_slots`]: its slab and the plane after it, about
 //! `n / parts` entries) — and add the tables ([`PairScratch::add`]); the std adapter's
@@ -1344,8 +1345,40 @@ struct Out<'o> {
     win: Window,
 }
 
+/// The planes `z0..z1` of part `part` of `parts` (`parts >= 1`): slabs of whole planes of
+/// buckets holding about `listed / parts` particles each (part `k` starts at the first plane
+/// with at least `listed k / parts` particles before it; the last part ends at plane `m`), so
+/// that the parts of a cloud filling only some planes cost alike. Any split gives the same
+/// sums (see [`PairRunner`]); the parts of `0..parts` tile `0..m`.
+fn slab(starts: &[u32], m: usize, listed: usize, part: usize, parts: usize) -> (usize, usize) {
+    let bound = |k: usize| -> usize {
+        if k == 0 {
+            return 0;
+        }
+        if k >= parts {
+            return m;
+        }
+        // Enough in `u64`: `listed < 2^32`, `k < parts`.
+        let want = (listed as u64 * k as u64).div_ceil(parts as u64);
+        let before = |z: usize| starts.get(m * m * z).map_or(u64::MAX, |&s| u64::from(s));
+        // The first plane `z` in `0..m` with `before(z) >= want` (`m` if none): `before`
+        // ascends with `z`.
+        let (mut lo, mut hi) = (0usize, m);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if before(mid) >= want {
+                hi = mid;
+            } else {
+                lo = mid + 1;
+            }
+        }
+        lo
+    };
+    (bound(part), bound(part + 1).max(bound(part)))
+}
+
 /// Test every candidate pair of part `part` of `parts` of the sorted cell lists: the listed
-/// pairs of the buckets whose `z` lies in the part's slab (each bucket with itself and its 13
+/// pairs of the buckets whose `z` lies in the part's slab (see [`slab`]) (each bucket with itself and its 13
 /// forward neighbours), then every overflow particle `limit + k` with `k ≡ part (mod parts)`
 /// against all others (a pair of two overflow particles once, from the lower index).
 ///
@@ -1402,7 +1435,7 @@ fn scan_kind<const K: u8, F: FnMut(usize, usize, f32)>(
     let n = scan.pos.len();
     let parts = parts.max(1);
     let w = m.wrapping_sub(1);
-    let (z0, z1) = (m * part / parts, m * (part + 1) / parts);
+    let (z0, z1) = slab(starts, m, listed, part, parts);
     let start = |b: usize| -> usize { starts.get(b).map_or(0, |&s| s as usize) };
     for z in z0..z1 {
         let zn = (z + 1) & w;
@@ -1564,7 +1597,7 @@ impl PairJob<'_> {
             return Window::all(n);
         }
         let (m, parts) = (self.m, parts.max(1));
-        let (z0, z1) = (m * part / parts, m * (part + 1) / parts);
+        let (z0, z1) = slab(self.starts, m, self.listed, part, parts);
         if z0 >= z1 {
             return Window::all(0);
         }
@@ -1875,4 +1908,47 @@ pub fn density_step(
         }
     }
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slab;
+
+    /// The slabs tile `0..m` in order and hold about `listed / parts` particles each, also
+    /// when the particles fill only a few planes.
+    #[test]
+    fn slabs_tile_the_planes_and_balance_the_particles() {
+        let m = 8;
+        // Particles per plane: none in the first two and the last three planes.
+        let per_plane = [0u32, 0, 40, 10, 30, 0, 0, 0];
+        let mut starts = [0u32; 8 * 8 * 8 + 1];
+        let mut total = 0;
+        for (b, s) in starts.iter_mut().enumerate() {
+            *s = total;
+            if let Some(&c) = per_plane.get(b / (m * m)) {
+                if b % (m * m) == 0 {
+                    total += c;
+                }
+            }
+        }
+        let listed = 80;
+        for parts in 1..12 {
+            let mut next = 0;
+            for part in 0..parts {
+                let (z0, z1) = slab(&starts, m, listed, part, parts);
+                assert_eq!(z0, next, "{parts} parts, part {part}");
+                assert!(z0 <= z1 && z1 <= m);
+                next = z1;
+            }
+            assert_eq!(next, m, "{parts} parts");
+        }
+        let own = |z0: usize, z1: usize| per_plane[z0..z1].iter().sum::<u32>();
+        let halves: [u32; 2] = core::array::from_fn(|k| {
+            let (z0, z1) = slab(&starts, m, listed, k, 2);
+            own(z0, z1)
+        });
+        // Plane 2 (40 particles) alone, then planes 3 and 4 (10 + 30); split evenly by
+        // planes, the first half would hold all 80.
+        assert_eq!(halves, [40, 40]);
+    }
 }
