@@ -197,9 +197,14 @@ fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const
             let mut one = StepStats::default();
             let (pi, vi) = (&mut sp[i..=i], &mut sv[i..=i]);
             let mut single = Particles::new(pi, vi).unwrap();
-            if let Outcome::Missing(key) =
-                split.step_one(&frame, &mut single, 0, OnMiss::Defer, &mut one)
-            {
+            if let Outcome::Missing(key) = split.step_one(
+                &frame,
+                &mut single,
+                0,
+                OnMiss::Defer,
+                &mut one,
+                &mut pentagrid::NoEvents,
+            ) {
                 assert_eq!(
                     one,
                     StepStats::default(),
@@ -211,7 +216,14 @@ fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const
                 );
                 split.insert_cell(key, &mut merged);
                 assert_eq!(
-                    split.step_one(&frame, &mut single, 0, OnMiss::Exact, &mut one),
+                    split.step_one(
+                        &frame,
+                        &mut single,
+                        0,
+                        OnMiss::Exact,
+                        &mut one,
+                        &mut pentagrid::NoEvents
+                    ),
                     Outcome::Done
                 );
             }

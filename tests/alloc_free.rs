@@ -241,7 +241,7 @@ fn core_apis_allocate_nothing() {
                 events.clear();
                 let mut particles = Particles::new(p, v).expect("same lengths");
                 pipeline
-                    .step_with_events(&mut particles, paper::DT, &mut events)
+                    .step_with(&mut particles, paper::DT, &(), &mut events)
                     .expect("valid step");
                 hits += events.sorted().len();
             } else {
@@ -252,14 +252,27 @@ fn core_apis_allocate_nothing() {
                 for c in 0..len.div_ceil(256) {
                     let mut run = all.range_mut(c * 256, (c + 1) * 256);
                     let mut count = 0;
-                    pipeline.step_slice(&frame, &mut run, &mut stats, |i, key| {
-                        missing[count] = (i, key);
-                        count += 1;
-                    });
+                    pipeline.step_slice(
+                        &frame,
+                        &mut run,
+                        &(),
+                        &mut stats,
+                        |i, key| {
+                            missing[count] = (i, key);
+                            count += 1;
+                        },
+                        &mut pentagrid::NoEvents,
+                    );
                     for &(i, key) in &missing[..count] {
                         pipeline.insert_cell(key, &mut stats);
-                        let outcome =
-                            pipeline.step_one(&frame, &mut run, i, OnMiss::Exact, &mut stats);
+                        let outcome = pipeline.step_one(
+                            &frame,
+                            &mut run,
+                            i,
+                            OnMiss::Exact,
+                            &mut stats,
+                            &mut pentagrid::NoEvents,
+                        );
                         assert_eq!(outcome, pentagrid::Outcome::Done, "chunk {c}");
                     }
                 }

@@ -212,12 +212,13 @@ fn run(case: &Case, conversion: Conversion, shortcut: bool, kind: Kind) -> Total
             .unwrap();
         hits.reset(pos.len());
         let sw = with
-            .step_with_events(
+            .step_with(
                 &mut Particles::new(&mut pos, &mut vel)
                     .unwrap()
                     .with_angles(&angles)
                     .unwrap(),
                 DT,
+                &(),
                 &mut hits,
             )
             .unwrap();
@@ -369,9 +370,14 @@ fn split_api_and_balls_read_angles() {
             .with_angles(&angles)
             .unwrap();
         split.check(&parts).unwrap();
-        split.step_slice(&frame, &mut parts, &mut stats, |i, key| {
-            missing.push((i, key))
-        });
+        split.step_slice(
+            &frame,
+            &mut parts,
+            &(),
+            &mut stats,
+            |i, key| missing.push((i, key)),
+            &mut pentagrid::NoEvents,
+        );
     }
     for &(i, key) in &missing {
         split.insert_cell(key, &mut stats);
@@ -379,7 +385,14 @@ fn split_api_and_balls_read_angles() {
             .unwrap()
             .with_angles(&angles)
             .unwrap();
-        split.step_one(&frame, &mut parts, i, OnMiss::Exact, &mut stats);
+        split.step_one(
+            &frame,
+            &mut parts,
+            i,
+            OnMiss::Exact,
+            &mut stats,
+            &mut pentagrid::NoEvents,
+        );
     }
     split.end_frame(&frame, &mut stats);
     assert_accounted("split", 5_000, &stats);

@@ -573,11 +573,13 @@ fn a_particle_outside_is_turned_back_in() {
         vec![Vec3::new(3.0, 0.5, 0.0)],
     );
     let mut fates = Fates::default();
-    reference::step_with_events(
+    reference::step_with(
         &scene,
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
         4,
+        &(),
         &mut fates,
     )
     .unwrap();
@@ -603,11 +605,13 @@ fn a_particle_outside_is_turned_back_in() {
         vec![Vec3::new(0.0, 1.0, 0.0)],
     );
     let mut fates = Fates::default();
-    reference::step_with_events(
+    reference::step_with(
         &sticky,
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
         4,
+        &(),
         &mut fates,
     )
     .unwrap();

@@ -255,7 +255,14 @@ where
             .map(|run| {
                 let mut missing = Vec::new();
                 let mut stats = StepStats::default();
-                pipe.step_slice(&frame, run, &mut stats, |i, key| missing.push((i, key)));
+                pipe.step_slice(
+                    &frame,
+                    run,
+                    &(),
+                    &mut stats,
+                    |i, key| missing.push((i, key)),
+                    &mut pentagrid::NoEvents,
+                );
                 (missing, stats)
             })
             .collect()
@@ -266,7 +273,14 @@ where
         for &(i, key) in missing {
             pipeline.insert_cell(key, &mut total);
             let j = k * chunk + i;
-            let outcome = pipeline.step_one(&frame, &mut all, j, OnMiss::Exact, &mut total);
+            let outcome = pipeline.step_one(
+                &frame,
+                &mut all,
+                j,
+                OnMiss::Exact,
+                &mut total,
+                &mut pentagrid::NoEvents,
+            );
             assert_eq!(outcome, pentagrid::Outcome::Done);
         }
     }

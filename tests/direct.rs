@@ -306,6 +306,7 @@ fn mixed_scenes_direct_is_the_reference() {
                 (Events::default(), Events::default(), Events::default());
             let r = reference::step_with(
                 &scene,
+                &(),
                 &mut Particles::new(&mut rp, &mut rv)
                     .unwrap()
                     .with_radii(&radii)
@@ -547,12 +548,13 @@ fn direct_with_kinematic_objects_is_the_reference() {
         let s = pipeline
             .step(&mut Particles::new(&mut p, &mut v).unwrap(), 0.02)
             .unwrap();
-        let r = reference::step_with_kinematic(
+        let r = reference::step_with(
             &ground,
             &reference_movers,
             &mut Particles::new(&mut rp, &mut rv).unwrap(),
             0.02,
             4,
+            &(),
             &mut NoEvents,
         )
         .unwrap();
@@ -607,7 +609,14 @@ fn split_api_and_parallel_driver_in_direct_mode() {
         let mut b = pentagrid::StepStats::default();
         let mut view = Particles::new(&mut bp, &mut bv).unwrap();
         for i in 0..view.len() {
-            let out = split.step_one(&frame, &mut view, i, OnMiss::Defer, &mut b);
+            let out = split.step_one(
+                &frame,
+                &mut view,
+                i,
+                OnMiss::Defer,
+                &mut b,
+                &mut pentagrid::NoEvents,
+            );
             assert_eq!(out, Outcome::Done);
         }
         split.end_frame(&frame, &mut b);

@@ -1,7 +1,7 @@
 //! A burst of hits into a full event buffer: 1,048,576 particles land on the ground in one
 //! step and report into a 4,096-slot [`EventBuffer`], which keeps 4,096 events and drops the
 //! other 1,044,480. The step's time with the buffer stays within [`MAX_RATIO`] of the same
-//! step with [`NoEvents`] when the hits arrive as [`Pipeline::step_with_events`] reports them,
+//! step with [`NoEvents`] when the hits arrive as [`Pipeline::step_with`] reports them,
 //! and within [`MAX_RATIO_REVERSED`] when every one of them is kept on arrival.
 //!
 //! Each particle starts a few centimetres above a ground plane, falling fast enough to reach
@@ -9,7 +9,7 @@
 //! the step does the same work with either sink, and the difference is what the buffer costs.
 //! Two arrival orders are timed:
 //!
-//! - [`Pipeline::step_with_events`], which reports hits in particle order, or nearly (see
+//! - [`Pipeline::step_with`], which reports hits in particle order, or nearly (see
 //!   [`pentagrid::events`]): once the buffer is full, few later events are kept;
 //! - the split API stepping 256-particle runs from the last to the first, the order in which
 //!   a parallel driver's runs may come in: every event then has a smaller key than any held,
@@ -142,7 +142,7 @@ fn falling() -> (Vec<Vec3>, Vec<Vec3>) {
     (pos, vel)
 }
 
-/// One step of every particle into `events`, as [`Pipeline::step_with_events`] or as the
+/// One step of every particle into `events`, as [`Pipeline::step_with`] or as the
 /// split API over [`RUN`]-particle runs from the last run to the first.
 fn step<E: EventSink>(
     pipeline: &mut Pipeline<'_, &[Collider<HalfSpace>; 1], 16, 16, 16, 32, 16>,
@@ -154,7 +154,7 @@ fn step<E: EventSink>(
     let mut particles = Particles::new(pos, vel).expect("equal lengths");
     if !reversed {
         return pipeline
-            .step_with_events(&mut particles, DT, events)
+            .step_with(&mut particles, DT, &(), events)
             .expect("valid step");
     }
     pipeline.check(&particles).expect("valid particles");
@@ -164,16 +164,17 @@ fn step<E: EventSink>(
     for r in (0..PARTICLES.div_ceil(RUN)).rev() {
         let mut run = particles.range_mut(r * RUN, (r + 1) * RUN);
         missing.clear();
-        pipeline.step_slice_with(
+        pipeline.step_slice(
             &frame,
             &mut run,
+            &(),
             &mut stats,
             |i, key| missing.push((i, key)),
             events,
         );
         for &(i, key) in &missing {
             pipeline.insert_cell(key, &mut stats);
-            pipeline.step_one_with(&frame, &mut run, i, OnMiss::Exact, &mut stats, events);
+            pipeline.step_one(&frame, &mut run, i, OnMiss::Exact, &mut stats, events);
         }
     }
     stats

@@ -127,6 +127,7 @@ fn check<F: Forces + Sync>(name: &str, forces: &F) {
         .unwrap();
         let rf = reference::step_with(
             &scene,
+            &(),
             &mut Particles::new(&mut prf, &mut vrf).unwrap(),
             DT,
             BOUNCES,
@@ -179,11 +180,12 @@ fn check<F: Forces + Sync>(name: &str, forces: &F) {
             for (k, (ep, ev, es)) in expected.iter().enumerate() {
                 let report = pool
                     .install(|| {
-                        stepper.step_with_forces(
+                        stepper.step_with(
                             &mut pipe,
                             &mut Particles::new(&mut pp, &mut vp).unwrap(),
                             DT,
                             forces,
+                            &mut pentagrid::NoEvents,
                         )
                     })
                     .unwrap();
@@ -233,7 +235,9 @@ fn a_refused_step_applies_no_forces() {
     for dt in [0.0_f32.next_down(), f32::NAN, f32::INFINITY] {
         let mut parts = Particles::new(&mut p, &mut v).unwrap();
         assert!(pipe.step_with(&mut parts, dt, &g, &mut NoEvents).is_err());
-        assert!(reference::step_with(&scene, &mut parts, dt, BOUNCES, &g, &mut NoEvents).is_err());
+        assert!(
+            reference::step_with(&scene, &(), &mut parts, dt, BOUNCES, &g, &mut NoEvents).is_err()
+        );
     }
     assert!(
         v.iter()

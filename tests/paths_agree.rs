@@ -121,7 +121,16 @@ fn sampled_step<
         {
             let (ps, vs) = (core::slice::from_mut(&mut p), core::slice::from_mut(&mut v));
             let mut single = Particles::new(ps, vs).unwrap();
-            reference::step_one(scene, &mut single, 0, dt, BOUNCES, &mut one);
+            reference::step_one(
+                scene,
+                &(),
+                &mut single,
+                0,
+                dt,
+                BOUNCES,
+                &mut one,
+                &mut pentagrid::NoEvents,
+            );
         }
         assert_eq!(one.accounted(), 1, "{what}: reference accounting {one:?}");
         if same_bits(pos[i], p) && same_bits(vel[i], v) {

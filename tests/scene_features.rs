@@ -89,12 +89,13 @@ fn paddle_sweeping_through_a_stream_lets_none_through() {
         let s = pipe
             .step(&mut Particles::new(&mut pos, &mut vel).unwrap(), dt)
             .unwrap();
-        let r = reference::step_with_kinematic(
+        let r = reference::step_with(
             &ground,
             &ref_movers,
             &mut Particles::new(&mut rpos, &mut rvel).unwrap(),
             dt,
             4,
+            &(),
             &mut pentagrid::NoEvents,
         )
         .unwrap();
@@ -229,9 +230,10 @@ fn kinematic_hits_are_reported_after_the_static_objects() {
     let mut slots = [HitEvent::default(); 4];
     let mut events = EventBuffer::new(&mut slots);
     let s = pipe
-        .step_with_events(
+        .step_with(
             &mut Particles::new(&mut p, &mut v).unwrap(),
             0.2,
+            &(),
             &mut events,
         )
         .unwrap();
@@ -572,11 +574,13 @@ fn events_carry_the_fate() {
     );
     let mut slots = [HitEvent::default(); 2];
     let mut events = EventBuffer::new(&mut slots);
-    reference::step_with_events(
+    reference::step_with(
         &floor,
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
         4,
+        &(),
         &mut events,
     )
     .unwrap();
@@ -604,11 +608,13 @@ fn a_full_event_buffer_keeps_the_same_events_in_any_order() {
     let mut v: Vec<Vec3> = (0..n).map(|_| unit_vector(&mut rng) * 30.0).collect();
     let mut all = vec![HitEvent::default(); 4 * n];
     let mut buffer = EventBuffer::new(&mut all);
-    reference::step_with_events(
+    reference::step_with(
         &scene,
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
         4,
+        &(),
         &mut buffer,
     )
     .unwrap();

@@ -90,11 +90,13 @@ fn an_entry_is_reported_once_and_the_wall_behind_is_still_hit() {
     // back to x = 2 at the end.
     let (mut p, mut v) = ([Vec3::ZERO], [Vec3::new(40.0, 0.0, 0.0)]);
     let mut events = All::default();
-    let s = reference::step_with_events(
+    let s = reference::step_with(
         &scene,
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
         1,
+        &(),
         &mut events,
     )
     .unwrap();
@@ -131,11 +133,13 @@ fn an_entry_is_reported_once_and_the_wall_behind_is_still_hit() {
     for velocity in [Vec3::new(-1.0, 0.0, 0.0), Vec3::new(30.0, 0.0, 0.0)] {
         let (mut q, mut w) = ([Vec3::new(1.5, 0.0, 0.0)], [velocity]);
         let mut events = All::default();
-        let s = reference::step_with_events(
+        let s = reference::step_with(
             &scene,
+            &(),
             &mut Particles::new(&mut q, &mut w).unwrap(),
             0.01,
             4,
+            &(),
             &mut events,
         )
         .unwrap();
@@ -159,11 +163,13 @@ fn a_particle_through_two_triggers_reports_both_in_order() {
     ];
     let (mut p, mut v) = ([Vec3::ZERO], [Vec3::new(30.0, 0.0, 0.0)]);
     let mut events = All::default();
-    let s = reference::step_with_events(
+    let s = reference::step_with(
         &zones,
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
         4,
+        &(),
         &mut events,
     )
     .unwrap();
@@ -246,11 +252,13 @@ fn reference_step<S: Scene + ?Sized>(
     radius: f32,
 ) -> (StepStats, Vec<HitEvent>) {
     let mut events = All::default();
-    let s = reference::step_with_events(
+    let s = reference::step_with(
         scene,
+        &(),
         &mut Particles::new(p, v).unwrap().with_radius(radius).unwrap(),
         DT,
         4,
+        &(),
         &mut events,
     )
     .unwrap();
@@ -360,12 +368,12 @@ fn every_path_gives_the_reference_bits_and_events() {
         });
         run("pipeline, grid", 1, &mut |p, v, e| {
             grid_pipe
-                .step_with_events(&mut Particles::new(p, v).unwrap(), DT, e)
+                .step_with(&mut Particles::new(p, v).unwrap(), DT, &(), e)
                 .unwrap()
         });
         run("pipeline, direct", 2, &mut |p, v, e| {
             direct_pipe
-                .step_with_events(&mut Particles::new(p, v).unwrap(), DT, e)
+                .step_with(&mut Particles::new(p, v).unwrap(), DT, &(), e)
                 .unwrap()
         });
         run("pipeline, separate arrays", 3, &mut |p, v, e| {
@@ -398,7 +406,7 @@ fn every_path_gives_the_reference_bits_and_events() {
             let (pipe, stepper, pool) = (&mut par_pipes[j], &mut steppers[j], &pools[j]);
             run(&format!("parallel, {n} threads"), 4 + j, &mut |p, v, e| {
                 pool.install(|| {
-                    stepper.step_with_events(pipe, &mut Particles::new(p, v).unwrap(), DT, &(), e)
+                    stepper.step_with(pipe, &mut Particles::new(p, v).unwrap(), DT, &(), e)
                 })
                 .unwrap()
                 .stats
@@ -477,29 +485,32 @@ fn kinematic_triggers_agree_with_the_reference() {
     for step in 0..30 {
         let mut events = All::default();
         let s = pipeline
-            .step_with_events(
+            .step_with(
                 &mut Particles::new(&mut p, &mut v).unwrap(),
                 DT,
+                &(),
                 &mut events,
             )
             .unwrap();
         let mut ref_events = All::default();
-        let r = reference::step_with_kinematic(
+        let r = reference::step_with(
             &ground,
             pipeline.kinematic(),
             &mut Particles::new(&mut rp, &mut rv).unwrap(),
             DT,
             4,
+            &(),
             &mut ref_events,
         )
         .unwrap();
         let mut plain_events = All::default();
-        reference::step_with_kinematic(
+        reference::step_with(
             &ground,
             &without,
             &mut Particles::new(&mut np, &mut nv).unwrap(),
             DT,
             4,
+            &(),
             &mut plain_events,
         )
         .unwrap();
@@ -565,11 +576,13 @@ fn an_elastic_bounce_gives_the_plane_two_m_v_n() {
         let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
         let mut slots = [ColliderImpulse::about(Vec3::new(1.0, 0.0, 0.0))];
         let mut sink = ImpulseSink::new(&mut slots).with_mass(mass);
-        reference::step_with_events(
+        reference::step_with(
             &scene,
+            &(),
             &mut Particles::new(&mut p, &mut v).unwrap(),
             0.2,
             4,
+            &(),
             &mut sink,
         )
         .unwrap();
@@ -587,22 +600,26 @@ fn an_elastic_bounce_gives_the_plane_two_m_v_n() {
     let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
     let mut slots = [ColliderImpulse::default()];
     let mut sink = ImpulseSink::new(&mut slots);
-    reference::step_with_events(
+    reference::step_with(
         &zone,
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.2,
         4,
+        &(),
         &mut sink,
     )
     .unwrap();
     assert_eq!(slots[0], ColliderImpulse::default());
     let mut sink = ImpulseSink::new(&mut []);
     let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
-    reference::step_with_events(
+    reference::step_with(
         &ground(Response::default()),
+        &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.2,
         4,
+        &(),
         &mut sink,
     )
     .unwrap();
@@ -625,12 +642,13 @@ fn a_particle_stuck_on_a_moving_paddle_gives_it_its_relative_momentum() {
     let (mut p, mut v) = ([Vec3::ZERO], [Vec3::new(8.0, 0.0, 0.0)]);
     let mut slots = [ColliderImpulse::about(Vec3::new(2.0, 0.0, 0.0))];
     let mut sink = ImpulseSink::new(&mut slots);
-    let s = reference::step_with_kinematic(
+    let s = reference::step_with(
         &[] as &[Collider<Sphere>],
         &paddle,
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.25,
         4,
+        &(),
         &mut sink,
     )
     .unwrap();
@@ -683,11 +701,13 @@ fn impulses_are_the_same_bits_on_every_path_and_thread_count() {
         let mut all = All::default();
         for _ in 0..step_count {
             let mut sink = ImpulseSink::new(&mut reference_slots).with_mass(mass);
-            reference::step_with_events(
+            reference::step_with(
                 &scene,
+                &(),
                 &mut Particles::new(&mut p, &mut v).unwrap(),
                 DT,
                 4,
+                &(),
                 &mut Tee(&mut sink, &mut all),
             )
             .unwrap();
@@ -727,8 +747,13 @@ fn impulses_are_the_same_bits_on_every_path_and_thread_count() {
             let mut slots = fresh();
             for _ in 0..step_count {
                 let mut sink = ImpulseSink::new(&mut slots).with_mass(mass);
-                pipe.step_with_events(&mut Particles::new(&mut p, &mut v).unwrap(), DT, &mut sink)
-                    .unwrap();
+                pipe.step_with(
+                    &mut Particles::new(&mut p, &mut v).unwrap(),
+                    DT,
+                    &(),
+                    &mut sink,
+                )
+                .unwrap();
             }
             assert_eq!(slots, reference_slots, "{strategy:?}, {step_count} steps");
         }
@@ -747,7 +772,7 @@ fn impulses_are_the_same_bits_on_every_path_and_thread_count() {
             for _ in 0..step_count {
                 let mut sink = ImpulseSink::new(&mut slots).with_mass(mass);
                 pool.install(|| {
-                    stepper.step_with_events(
+                    stepper.step_with(
                         &mut pipe,
                         &mut Particles::new(&mut p, &mut v).unwrap(),
                         DT,
@@ -765,11 +790,13 @@ fn impulses_are_the_same_bits_on_every_path_and_thread_count() {
         // A step without the sink: the same bits as with it.
         let (mut q, mut w) = (p0.clone(), v0.clone());
         for _ in 0..step_count {
-            reference::step_with_events(
+            reference::step_with(
                 &scene,
+                &(),
                 &mut Particles::new(&mut q, &mut w).unwrap(),
                 DT,
                 4,
+                &(),
                 &mut NoEvents,
             )
             .unwrap();

@@ -25,7 +25,7 @@
 //! ## Bits
 //! A buffer's step is [`Pipeline::step_with`]'s, bit for bit, on any number of threads:
 //! [`TaskPoolStepper`] splits the particles into chunks that the pool steps at once with the
-//! core's split API ([`Pipeline::step_slice_forces`]), inserts the cells first needed in
+//! core's split API ([`Pipeline::step_slice`]), inserts the cells first needed in
 //! particle order (the only part that changes the pipeline, in the order the single-threaded
 //! step meets them), then steps the deferred particles, as `pentagrid-std`'s rayon driver
 //! does. The events are sorted by particle and bounce, which is the order
@@ -479,7 +479,7 @@ impl TaskPoolStepper {
                             events,
                             stats,
                         } = c;
-                        pipe.step_slice_forces(
+                        pipe.step_slice(
                             frame,
                             part,
                             forces,
@@ -518,7 +518,7 @@ impl TaskPoolStepper {
                             stats,
                         } = c;
                         for &(i, _) in missing.iter() {
-                            pipe.step_one_with(
+                            pipe.step_one(
                                 frame,
                                 part,
                                 i as usize,

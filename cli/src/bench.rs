@@ -480,7 +480,13 @@ fn running_game<S: Scene + Sync + ?Sized>(
             let mut parts = a.particles();
             if parallel {
                 s_plain
-                    .step_with_forces(&mut plain, &mut parts, game::DT, &gravity)
+                    .step_with(
+                        &mut plain,
+                        &mut parts,
+                        game::DT,
+                        &gravity,
+                        &mut pentagrid::NoEvents,
+                    )
                     .map(|r| r.stats)
             } else {
                 plain.step_with(&mut parts, game::DT, &gravity, &mut NoEvents)
@@ -491,7 +497,13 @@ fn running_game<S: Scene + Sync + ?Sized>(
                 .with_clearance(&mut balls, &mut key)?;
             if parallel {
                 s_carried
-                    .step_with_forces(&mut carried, &mut parts, game::DT, &gravity)
+                    .step_with(
+                        &mut carried,
+                        &mut parts,
+                        game::DT,
+                        &gravity,
+                        &mut pentagrid::NoEvents,
+                    )
                     .map(|r| r.stats)
             } else {
                 carried.step_with(&mut parts, game::DT, &gravity, &mut NoEvents)

@@ -446,12 +446,13 @@ fn objects_hit(config: &SceneConfig, frames: usize) -> Vec<bool> {
         }
         for mut view in population.views().unwrap() {
             let max_bounces = config.settings.max_bounces();
-            reference::step_with_kinematic(
+            reference::step_with(
                 &scene,
                 &movers[..],
                 &mut view,
                 dt,
                 max_bounces,
+                &(),
                 &mut hit,
             )
             .unwrap();
@@ -731,7 +732,7 @@ fn lifetimes_run_out_and_are_counted() {
     let before = pop.position.clone();
     let scene: &[pentagrid::Collider<AnyShape>] = &c.colliders;
     for mut v in pop.views().unwrap() {
-        reference::step_with_kinematic(&scene, &(), &mut v, dt, 4, &mut NoEvents).unwrap();
+        reference::step_with(&scene, &(), &mut v, dt, 4, &(), &mut NoEvents).unwrap();
     }
     assert_eq!(bits(&pop.position[..600]), bits(&before[..600]));
 }
@@ -1284,12 +1285,13 @@ fn reference_run(config: &SceneConfig, frames: usize) -> (Population, Entries) {
         }
         for mut view in population.views().unwrap() {
             let max_bounces = config.settings.max_bounces();
-            reference::step_with_kinematic(
+            reference::step_with(
                 &scene,
                 &movers[..],
                 &mut view,
                 dt,
                 max_bounces,
+                &(),
                 &mut entries,
             )
             .unwrap();

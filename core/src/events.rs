@@ -17,7 +17,7 @@
 //! key, whose place it takes before sinking to its level of the heap (O(log capacity): for
 //! 4,096 slots at most 6 levels of 4 comparisons, where a scan of the held events for the
 //! largest key would cost 4,096). Events that arrive in particle order, or nearly (as
-//! [`crate::Pipeline::step_with_events`] reports them: a particle whose cell is first needed
+//! [`crate::Pipeline::step_with`] reports them: a particle whose cell is first needed
 //! waits for the end of its 256-particle run), are the cheap case: once the buffer is full,
 //! few are kept. Events of ever smaller keys (runs of particles stepped from the last to the
 //! first) are the dear one: each is kept and sinks to the bottom.
@@ -74,6 +74,10 @@ impl HitEvent {
 
 /// Receives the hits a step resolves.
 pub trait EventSink {
+    /// Whether the sink discards every event ([`NoEvents`]): a driver may then skip the work
+    /// of collecting them (the parallel stepper's event buffers).
+    const NONE: bool = false;
+
     /// One hit.
     fn hit(&mut self, event: HitEvent);
 }
@@ -83,6 +87,8 @@ pub trait EventSink {
 pub struct NoEvents;
 
 impl EventSink for NoEvents {
+    const NONE: bool = true;
+
     #[inline(always)]
     fn hit(&mut self, _: HitEvent) {}
 }

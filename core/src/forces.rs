@@ -57,7 +57,7 @@ impl Forces for () {
 /// let (mut p, mut v) = ([Vec3::new(0.0, 5.0, 0.0)], [Vec3::ZERO]);
 /// let g = Gravity(Vec3::new(0.0, -10.0, 0.0));
 /// let mut parts = Particles::new(&mut p, &mut v).unwrap();
-/// reference::step_with(&ground, &mut parts, 0.1, 4, &g, &mut NoEvents).unwrap();
+/// reference::step_with(&ground, &(), &mut parts, 0.1, 4, &g, &mut NoEvents).unwrap();
 /// assert_eq!(v[0], Vec3::new(0.0, -1.0, 0.0));
 /// assert_eq!(p[0], Vec3::new(0.0, 4.9, 0.0));
 /// ```

@@ -4,8 +4,8 @@
 //! [`ImpulseSink`] is an [`EventSink`] over caller storage (`&mut [ColliderImpulse]`, one
 //! slot per object, indexed as [`HitEvent::object`]: static objects first, then kinematic
 //! ones) that sums, for every hit, the momentum the particle lost and its moment; hand it to
-//! any step that reports events ([`crate::Pipeline::step_with_events`],
-//! [`crate::reference::step_with_events`], the parallel stepper's `step_with_events`). A
+//! any step that reports events ([`crate::Pipeline::step_with`],
+//! [`crate::reference::step_with`], the parallel stepper's `step_with`). A
 //! step without it pays nothing: it is only an event sink.
 //!
 //! # What is summed
@@ -171,8 +171,8 @@ impl ColliderImpulse {
 /// let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
 /// let mut slots = [ColliderImpulse::about(Vec3::new(1.0, 0.0, 0.0))];
 /// let mut sink = ImpulseSink::new(&mut slots).with_mass(0.5);
-/// reference::step_with_events(&ground, &mut Particles::new(&mut p, &mut v).unwrap(), 0.2, 4,
-///     &mut sink).unwrap();
+/// reference::step_with(&ground, &(), &mut Particles::new(&mut p, &mut v).unwrap(), 0.2, 4,
+///     &(), &mut sink).unwrap();
 /// // 2 m v_n into the ground, and its moment about (1, 0, 0).
 /// assert_eq!(slots[0].impulse(), Vec3::new(0.0, -10.0, 0.0));
 /// assert_eq!(slots[0].moment(), Vec3::new(0.0, 0.0, -20.0));

@@ -40,48 +40,27 @@ pub fn step<S: Scene + ?Sized>(
     dt: f32,
     max_bounces: u32,
 ) -> Result<StepStats, StepError> {
-    step_with_kinematic(scene, &(), particles, dt, max_bounces, &mut NoEvents)
+    step_all(scene, &(), particles, dt, max_bounces, &(), &mut NoEvents)
 }
 
-/// [`step`], reporting every hit to `events` (see [`crate::events`]).
-pub fn step_with_events<S: Scene + ?Sized, E: EventSink>(
+/// [`step`] with [kinematic](crate::kinematic) objects (`movers`, numbered after the static
+/// ones; `&()` for none), `forces` applied to each particle's velocity first, in the same
+/// pass ([`crate::forces`]; `&()` for none: the bits of applying them to every particle and
+/// then stepping), and every hit reported to `events` ([`crate::events`]; [`NoEvents`] for
+/// none). Errors as [`step`]; [`StepError::RadiusUnsupported`] also if a kinematic object
+/// cannot grow by a particle's radius.
+pub fn step_with<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink>(
     scene: &S,
-    particles: &mut Particles<'_>,
-    dt: f32,
-    max_bounces: u32,
-    events: &mut E,
-) -> Result<StepStats, StepError> {
-    step_with_kinematic(scene, &(), particles, dt, max_bounces, events)
-}
-
-/// [`step_with_events`] applying `forces` to each particle's velocity first, in the same
-/// pass ([`crate::forces`]): the bits of applying them to every particle and then stepping.
-pub fn step_with<S: Scene + ?Sized, F: Forces, E: EventSink>(
-    scene: &S,
+    movers: &K,
     particles: &mut Particles<'_>,
     dt: f32,
     max_bounces: u32,
     forces: &F,
     events: &mut E,
 ) -> Result<StepStats, StepError> {
-    step_all(scene, &(), particles, dt, max_bounces, forces, events)
+    step_all(scene, movers, particles, dt, max_bounces, forces, events)
 }
 
-/// [`step_with_events`] with [kinematic](crate::kinematic) objects too (numbered after the
-/// static ones). [`StepError::RadiusUnsupported`] if a particle has a radius above 0 and an
-/// object cannot grow by it.
-pub fn step_with_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
-    scene: &S,
-    movers: &K,
-    particles: &mut Particles<'_>,
-    dt: f32,
-    max_bounces: u32,
-    events: &mut E,
-) -> Result<StepStats, StepError> {
-    step_all(scene, movers, particles, dt, max_bounces, &(), events)
-}
-
-/// The brute-force step with everything: kinematic objects, forces and events.
 #[inline]
 fn step_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink>(
     scene: &S,
@@ -126,7 +105,7 @@ fn step_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink
             invalid += 1;
             continue;
         }
-        step_one_kinematic(
+        step_one(
             scene,
             movers,
             particles,
@@ -169,47 +148,12 @@ pub(crate) fn finite(v: glam::Vec3) -> bool {
     e(v.x) & e(v.y) & e(v.z)
 }
 
-/// Brute-force step of particle `i` (see [`step`]); an index beyond the view does nothing.
-#[inline]
-pub fn step_one<S: Scene + ?Sized>(
-    scene: &S,
-    particles: &mut Particles<'_>,
-    i: usize,
-    dt: f32,
-    max_bounces: u32,
-    stats: &mut StepStats,
-) {
-    step_one_kinematic(
-        scene,
-        &(),
-        particles,
-        i,
-        dt,
-        max_bounces,
-        stats,
-        &mut NoEvents,
-    );
-}
-
-/// [`step_one`], reporting the particle's hits to `events`.
+/// Brute-force step of particle `i` (see [`step`]), with kinematic objects (`&()` for none)
+/// and its hits reported to `events` ([`NoEvents`] for none), as [`step_with`] without
+/// forces; an index beyond the view does nothing.
 #[inline]
 #[allow(clippy::too_many_arguments)]
-pub fn step_one_with<S: Scene + ?Sized, E: EventSink>(
-    scene: &S,
-    particles: &mut Particles<'_>,
-    i: usize,
-    dt: f32,
-    max_bounces: u32,
-    stats: &mut StepStats,
-    events: &mut E,
-) {
-    step_one_kinematic(scene, &(), particles, i, dt, max_bounces, stats, events);
-}
-
-/// [`step_one_with`] with kinematic objects too.
-#[inline]
-#[allow(clippy::too_many_arguments)]
-pub fn step_one_kinematic<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
+pub fn step_one<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
     scene: &S,
     movers: &K,
     particles: &mut Particles<'_>,

@@ -242,7 +242,7 @@ impl Response {
     /// let mut slots = [HitEvent::default(); 4];
     /// let mut events = EventBuffer::new(&mut slots);
     /// let mut parts = Particles::new(&mut p, &mut v).unwrap();
-    /// let s = reference::step_with_events(&scene, &mut parts, 0.1, 4, &mut events).unwrap();
+    /// let s = reference::step_with(&scene, &(), &mut parts, 0.1, 4, &(), &mut events).unwrap();
     /// // It crossed the zone and bounced on the ground behind it in the same step.
     /// assert_eq!((s.trigger_hits, s.hits), (1, 1));
     /// let e = events.sorted();

@@ -341,7 +341,7 @@ impl<
                 for &(i, key) in &missing {
                     self.insert_cell(key, &mut stats);
                     with_one(particles, i as usize, |one| {
-                        self.step_one_with(&frame, one, 0, OnMiss::Exact, &mut stats, events);
+                        self.step_one(&frame, one, 0, OnMiss::Exact, &mut stats, events);
                     });
                 }
             } else {
@@ -363,14 +363,7 @@ impl<
                     let mut chunk =
                         Particles::staged(&mut pos[..m], &mut vel[..m], radius, mask, life, start)
                             .with_staged_angles(angles);
-                    self.step_slice_forces(
-                        &frame,
-                        &mut chunk,
-                        forces,
-                        &mut stats,
-                        &mut report,
-                        events,
-                    );
+                    self.step_slice(&frame, &mut chunk, forces, &mut stats, &mut report, events);
                     self.step_deferred(&frame, &missing, &mut chunk, &mut stats, events);
                 }
                 for j in 0..m {

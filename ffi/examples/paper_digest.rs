@@ -95,7 +95,7 @@ fn main() {
         let mut events = EventBuffer::new(&mut slots);
         let mut particles = Particles::new(&mut pos, &mut vel).expect("equal lengths");
         let stats = pipeline
-            .step_with_events(&mut particles, dt, &mut events)
+            .step_with(&mut particles, dt, &(), &mut events)
             .expect("a valid step");
         hits += stats.hits;
         held += events.len() as u64;

@@ -668,7 +668,7 @@ impl PgPipeline {
         dt: f32,
         events: &mut E,
     ) -> Result<StepStats, StepError> {
-        dispatch!(&mut self.grids, o => o.pipeline.step_with_events(particles, dt, events))
+        dispatch!(&mut self.grids, o => o.pipeline.step_with(particles, dt, &(), events))
     }
 
     /// The table usage.

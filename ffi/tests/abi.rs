@@ -774,7 +774,7 @@ fn compare<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, c
                 .with_mask(mask)
                 .with_life(&mut life_c)
                 .unwrap();
-            core.step_with_events(&mut cp, 1.0 / 30.0, &mut buffer)
+            core.step_with(&mut cp, 1.0 / 30.0, &(), &mut buffer)
                 .unwrap()
         };
         assert_eq!(stats, PgStepStats::from(core_stats), "frame {frame}");

@@ -162,7 +162,7 @@ fn main() {
             .with_life(&mut life)
             .unwrap();
         let stats = pipeline
-            .step_with_events(&mut particles, dt, &mut events)
+            .step_with(&mut particles, dt, &(), &mut events)
             .unwrap();
         assert_eq!(stats.accounted(), SLOTS as u64, "every particle is counted");
         dropped += events.dropped();

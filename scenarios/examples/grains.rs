@@ -10,7 +10,7 @@
 //! 2. [`pairs::step`] with push-outs as velocities over the frame's `dt`
 //!    ([`PairSettings::with_push_velocity`]: contacts between the positions predicted a step
 //!    ahead, 8 corrections);
-//! 3. the scene step ([`reference::step_with_kinematic`]: the container, the trigger and the
+//! 3. the scene step ([`reference::step_with`]: the container, the trigger and the
 //!    paddle), which moves the grains with its collision tests, so that no push carries a
 //!    grain through a wall;
 //! 4. the paddle advances.
@@ -103,7 +103,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         assert_eq!(s.accounted(), s.particles);
         contacts += s.contacts;
         max_overlap = max_overlap.max(s.max_overlap);
-        reference::step_with_kinematic(&scene, &paddle, &mut parts, DT, 4, &mut entries)?;
+        reference::step_with(&scene, &paddle, &mut parts, DT, 4, &(), &mut entries)?;
         paddle[0].advance(DT)?;
         if step % 100 == 99 {
             println!(

@@ -11,7 +11,7 @@
 //! 1. **classify** (parallel, chunks of particles): every particle is binned and culled;
 //!    a particle whose cell has no entry yet is left untouched and queued in its chunk, with
 //!    the cell's key, in particle order. In [`StepMode::Fused`] (the default) this pass also
-//!    runs the exact tests and responses ([`Pipeline::step_slice_with`], the core's fast
+//!    runs the exact tests and responses ([`Pipeline::step_slice`], the core's fast
 //!    path); in [`StepMode::Phased`] it only queues them ([`Pipeline::classify`]).
 //! 2. **cones** (sequential): the queued keys are inserted chunk by chunk, so in particle
 //!    order: the order in which [`Pipeline::step`] meets them. A key already inserted is a
@@ -113,7 +113,7 @@ struct Chunk {
     fallback: Vec<(u32, ExactWork)>,
     /// Particles that hit something this step (global index), unsorted.
     collided: Vec<u32>,
-    /// The chunk's events this step, in arrival order ([`ParallelStepper::step_with_events`]
+    /// The chunk's events this step, in arrival order ([`ParallelStepper::step_with`]
     /// only).
     events: Vec<HitEvent>,
     stats: StepStats,
@@ -248,48 +248,23 @@ impl ParallelStepper {
         S: Scene + Sync,
         K: KinematicSet + Sync,
     {
-        self.step_with_forces(pipeline, particles, dt, &())
+        self.step_with(pipeline, particles, dt, &(), &mut NoEvents)
     }
 
-    /// A whole frame, as [`Pipeline::step_with`] would (without events): `forces` applied to
-    /// each particle's velocity in the pass that moves it ([`pentagrid::forces`]), with the
-    /// bits of applying them first and then stepping, whatever the thread count.
+    /// A whole frame, as [`Pipeline::step_with`] would: `forces` applied to each particle's
+    /// velocity in the pass that moves it ([`pentagrid::forces`]; `&()` for none), with the
+    /// bits of applying them first and then stepping, whatever the thread count; and every
+    /// event of the step (hits and trigger entries) reported to `events` once the step is
+    /// done, **in key order** (particle, then [`HitEvent::bounce`]): the events
+    /// [`Pipeline::step_with`] reports, as a sequence that does not depend on the thread
+    /// count or the chunk size (the core's own step reports them in nearly that order; a
+    /// particle whose cell was first needed comes at the end of its run). Each chunk's events
+    /// are kept in a buffer of the stepper (kept between steps), sorted by key, and handed on
+    /// chunk by chunk; with [`NoEvents`] none is kept.
     ///
-    /// Errors (nothing is changed, forces included): as [`ParallelStepper::step`].
-    pub fn step_with_forces<
-        S,
-        const NX: usize,
-        const NY: usize,
-        const NZ: usize,
-        const NU: usize,
-        const NV: usize,
-        K,
-        G,
-    >(
-        &mut self,
-        pipeline: &mut Pipeline<'_, S, NX, NY, NZ, NU, NV, K>,
-        particles: &mut Particles<'_>,
-        dt: f32,
-        forces: &G,
-    ) -> Result<StepReport, StepError>
-    where
-        S: Scene + Sync,
-        K: KinematicSet + Sync,
-        G: Forces + Sync,
-    {
-        self.run(pipeline, particles, dt, forces, false)
-    }
-
-    /// [`ParallelStepper::step_with_forces`], reporting every event of the step (hits and
-    /// trigger entries) to `events` once the step is done, **in key order** (particle, then
-    /// [`HitEvent::bounce`]): the events [`Pipeline::step_with`] reports, as a sequence that
-    /// does not depend on the thread count or the chunk size (the core's own step reports
-    /// them in nearly that order; a particle whose cell was first needed comes at the end of
-    /// its run). Each chunk's events are kept in a buffer of the stepper (kept between
-    /// steps), sorted by key, and handed on chunk by chunk.
-    ///
-    /// Errors (nothing is changed, no event reported): as [`ParallelStepper::step`].
-    pub fn step_with_events<
+    /// Errors (nothing is changed, forces included, no event reported): as
+    /// [`ParallelStepper::step`].
+    pub fn step_with<
         S,
         const NX: usize,
         const NY: usize,
@@ -313,7 +288,10 @@ impl ParallelStepper {
         G: Forces + Sync,
         E: EventSink,
     {
-        let report = self.run(pipeline, particles, dt, forces, true)?;
+        let report = self.run(pipeline, particles, dt, forces, !E::NONE)?;
+        if E::NONE {
+            return Ok(report);
+        }
         for c in &mut self.chunks[..self.used] {
             c.events.sort_unstable_by_key(HitEvent::key);
             for &e in &c.events {
@@ -323,7 +301,7 @@ impl ParallelStepper {
         Ok(report)
     }
 
-    /// The step of [`ParallelStepper::step_with_forces`], keeping each chunk's events if
+    /// The step of [`ParallelStepper::step_with`], keeping each chunk's events if
     /// `keep`.
     fn run<
         S,
@@ -397,7 +375,7 @@ impl ParallelStepper {
                         stats,
                     } = c;
                     match mode {
-                        StepMode::Fused => pipe.step_slice_forces(
+                        StepMode::Fused => pipe.step_slice(
                             &frame,
                             part,
                             forces,
@@ -461,14 +439,7 @@ impl ParallelStepper {
                                     events,
                                     keep,
                                 };
-                                pipe.step_one_with(
-                                    &frame,
-                                    part,
-                                    j,
-                                    OnMiss::Exact,
-                                    stats,
-                                    &mut sink,
-                                );
+                                pipe.step_one(&frame, part, j, OnMiss::Exact, stats, &mut sink);
                             }
                             StepMode::Phased => {
                                 if let Class::Exact(work) =
@@ -594,7 +565,7 @@ pub fn reference_step<S: Scene + Sync + ?Sized>(
     reference_step_with_kinematic(scene, &(), particles, dt, max_bounces)
 }
 
-/// [`reference_step`] with kinematic objects too ([`reference::step_with_kinematic`]): the
+/// [`reference_step`] with kinematic objects too ([`reference::step_with`]): the
 /// same bits and counters as the single-threaded call.
 ///
 /// Errors (nothing is changed): as [`reference_step`].
@@ -615,7 +586,7 @@ where
     // Validates dt and the radii before anything moves.
     reference::check(scene, movers, particles)?;
     let step = |part: &mut Particles<'_>| {
-        reference::step_with_kinematic(scene, movers, part, dt, max_bounces, &mut NoEvents)
+        reference::step_with(scene, movers, part, dt, max_bounces, &(), &mut NoEvents)
     };
     step(&mut particles.range_mut(0, 0))?;
     let stats = split(particles, DEFAULT_CHUNK)

@@ -351,7 +351,7 @@ impl Tally {
     }
 }
 
-/// `Pipeline::step_with_events` into `hits` (reset to the particle count first).
+/// `Pipeline::step_with` into `hits` (reset to the particle count first).
 pub fn accelerated_step<
     S: Scene,
     const NX: usize,
@@ -367,10 +367,10 @@ pub fn accelerated_step<
     hits: &mut HitCounts,
 ) -> Result<StepStats, StepError> {
     hits.reset(pos.len());
-    pipeline.step_with_events(&mut Particles::new(pos, vel)?, dt, hits)
+    pipeline.step_with(&mut Particles::new(pos, vel)?, dt, &(), hits)
 }
 
-/// `reference::step_with_events` into `hits` (reset to the particle count first).
+/// `reference::step_with` into `hits` (reset to the particle count first).
 pub fn reference_step<S: Scene + ?Sized>(
     scene: &S,
     pos: &mut [Vec3],
@@ -380,7 +380,15 @@ pub fn reference_step<S: Scene + ?Sized>(
     hits: &mut HitCounts,
 ) -> Result<StepStats, StepError> {
     hits.reset(pos.len());
-    reference::step_with_events(scene, &mut Particles::new(pos, vel)?, dt, max_bounces, hits)
+    reference::step_with(
+        scene,
+        &(),
+        &mut Particles::new(pos, vel)?,
+        dt,
+        max_bounces,
+        &(),
+        hits,
+    )
 }
 
 /// Panic unless a step counted every one of its `n` particles exactly once.

@@ -38,7 +38,7 @@ impl<
         K: KinematicSet,
     > Pipeline<'a, S, NX, NY, NZ, NU, NV, K>
 {
-    /// One chunk (at most [`CHUNK`] particles) of [`Pipeline::step_slice_with`]; `missing`
+    /// One chunk (at most [`CHUNK`] particles) of [`Pipeline::step_slice`]; `missing`
     /// gets indices within the chunk.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]

@@ -498,24 +498,15 @@ impl<
     /// if the (public) slices differ in length, [`StepError::RadiusAboveMax`] if a particle's
     /// radius is above [`Settings::max_radius`].
     pub fn step(&mut self, particles: &mut Particles<'_>, dt: f32) -> Result<StepStats, StepError> {
-        self.step_with_events(particles, dt, &mut NoEvents)
-    }
-
-    /// [`Pipeline::step`], reporting every hit to `events` (see [`crate::events`]).
-    pub fn step_with_events<E: EventSink>(
-        &mut self,
-        particles: &mut Particles<'_>,
-        dt: f32,
-        events: &mut E,
-    ) -> Result<StepStats, StepError> {
-        self.step_with(particles, dt, &(), events)
+        self.step_with(particles, dt, &(), &mut NoEvents)
     }
 
     /// A whole frame in one pass: each particle's velocity gets `forces`
-    /// ([`crate::forces`]) in the pass that moves and collides it, and every hit goes to
-    /// `events`. The bits are those of applying the forces to every particle first and then
-    /// calling [`Pipeline::step_with_events`]; the particles' memory is read and written
-    /// once instead of twice. Errors as [`Pipeline::step`] (then nothing is changed, forces
+    /// ([`crate::forces`]; `&()` for none) in the pass that moves and collides it, and every
+    /// hit goes to `events` ([`crate::events`]; [`NoEvents`] for none). The bits are those of
+    /// applying the forces to every particle first and then calling [`Pipeline::step`] (with
+    /// no forces, events change nothing); the particles' memory is read and written once
+    /// instead of twice. Errors as [`Pipeline::step`] (then nothing is changed, forces
     /// included).
     ///
     /// ```
@@ -579,49 +570,25 @@ impl<
     ) {
         for &(i, key) in missing {
             self.insert_cell(key, stats);
-            self.step_one_with(frame, chunk, i as usize, OnMiss::Exact, stats, events);
+            self.step_one(frame, chunk, i as usize, OnMiss::Exact, stats, events);
         }
     }
 
     /// Step a run of particles within `frame` (`&self`: threads may step disjoint runs at
-    /// once, e.g. views from [`Particles::split_at_mut`]). A particle whose 5-D cell has no
-    /// entry yet is left untouched and reported to `missing` with its index in the run and its
-    /// cell key, in particle order; insert the keys in that order with
-    /// [`Pipeline::insert_cell`], then step those particles with [`Pipeline::step_one`] and
-    /// [`OnMiss::Exact`] — which is what [`Pipeline::step`] does, so a parallel driver that
+    /// once, e.g. views from [`Particles::split_at_mut`]), applying `forces` first as
+    /// [`Pipeline::step_with`] does (`&()` for none) and reporting hits to `events` (particles
+    /// named by `particles.base() + index in the run`; [`NoEvents`] for none). A particle
+    /// whose 5-D cell has no entry yet is reported to `missing` with its index in the run and
+    /// its cell key, in particle order, with its new velocity (forces applied) and its old
+    /// position; insert the keys in that order with [`Pipeline::insert_cell`], then step those
+    /// particles with [`Pipeline::step_one`] and [`OnMiss::Exact`] (no forces: they have
+    /// theirs) — which is what [`Pipeline::step_with`] does, so a parallel driver that
     /// concatenates the runs' reports in order gets its bits. The run is not checked: call
     /// [`Pipeline::check`] on the whole view first.
     ///
     /// Cost: a branch-free first pass over chunks of 256 particles moves every particle that
     /// is far from all objects and lists the others, which the second pass classifies.
-    pub fn step_slice<F: FnMut(usize, u32)>(
-        &self,
-        frame: &Frame,
-        particles: &mut Particles<'_>,
-        stats: &mut StepStats,
-        missing: F,
-    ) {
-        self.step_slice_with(frame, particles, stats, missing, &mut NoEvents);
-    }
-
-    /// [`Pipeline::step_slice`], reporting hits to `events` (particles are named by
-    /// `particles.base() + index in the run`).
-    pub fn step_slice_with<F: FnMut(usize, u32), E: EventSink>(
-        &self,
-        frame: &Frame,
-        particles: &mut Particles<'_>,
-        stats: &mut StepStats,
-        missing: F,
-        events: &mut E,
-    ) {
-        self.step_slice_forces(frame, particles, &(), stats, missing, events);
-    }
-
-    /// [`Pipeline::step_slice_with`] applying `forces` first ([`Pipeline::step_with`]): every
-    /// particle of the run gets its forces, the deferred ones too (they are reported with
-    /// their new velocity and their old position; step them with [`Pipeline::step_one`]
-    /// without forces).
-    pub fn step_slice_forces<G: Forces, F: FnMut(usize, u32), E: EventSink>(
+    pub fn step_slice<G: Forces, F: FnMut(usize, u32), E: EventSink>(
         &self,
         frame: &Frame,
         particles: &mut Particles<'_>,
@@ -653,26 +620,14 @@ impl<
     }
 
     /// Step particle `i` of `particles` within `frame`, adding to `stats` (`particles`
-    /// included). Takes `&self`: any number of threads may call it on disjoint particles.
-    /// With [`OnMiss::Defer`] a particle whose cell has no entry is left untouched and its key
-    /// returned; insert it with [`Pipeline::insert_cell`] and step the particle again.
-    /// Equivalent to [`Pipeline::classify`] followed, when it asks for one, by
-    /// [`Pipeline::finish`]. An index beyond the view does nothing.
+    /// included) and reporting its hits to `events` ([`NoEvents`] for none). Takes `&self`:
+    /// any number of threads may call it on disjoint particles. With [`OnMiss::Defer`] a
+    /// particle whose cell has no entry is left untouched and its key returned; insert it
+    /// with [`Pipeline::insert_cell`] and step the particle again. Equivalent to
+    /// [`Pipeline::classify`] followed, when it asks for one, by [`Pipeline::finish`]. An
+    /// index beyond the view does nothing.
     #[inline]
-    pub fn step_one(
-        &self,
-        frame: &Frame,
-        particles: &mut Particles<'_>,
-        i: usize,
-        on_miss: OnMiss,
-        stats: &mut StepStats,
-    ) -> Outcome {
-        self.step_one_with(frame, particles, i, on_miss, stats, &mut NoEvents)
-    }
-
-    /// [`Pipeline::step_one`], reporting the particle's hits to `events`.
-    #[inline]
-    pub fn step_one_with<E: EventSink>(
+    pub fn step_one<E: EventSink>(
         &self,
         frame: &Frame,
         particles: &mut Particles<'_>,
