@@ -33,7 +33,7 @@
 #![deny(missing_docs)]
 
 use glam::Vec3;
-use pentagrid::direction::{Frame, Spherical};
+use pentagrid::direction::{AngleFrame, Spherical};
 use pentagrid::shape::{HalfSpace, Sphere};
 use pentagrid::{
     Aabb, Collider, ConfigError, Conversion, DirectionWindow, FixedStorage, PaperGrid, Particles,
@@ -159,7 +159,7 @@ impl Xorshift {
 /// heading within 0.35 rad of +Y in both spherical angles, at 3 to 5 m/s.
 pub fn emit(position: &mut [Vec3], velocity: &mut [Vec3], seed: u32) {
     let mut rng = Xorshift(seed | 1);
-    let Some(frame) = Frame::with_base(Vec3::Y) else {
+    let Some(frame) = AngleFrame::with_base(Vec3::Y) else {
         return;
     };
     for (p, v) in position.iter_mut().zip(velocity.iter_mut()) {

@@ -11,8 +11,8 @@ use glam::Vec3;
 use pentagrid::scene::Scene;
 use pentagrid::shape::AnyShape;
 use pentagrid::{
-    Conversion, Culling, Grid, HeapStorage, Kinematic, KinematicSet, PaperStorage, Pipeline,
-    Settings, Strategy,
+    Conversion, Culling, Grid, GridJob, HeapStorage, Kinematic, KinematicSet, PaperStorage,
+    Pipeline, Settings, Strategy,
 };
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::StepMode;
@@ -626,20 +626,37 @@ pub fn run_scene_file(a: &RunArgs) -> Result<String, AppError> {
             .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned());
         Path::new("out").join(stem)
     });
-    match config.grid_size {
-        [8, 8, 8, 16, 8] => run_config::<8, 8, 8, 16, 8>(&config, &path, &pool, &out, &a.common),
-        [16, 16, 16, 32, 16] => {
-            run_config::<16, 16, 16, 32, 16>(&config, &path, &pool, &out, &a.common)
-        }
-        [32, 32, 32, 32, 16] => {
-            run_config::<32, 32, 32, 32, 16>(&config, &path, &pool, &out, &a.common)
-        }
-        [32, 32, 32, 64, 32] => {
-            run_config::<32, 32, 32, 64, 32>(&config, &path, &pool, &out, &a.common)
-        }
-        other => Err(AppError::Failed(format!(
-            "grid {other:?} is not compiled in"
-        ))),
+    let size = config.grid_size;
+    let job = RunScene {
+        config: &config,
+        path: &path,
+        pool: &pool,
+        out: &out,
+        common: &a.common,
+    };
+    scene_file::Grids::run(size, job).unwrap_or_else(|| {
+        Err(AppError::Failed(format!(
+            "grid {size:?} is not compiled in"
+        )))
+    })
+}
+
+/// `pentagrid run` on a scene file, at the grid size the file names.
+struct RunScene<'a> {
+    config: &'a SceneConfig,
+    path: &'a str,
+    pool: &'a rayon::ThreadPool,
+    out: &'a Path,
+    common: &'a CommonArgs,
+}
+
+impl GridJob for RunScene<'_> {
+    type Output = Result<String, AppError>;
+
+    fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
+        self,
+    ) -> Self::Output {
+        run_config::<NX, NY, NZ, NU, NV>(self.config, self.path, self.pool, self.out, self.common)
     }
 }
 

@@ -6,7 +6,7 @@
 //! dt = 0.1             # time step, seconds (> 0)
 //!
 //! [grid]
-//! size = [16, 16, 16, 32, 16]                       # NX, NY, NZ, NU, NV: see SUPPORTED_GRIDS
+//! size = [16, 16, 16, 32, 16]                       # NX, NY, NZ, NU, NV: see Grids
 //! bounds = { min = [-12, -1, -12], max = [12, 23, 12] }
 //! base = [0, 1, 0]          # base direction of the direction window
 //! # azimuth_half_deg = 60   # window half-widths; the whole sphere when omitted
@@ -197,7 +197,7 @@
 use crate::experiment::Group;
 use glam::{Quat, Vec2, Vec3};
 use pentagrid::cone::Cone;
-use pentagrid::direction::Frame;
+use pentagrid::direction::AngleFrame;
 use pentagrid::shape::{
     AnyShape, BvhNode, Capsule, Cuboid, Cylinder, Difference, HalfSpace, HeightField, Intersection,
     Inverted, MeshMode, Obb, RayHit, RaySpans, Shape, SpanList, Sphere, TriMesh, Union,
@@ -212,14 +212,17 @@ use std::fmt;
 use std::ops::Range;
 use toml::Spanned;
 
-/// Grid sizes `[NX, NY, NZ, NU, NV]` a scene file may ask for (the grid's dimensions are
-/// compile-time constants).
-pub const SUPPORTED_GRIDS: [[usize; 5]; 4] = [
-    [8, 8, 8, 16, 8],
-    [16, 16, 16, 32, 16],
-    [32, 32, 32, 32, 16],
-    [32, 32, 32, 64, 32],
-];
+pentagrid::grid_sizes! {
+    /// Grid sizes `[NX, NY, NZ, NU, NV]` a scene file may ask for, and those the trade sweep
+    /// runs: the grid's dimensions are compile-time constants, and this list is the one place
+    /// the program names them ([`Grids::run`] picks the instance).
+    pub Grids = [
+        [8, 8, 8, 16, 8],
+        [16, 16, 16, 32, 16],
+        [32, 32, 32, 32, 16],
+        [32, 32, 32, 64, 32],
+    ]
+}
 
 /// Most particles a scene may create over its run (`frames × Σ per_frame`).
 pub const MAX_PARTICLES: u64 = 20_000_000;
@@ -651,7 +654,7 @@ pub struct SceneConfig {
     pub frames: usize,
     /// Time step, seconds.
     pub dt: f32,
-    /// Grid dimensions, one of [`SUPPORTED_GRIDS`].
+    /// Grid dimensions, one of [`Grids::SIZES`].
     pub grid_size: [usize; 5],
     /// Grid bounds.
     pub bounds: Aabb,
@@ -1145,12 +1148,12 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
     // Grid.
     let g = &spec.grid;
     let size = *g.size.get_ref();
-    let grid_size = SUPPORTED_GRIDS
+    let grid_size = Grids::SIZES
         .iter()
         .copied()
         .find(|s| s.iter().zip(size.iter()).all(|(&a, &b)| a as i64 == b))
         .ok_or_else(|| {
-            let list: Vec<String> = SUPPORTED_GRIDS.iter().map(|s| format!("{s:?}")).collect();
+            let list: Vec<String> = Grids::SIZES.iter().map(|s| format!("{s:?}")).collect();
             cx.field(
                 &g.size,
                 "grid.size",
@@ -1400,7 +1403,7 @@ fn build(cx: &Ctx<'_>, spec: FileSpec) -> Result<SceneConfig, SceneError> {
         if !origin.is_finite() {
             return Err(cx.field(&v.origin, format!("{name}.origin"), "must be finite"));
         }
-        let frame = Frame::with_base(vec3(*v.base.get_ref())).ok_or_else(|| {
+        let frame = AngleFrame::with_base(vec3(*v.base.get_ref())).ok_or_else(|| {
             cx.field(
                 &v.base,
                 format!("{name}.base"),

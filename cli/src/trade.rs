@@ -58,14 +58,15 @@ use crate::app::AppError;
 use crate::experiment::Population;
 use crate::figures::{self, Canvas, FigureError, FONT};
 use crate::report::thousands;
+use crate::scene_file::Grids;
 use clap::Args;
 use glam::{Quat, Vec3};
-use pentagrid::direction::Frame;
+use pentagrid::direction::AngleFrame;
 use pentagrid::scene::Scene;
 use pentagrid::shape::{Capsule, Cuboid, HalfSpace, Obb};
 use pentagrid::{
-    Aabb, Collider, ConfigError, Conversion, Culling, DirectionWindow, Grid, Particles, Pipeline,
-    Response, Settings, StepError, StepStats, Storage, Strategy,
+    Aabb, Collider, ConfigError, Conversion, Culling, DirectionWindow, Grid, GridJob, Particles,
+    Pipeline, Response, Settings, StepError, StepStats, Storage, Strategy,
 };
 use pentagrid_scenarios::scenario::{paper, Plume, Rng};
 use pentagrid_std::parallel::{reference_step, ParallelStepper, StepReport};
@@ -132,12 +133,19 @@ impl Resolution {
         }
     }
 
-    fn position_cells(self) -> usize {
+    /// `[NX, NY, NZ, NU, NV]`, one of [`Grids::SIZES`].
+    #[must_use]
+    pub fn size(self) -> [usize; 5] {
         match self {
-            Resolution::Coarse => 8 * 8 * 8,
-            Resolution::Paper => 16 * 16 * 16,
-            Resolution::Fine => 32 * 32 * 32,
+            Resolution::Coarse => [8, 8, 8, 16, 8],
+            Resolution::Paper => [16, 16, 16, 32, 16],
+            Resolution::Fine => [32, 32, 32, 64, 32],
         }
+    }
+
+    fn position_cells(self) -> usize {
+        let [nx, ny, nz, _, _] = self.size();
+        nx * ny * nz
     }
 
     /// Cell-table slots (the table takes 7/8 of them), sized so that no scene of the
@@ -685,7 +693,7 @@ fn plume_towards(seed: u64, origin: Vec3, target: Vec3, per_frame: usize) -> Plu
     let base = (target - origin).normalize();
     Plume {
         rng: Rng::new(seed),
-        frame: Frame::with_base(base).expect("valid frame"),
+        frame: AngleFrame::with_base(base).expect("valid frame"),
         origin,
         radius: 0.2,
         speed: (30.0, 45.0),
@@ -761,7 +769,7 @@ pub(crate) fn rain_scene() -> SceneSpec<RainScene> {
     );
     let cloud = Plume {
         rng: Rng::new(7),
-        frame: Frame::with_base(Vec3::NEG_Y).expect("valid frame"),
+        frame: AngleFrame::with_base(Vec3::NEG_Y).expect("valid frame"),
         origin: Vec3::new(0.0, 9.0, 0.0),
         radius: 14.0,
         speed: (9.0, 11.0),
@@ -896,7 +904,7 @@ pub(crate) fn containment_scene() -> SceneSpec<[Collider<HalfSpace>; 6]> {
     ];
     let burst = Plume {
         rng: Rng::new(2024),
-        frame: Frame::with_base(Vec3::Y).expect("valid frame"),
+        frame: AngleFrame::with_base(Vec3::Y).expect("valid frame"),
         origin: Vec3::ZERO,
         radius: 3.0,
         speed: (30.0, 50.0),
@@ -996,18 +1004,42 @@ fn accelerated<'a, S: Scene + Sync>(
     // The sweep measures the grid's culling modes: the grid, whatever the scene.
     let settings = Settings::new(culling, MAX_BOUNCES)?.with_strategy(Strategy::Grid);
     let window = DirectionWindow::full(spec.base)?;
-    let storage = tables.as_storage();
-    let (scene, bounds) = (&spec.scene, spec.bounds);
-    match grid {
-        Resolution::Coarse => {
-            accel::<S, 8, 8, 8, 16, 8>(scene, bounds, window, conversion, settings, storage)
-        }
-        Resolution::Paper => {
-            accel::<S, 16, 16, 16, 32, 16>(scene, bounds, window, conversion, settings, storage)
-        }
-        Resolution::Fine => {
-            accel::<S, 32, 32, 32, 64, 32>(scene, bounds, window, conversion, settings, storage)
-        }
+    let job = Accelerate {
+        scene: &spec.scene,
+        bounds: spec.bounds,
+        window,
+        conversion,
+        settings,
+        storage: tables.as_storage(),
+    };
+    Grids::run(grid.size(), job)
+        .expect("every resolution is compiled in (test `resolutions_are_compiled_in`)")
+}
+
+/// [`accel`] at a grid size chosen at run time.
+struct Accelerate<'a, S> {
+    scene: &'a S,
+    bounds: Aabb,
+    window: DirectionWindow,
+    conversion: Conversion,
+    settings: Settings,
+    storage: Storage<'a>,
+}
+
+impl<'a, S: Scene + Sync> GridJob for Accelerate<'a, S> {
+    type Output = Result<Box<dyn Accelerated + 'a>, ConfigError>;
+
+    fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
+        self,
+    ) -> Self::Output {
+        accel::<S, NX, NY, NZ, NU, NV>(
+            self.scene,
+            self.bounds,
+            self.window,
+            self.conversion,
+            self.settings,
+            self.storage,
+        )
     }
 }
 
@@ -1381,4 +1413,19 @@ pub fn run_command(a: &TradeArgs) -> Result<String, AppError> {
     }
     say(&format!("wrote {}: trade.csv, trade.png", a.out.display()));
     Ok(sweep.summary_line())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resolutions_are_compiled_in() {
+        for r in Resolution::ALL {
+            let size = r.size();
+            assert!(Grids::SIZES.contains(&size), "{size:?} is not in Grids");
+            let label: Vec<String> = size.iter().map(usize::to_string).collect();
+            assert_eq!(r.label(), label.join("x"));
+        }
+    }
 }

@@ -510,7 +510,7 @@ fn scene_file_docs_list_every_table() {
             "docs/scene-files.md does not list [[{table}]]"
         );
     }
-    for size in pentagrid_cli::scene_file::SUPPORTED_GRIDS {
+    for size in pentagrid_cli::scene_file::Grids::SIZES {
         let quoted = format!("{size:?}").replace(' ', "");
         assert!(
             doc.contains(&format!("`{quoted}`")),

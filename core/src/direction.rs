@@ -203,7 +203,7 @@ fn fast_sin_cos(a: f32) -> (f32, f32) {
 /// An orthonormal right-handed frame: `x` is the base direction (azimuth 0, elevation 0),
 /// `z` the polar axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Frame {
+pub struct AngleFrame {
     /// Base direction: azimuth 0, elevation 0.
     pub x: Vec3,
     /// Azimuth +π/2, elevation 0.
@@ -212,7 +212,7 @@ pub struct Frame {
     pub z: Vec3,
 }
 
-impl Frame {
+impl AngleFrame {
     /// A frame whose `x` axis is `base` (normalised) and whose polar axis `z` is perpendicular
     /// to it, chosen deterministically from the world axis least aligned with `base`.
     ///
@@ -220,7 +220,7 @@ impl Frame {
     /// `(θ, φ)` cells shrink to slivers — a quarter turn away from where particles head.
     /// Returns `None` for a zero, denormal or non-finite `base`.
     #[must_use]
-    pub fn with_base(base: Vec3) -> Option<Frame> {
+    pub fn with_base(base: Vec3) -> Option<AngleFrame> {
         if !base.is_finite() {
             return None;
         }
@@ -236,7 +236,7 @@ impl Frame {
         };
         let z = (helper - x * helper.dot(x)).try_normalize()?;
         let y = z.cross(x);
-        Some(Frame { x, y, z })
+        Some(AngleFrame { x, y, z })
     }
 
     /// `v` expressed in this frame.
@@ -307,13 +307,13 @@ mod tests {
     #[test]
     fn frame_is_orthonormal_for_vertical_base() {
         for b in [Vec3::Y, -Vec3::Y, Vec3::Z, Vec3::new(1.0, 2.0, 3.0)] {
-            let f = Frame::with_base(b).unwrap();
+            let f = AngleFrame::with_base(b).unwrap();
             assert!((f.x.length() - 1.0).abs() < 1e-6);
             assert!(f.x.dot(f.z).abs() < 1e-6 && f.x.dot(f.y).abs() < 1e-6);
             assert!((f.x.cross(f.y) - f.z).length() < 1e-6);
         }
-        assert!(Frame::with_base(Vec3::ZERO).is_none());
-        assert!(Frame::with_base(Vec3::NAN).is_none());
+        assert!(AngleFrame::with_base(Vec3::ZERO).is_none());
+        assert!(AngleFrame::with_base(Vec3::NAN).is_none());
     }
 }
 

@@ -6,7 +6,7 @@
 //!
 //! # Directions: spherical angles with the poles moved out of the way
 //! Directions are binned in `NU × NV` cells of uniform azimuth `θ` and elevation `φ`
-//! ([`crate::direction`]), measured in a [`Frame`] whose *equator* holds the caller's base
+//! ([`crate::direction`]), measured in an [`AngleFrame`] whose *equator* holds the caller's base
 //! direction and whose polar axis is perpendicular to it. Uniform `(θ, φ)` cells shrink to
 //! slivers at the poles; putting the base direction at `θ = 0, φ = 0` keeps the typical
 //! particle — smoke rising along +Y, rain falling along -Y — in the widest, best-shaped cells,
@@ -27,7 +27,7 @@
 
 use crate::aabb::Aabb;
 use crate::cone::Cone;
-use crate::direction::{Conversion, Frame, Spherical};
+use crate::direction::{AngleFrame, Conversion, Spherical};
 use crate::ConfigError;
 use core::f32::consts::{FRAC_PI_2, PI};
 use glam::Vec3;
@@ -35,7 +35,7 @@ use glam::Vec3;
 /// Which directions the direction axes of the grid cover.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DirectionWindow {
-    frame: Frame,
+    frame: AngleFrame,
     azimuth_half: f32,
     elevation_half: f32,
 }
@@ -60,7 +60,7 @@ impl DirectionWindow {
         azimuth_half: f32,
         elevation_half: f32,
     ) -> Result<DirectionWindow, ConfigError> {
-        let frame = Frame::with_base(base).ok_or(ConfigError::InvalidWindow)?;
+        let frame = AngleFrame::with_base(base).ok_or(ConfigError::InvalidWindow)?;
         let ok = azimuth_half > 0.0
             && azimuth_half <= PI
             && elevation_half > 0.0
@@ -78,7 +78,7 @@ impl DirectionWindow {
     /// The frame the angles are measured in.
     #[inline]
     #[must_use]
-    pub fn frame(&self) -> &Frame {
+    pub fn frame(&self) -> &AngleFrame {
         &self.frame
     }
 
@@ -425,7 +425,7 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
 
     /// `(cos, sin)` of the centre azimuth of the direction cells of column `iu`: with
     /// [`Grid::carried_row`], the axis of [`Grid::direction_cone`] in the window's frame,
-    /// `(ce ca, ce sa, se)`, the same products [`Frame::from_spherical`] forms. Two `sin_cos`.
+    /// `(ce ca, ce sa, se)`, the same products [`AngleFrame::from_spherical`] forms. Two `sin_cos`.
     #[must_use]
     pub(crate) fn carried_column(&self, iu: usize) -> [f32; 2] {
         let az0 = self.az_min + iu as f32 * self.daz;
@@ -477,6 +477,74 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
 fn magic_floor(f: f32) -> u32 {
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23
     ((f - 0.5) + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits())
+}
+
+/// Work to do on a grid whose dimensions are known only at run time (read from a scene file,
+/// a command line or an engine's settings): the job is generic over the five dimensions and
+/// [`grid_sizes!`](crate::grid_sizes) runs it with the compile-time grid that matches.
+///
+/// Each size a program lists is a separate instance of everything the job calls (the
+/// pipeline included); a program that lists one size pays for one.
+pub trait GridJob {
+    /// What the job returns.
+    type Output;
+
+    /// Run with the grid `NX × NY × NZ × NU × NV`.
+    fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
+        self,
+    ) -> Self::Output;
+}
+
+/// The grid sizes a program compiles in, written once: declares a unit type with the list
+/// (`SIZES`, in the order given) and `run(size, job)`, which runs a [`GridJob`] with the
+/// grid of that size, or returns `None` (the job not run) for a size not in the list.
+///
+/// ```
+/// use pentagrid::grid::GridJob;
+/// use pentagrid::{Grid, PaperGrid};
+///
+/// pentagrid::grid_sizes! {
+///     /// The sizes this program accepts.
+///     pub Sizes = [[8, 8, 8, 16, 8], [16, 16, 16, 32, 16]]
+/// }
+///
+/// struct PositionCells;
+/// impl GridJob for PositionCells {
+///     type Output = usize;
+///     fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
+///         self,
+///     ) -> usize {
+///         Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS
+///     }
+/// }
+///
+/// assert_eq!(Sizes::SIZES.len(), 2);
+/// assert_eq!(Sizes::run([16, 16, 16, 32, 16], PositionCells), Some(PaperGrid::POSITION_CELLS));
+/// assert_eq!(Sizes::run([4, 4, 4, 8, 4], PositionCells), None);
+/// ```
+#[macro_export]
+macro_rules! grid_sizes {
+    (
+        $(#[$meta:meta])*
+        $vis:vis $name:ident = [$([$nx:literal, $ny:literal, $nz:literal, $nu:literal, $nv:literal]),+ $(,)?]
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        $vis struct $name;
+
+        impl $name {
+            /// The sizes `[NX, NY, NZ, NU, NV]`, in the order listed.
+            pub const SIZES: &'static [[usize; 5]] = &[$([$nx, $ny, $nz, $nu, $nv]),+];
+
+            /// Run `job` with the grid of `size`; `None` if `size` is not in [`Self::SIZES`].
+            pub fn run<J: $crate::grid::GridJob>(size: [usize; 5], job: J) -> Option<J::Output> {
+                match size {
+                    $([$nx, $ny, $nz, $nu, $nv] => Some(job.run::<$nx, $ny, $nz, $nu, $nv>()),)+
+                    _ => None,
+                }
+            }
+        }
+    };
 }
 
 #[cfg(test)]

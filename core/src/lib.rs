@@ -59,7 +59,7 @@
 //!     Conversion::Precise,
 //! )?;
 //! let mut storage = Box::new(pentagrid::PaperStorage::new());
-//! let mut pipeline = Pipeline::new(grid, &scene, Settings::default(), storage.as_storage())?;
+//! let mut pipeline = Pipeline::new(grid, &scene, Settings::default(), storage.for_grid(&grid))?;
 //!
 //! // A column of particles rising into the sphere.
 //! let mut pos: Vec<Vec3> = (0..100).map(|i| Vec3::new(0.0, 1.0 + i as f32 * 0.03, 0.0)).collect();
@@ -117,7 +117,7 @@ pub use direction::{Conversion, Spherical};
 pub use error::{ConfigError, ShapeError, StepError};
 pub use events::{EventBuffer, EventSink, HitEvent, NoEvents};
 pub use forces::{Forces, Gravity, GravityOn};
-pub use grid::{DirectionWindow, Grid, PaperGrid};
+pub use grid::{DirectionWindow, Grid, GridJob, PaperGrid};
 pub use impulse::{ColliderImpulse, ImpulseSink};
 pub use kinematic::{Kinematic, KinematicSet};
 pub use pairs::{

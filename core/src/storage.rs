@@ -20,6 +20,7 @@
 //! effect that moves on to other regions keeps finding room; [`crate::StepStats`] reports
 //! the evictions and how full both tables are. The paper's configuration with [`PaperStorage`] uses 48 KiB + 320 KiB + 256 KiB + 64 KiB.
 
+use crate::grid::Grid;
 use core::sync::atomic::{AtomicU32, Ordering};
 
 /// Key of an empty cell-table slot.
@@ -282,6 +283,67 @@ impl<const P: usize, const C: usize, const L: usize, const Q: usize> FixedStorag
     /// Borrow as [`Storage`] (with its plane table if `Q > 0`).
     pub fn as_storage(&mut self) -> Storage<'_> {
         Storage::new(&mut self.near, &mut self.cells, &mut self.pool).with_planes(&mut self.planes)
+    }
+
+    /// Borrow as [`Storage`] for `grid`, with the sizes checked when the program compiles:
+    /// the position table must hold the grid's [`Grid::POSITION_CELLS`], and a plane table
+    /// (`Q > 0`) as many. [`FixedStorage::as_storage`] leaves that check to
+    /// [`crate::Pipeline::new`] ([`crate::ConfigError::StorageTooSmall`]); this one cannot
+    /// fail at run time. The cell table and the pool may have any length: a full one sends
+    /// the cells that do not fit to the exact path, counted in [`crate::StepStats`].
+    ///
+    /// ```
+    /// use glam::Vec3;
+    /// use pentagrid::{Aabb, Conversion, DirectionWindow, FixedStorage, Grid};
+    /// let grid = Grid::<8, 8, 8, 16, 8>::new(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
+    ///     DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
+    /// let mut tables = Box::new(FixedStorage::<512, 1024, 4096, 512>::new());
+    /// let storage = tables.for_grid(&grid);
+    /// assert_eq!(storage.bytes(), FixedStorage::<512, 1024, 4096, 512>::BYTES);
+    /// ```
+    ///
+    /// A position table too short for the grid does not compile:
+    ///
+    /// ```compile_fail
+    /// use glam::Vec3;
+    /// use pentagrid::{Aabb, Conversion, DirectionWindow, FixedStorage, Grid};
+    /// let grid = Grid::<8, 8, 8, 16, 8>::new(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
+    ///     DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
+    /// let mut tables = Box::new(FixedStorage::<256, 1024, 4096>::new());
+    /// let storage = tables.for_grid(&grid);
+    /// ```
+    ///
+    /// Nor does a plane table of the wrong length:
+    ///
+    /// ```compile_fail
+    /// use glam::Vec3;
+    /// use pentagrid::{Aabb, Conversion, DirectionWindow, FixedStorage, Grid};
+    /// let grid = Grid::<8, 8, 8, 16, 8>::new(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
+    ///     DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
+    /// let mut tables = Box::new(FixedStorage::<512, 1024, 4096, 64>::new());
+    /// let storage = tables.for_grid(&grid);
+    /// ```
+    pub fn for_grid<
+        const NX: usize,
+        const NY: usize,
+        const NZ: usize,
+        const NU: usize,
+        const NV: usize,
+    >(
+        &mut self,
+        _grid: &Grid<NX, NY, NZ, NU, NV>,
+    ) -> Storage<'_> {
+        const {
+            assert!(
+                P >= Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS,
+                "the position table is shorter than the grid's position cells"
+            );
+            assert!(
+                Q == 0 || Q >= Grid::<NX, NY, NZ, NU, NV>::POSITION_CELLS,
+                "the plane table is shorter than the grid's position cells"
+            );
+        }
+        self.as_storage()
     }
 
     /// Bytes this storage occupies.

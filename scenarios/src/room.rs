@@ -25,7 +25,7 @@
 
 use crate::scenario::{Plume, Rng};
 use glam::Vec3;
-use pentagrid::direction::Frame;
+use pentagrid::direction::AngleFrame;
 use pentagrid::shape::{HalfSpace, Sphere};
 use pentagrid::{Aabb, Collider, Conversion, DirectionWindow, Grid, Response};
 
@@ -115,7 +115,7 @@ pub fn emitters() -> Vec<Plume> {
     let h = SIZE / 2.0 - 0.5;
     let fire = |seed: u64, origin: Vec3, towards: Vec3| Plume {
         rng: Rng::new(seed),
-        frame: Frame::with_base((towards + Vec3::new(0.0, 0.08, 0.0)).normalize())
+        frame: AngleFrame::with_base((towards + Vec3::new(0.0, 0.08, 0.0)).normalize())
             .expect("valid frame"),
         origin,
         radius: 2.5,

@@ -4,7 +4,7 @@
 //! produces the same particles, bit for bit, on every run, platform and thread count.
 
 use glam::Vec3;
-use pentagrid::direction::{Conversion, Frame, Spherical};
+use pentagrid::direction::{AngleFrame, Conversion, Spherical};
 use pentagrid::scene::Scene;
 use pentagrid::shape::{HalfSpace, Sphere};
 use pentagrid::{Aabb, Collider, DirectionWindow, PaperGrid, Particles, Pipeline, Response};
@@ -154,7 +154,7 @@ pub mod paper {
     pub fn plume() -> Plume {
         Plume {
             rng: Rng::new(SEED),
-            frame: Frame::with_base(Vec3::Y).expect("valid frame"),
+            frame: AngleFrame::with_base(Vec3::Y).expect("valid frame"),
             origin: Vec3::new(0.0, 0.3, 0.0),
             radius: 1.2,
             speed: (3.0, 5.0),
@@ -176,7 +176,7 @@ pub struct Plume {
     /// Generator.
     pub rng: Rng,
     /// Angle frame: `x` is the base direction.
-    pub frame: Frame,
+    pub frame: AngleFrame,
     /// Centre of the emission disc.
     pub origin: Vec3,
     /// Radius of the emission disc (in the plane perpendicular to the base direction).

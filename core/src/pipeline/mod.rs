@@ -170,7 +170,7 @@ pub const MAX_OBJECTS: usize = u16::MAX as usize;
 /// let grid = Grid::<8, 8, 8, 16, 8>::new(
 ///     bounds, DirectionWindow::full(Vec3::Y).unwrap(), Conversion::Precise).unwrap();
 /// let mut storage = Box::new(FixedStorage::<512, 1024, 4096>::new());
-/// let mut pipeline = Pipeline::new(grid, &scene, Settings::default(), storage.as_storage()).unwrap();
+/// let mut pipeline = Pipeline::new(grid, &scene, Settings::default(), storage.for_grid(&grid)).unwrap();
 ///
 /// let mut pos = [Vec3::new(0.0, 3.9, 0.0), Vec3::new(6.0, 1.0, 6.0)];
 /// let mut vel = [Vec3::new(0.0, 10.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
