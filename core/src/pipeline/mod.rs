@@ -116,8 +116,8 @@
 //! # Where the code lives
 //! This file holds the [`Pipeline`], its construction (the position table and the clearance
 //! key) and the stepping methods; the rest sits in files named after what they hold:
-//! `settings` ([`Settings`] and its parts), `frame` (a step's opening and closing, and the
-//! split API's values), `first_pass` (steps 1 to 3), `classify` (steps 4 and 5, and the
+//! `settings` ([`Settings`] and its parts), [`split`] (the split API for parallel drivers: a step's
+//! opening and closing, its per-run and per-particle steps, and their values), `first_pass` (steps 1 to 3), `classify` (steps 4 and 5, and the
 //! position lists' test), `finish` (the exact tests and the response), `cells` (the cell
 //! table, its thresholds and its ageing), `planes` (the plane table) and `movers` (the
 //! kinematic bounds).
@@ -139,17 +139,17 @@ mod cells;
 mod classify;
 mod finish;
 mod first_pass;
-mod frame;
 mod movers;
 mod planes;
 mod settings;
+pub mod split;
 
 pub use cells::AGEING_INTERVAL;
 pub(crate) use first_pass::{for_each_listed, Near};
-pub(crate) use frame::check_dt;
-use frame::Work;
-pub use frame::{Class, ExactWork, Frame, OnMiss, Outcome};
 pub use settings::{Culling, Settings, Strategy, DIRECT_MAX_COST, MAX_RAYS};
+pub(crate) use split::check_dt;
+use split::Work;
+pub use split::{Class, ExactWork, Frame, OnMiss, Outcome};
 
 /// Most objects a scene may hold (object indices are stored as `u16`).
 pub const MAX_OBJECTS: usize = u16::MAX as usize;
@@ -571,78 +571,6 @@ impl<
         for &(i, key) in missing {
             self.insert_cell(key, stats);
             self.step_one(frame, chunk, i as usize, OnMiss::Exact, stats, events);
-        }
-    }
-
-    /// Step a run of particles within `frame` (`&self`: threads may step disjoint runs at
-    /// once, e.g. views from [`Particles::split_at_mut`]), applying `forces` first as
-    /// [`Pipeline::step_with`] does (`&()` for none) and reporting hits to `events` (particles
-    /// named by `particles.base() + index in the run`; [`NoEvents`] for none). A particle
-    /// whose 5-D cell has no entry yet is reported to `missing` with its index in the run and
-    /// its cell key, in particle order, with its new velocity (forces applied) and its old
-    /// position; insert the keys in that order with [`Pipeline::insert_cell`], then step those
-    /// particles with [`Pipeline::step_one`] and [`OnMiss::Exact`] (no forces: they have
-    /// theirs) — which is what [`Pipeline::step_with`] does, so a parallel driver that
-    /// concatenates the runs' reports in order gets its bits. The run is not checked: call
-    /// [`Pipeline::check`] on the whole view first.
-    ///
-    /// Cost: a branch-free first pass over chunks of 256 particles moves every particle that
-    /// is far from all objects and lists the others, which the second pass classifies.
-    pub fn step_slice<G: Forces, F: FnMut(usize, u32), E: EventSink>(
-        &self,
-        frame: &Frame,
-        particles: &mut Particles<'_>,
-        forces: &G,
-        stats: &mut StepStats,
-        mut missing: F,
-        events: &mut E,
-    ) {
-        particles.check_balls(self.key);
-        let n = particles.len();
-        let mut near = [(0u32, Vec3::ZERO); CHUNK];
-        let mut start = 0;
-        while start < n {
-            let end = (start + CHUNK).min(n);
-            let mut chunk = particles.range_mut(start, end);
-            let mut defer = |i: usize, key: u32| missing(start + i, key);
-            self.run_chunk(
-                frame, &mut chunk, forces, &mut near, stats, &mut defer, events,
-            );
-            start = end;
-        }
-    }
-
-    /// Check a particle view against the pipeline (slice lengths, radii), as
-    /// [`Pipeline::step`] does; the split API ([`Pipeline::step_slice`],
-    /// [`Pipeline::step_one`]) assumes it was called.
-    pub fn check(&self, particles: &Particles<'_>) -> Result<(), StepError> {
-        particles.check(self.settings.max_radius)
-    }
-
-    /// Step particle `i` of `particles` within `frame`, adding to `stats` (`particles`
-    /// included) and reporting its hits to `events` ([`NoEvents`] for none). Takes `&self`:
-    /// any number of threads may call it on disjoint particles. With [`OnMiss::Defer`] a
-    /// particle whose cell has no entry is left untouched and its key returned; insert it
-    /// with [`Pipeline::insert_cell`] and step the particle again. Equivalent to
-    /// [`Pipeline::classify`] followed, when it asks for one, by [`Pipeline::finish`]. An
-    /// index beyond the view does nothing.
-    #[inline]
-    pub fn step_one<E: EventSink>(
-        &self,
-        frame: &Frame,
-        particles: &mut Particles<'_>,
-        i: usize,
-        on_miss: OnMiss,
-        stats: &mut StepStats,
-        events: &mut E,
-    ) -> Outcome {
-        match self.classify(frame, particles, i, on_miss, stats) {
-            Class::Done => Outcome::Done,
-            Class::Missing(key) => Outcome::Missing(key),
-            Class::Exact(work) => {
-                self.finish_with(frame, work, particles, i, stats, events);
-                Outcome::Done
-            }
         }
     }
 }

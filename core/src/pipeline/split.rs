@@ -1,18 +1,36 @@
-//! One step as a frame: [`Pipeline::begin_frame`] validates `dt`, ages the cell table and
-//! bounds the kinematic sweeps; [`Pipeline::end_frame`] records how full the tables are.
-//! Between them, the split API's values: what [`Pipeline::classify`] returns ([`Class`],
-//! [`ExactWork`]), what [`Pipeline::step_one`] returns ([`Outcome`]), and [`OnMiss`].
+//! The split API: one step cut into parts a parallel driver runs on its threads, with the
+//! bits of [`Pipeline::step_with`].
+//!
+//! A step is a [`Frame`]: [`Pipeline::begin_frame`] validates `dt`, ages the cell table and
+//! bounds the kinematic sweeps (`&mut self`, once); then any number of threads step disjoint
+//! runs of particles with [`Pipeline::step_slice`] (`&self`), each collecting, in particle
+//! order, the particles whose 5-D cell has no entry yet; the driver concatenates those lists
+//! in run order, inserts each cell with [`Pipeline::insert_cell`] (`&mut self`, in that
+//! order) and steps its particle with [`Pipeline::step_one`] and [`OnMiss::Exact`]; and
+//! [`Pipeline::end_frame`] records how full the tables are. Cells are then inserted in the
+//! order [`Pipeline::step_with`] inserts them, and each particle's result depends only on
+//! its own state and its cell's entry, so the bits and counters are the single-threaded
+//! step's for any split into runs and any number of threads (`pentagrid-std`'s
+//! `ParallelStepper` is such a driver). [`Pipeline::classify`] and [`Pipeline::finish`] cut
+//! [`Pipeline::step_one`] once more, for a driver that batches exact tests.
 //!
 //! Opening a frame costs O(position cells × kinematic objects), plus an ageing pass when the
-//! table is crowded; closing it O(1). The values are small and `Copy`.
+//! table is crowded; closing it O(1). The values ([`Frame`], [`Class`], [`ExactWork`],
+//! [`Outcome`], [`OnMiss`]) are small and `Copy`.
 
 #[cfg(doc)]
 use super::AGEING_INTERVAL;
-use super::{bound_sq, Pipeline};
+use super::{bound_sq, Pipeline, CHUNK};
+use crate::events::EventSink;
+#[cfg(doc)]
+use crate::events::NoEvents;
+use crate::forces::Forces;
 use crate::kinematic::KinematicSet;
+use crate::particles::Particles;
 use crate::scene::Scene;
 use crate::stats::StepStats;
 use crate::StepError;
+use glam::Vec3;
 
 /// Check a time step: finite and strictly positive.
 #[inline]
@@ -167,5 +185,77 @@ impl<
         stats.cells_evicted += u64::from(frame.evicted);
         stats.cells_held = stats.cells_held.max(self.cells_used as u64);
         stats.pool_held = stats.pool_held.max(self.pool_used as u64);
+    }
+
+    /// Step a run of particles within `frame` (`&self`: threads may step disjoint runs at
+    /// once, e.g. views from [`Particles::split_at_mut`]), applying `forces` first as
+    /// [`Pipeline::step_with`] does (`&()` for none) and reporting hits to `events` (particles
+    /// named by `particles.base() + index in the run`; [`NoEvents`] for none). A particle
+    /// whose 5-D cell has no entry yet is reported to `missing` with its index in the run and
+    /// its cell key, in particle order, with its new velocity (forces applied) and its old
+    /// position; insert the keys in that order with [`Pipeline::insert_cell`], then step those
+    /// particles with [`Pipeline::step_one`] and [`OnMiss::Exact`] (no forces: they have
+    /// theirs) — which is what [`Pipeline::step_with`] does, so a parallel driver that
+    /// concatenates the runs' reports in order gets its bits. The run is not checked: call
+    /// [`Pipeline::check`] on the whole view first.
+    ///
+    /// Cost: a branch-free first pass over chunks of 256 particles moves every particle that
+    /// is far from all objects and lists the others, which the second pass classifies.
+    pub fn step_slice<G: Forces, F: FnMut(usize, u32), E: EventSink>(
+        &self,
+        frame: &Frame,
+        particles: &mut Particles<'_>,
+        forces: &G,
+        stats: &mut StepStats,
+        mut missing: F,
+        events: &mut E,
+    ) {
+        particles.check_balls(self.key);
+        let n = particles.len();
+        let mut near = [(0u32, Vec3::ZERO); CHUNK];
+        let mut start = 0;
+        while start < n {
+            let end = (start + CHUNK).min(n);
+            let mut chunk = particles.range_mut(start, end);
+            let mut defer = |i: usize, key: u32| missing(start + i, key);
+            self.run_chunk(
+                frame, &mut chunk, forces, &mut near, stats, &mut defer, events,
+            );
+            start = end;
+        }
+    }
+
+    /// Check a particle view against the pipeline (slice lengths, radii), as
+    /// [`Pipeline::step`] does; the split API ([`Pipeline::step_slice`],
+    /// [`Pipeline::step_one`]) assumes it was called.
+    pub fn check(&self, particles: &Particles<'_>) -> Result<(), StepError> {
+        particles.check(self.settings.max_radius)
+    }
+
+    /// Step particle `i` of `particles` within `frame`, adding to `stats` (`particles`
+    /// included) and reporting its hits to `events` ([`NoEvents`] for none). Takes `&self`:
+    /// any number of threads may call it on disjoint particles. With [`OnMiss::Defer`] a
+    /// particle whose cell has no entry is left untouched and its key returned; insert it
+    /// with [`Pipeline::insert_cell`] and step the particle again. Equivalent to
+    /// [`Pipeline::classify`] followed, when it asks for one, by [`Pipeline::finish`]. An
+    /// index beyond the view does nothing.
+    #[inline]
+    pub fn step_one<E: EventSink>(
+        &self,
+        frame: &Frame,
+        particles: &mut Particles<'_>,
+        i: usize,
+        on_miss: OnMiss,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) -> Outcome {
+        match self.classify(frame, particles, i, on_miss, stats) {
+            Class::Done => Outcome::Done,
+            Class::Missing(key) => Outcome::Missing(key),
+            Class::Exact(work) => {
+                self.finish_with(frame, work, particles, i, stats, events);
+                Outcome::Done
+            }
+        }
     }
 }
