@@ -44,8 +44,13 @@ pub fn bench_scene(
     // How far the baseline is from the reference (different ray-cast code, same response).
     let (mut a, mut b) = (state.clone(), state.clone());
     let collisions = bvh.step(&mut a.position, &mut a.velocity, game::DT, MAX_BOUNCES);
-    let stats =
-        reference::step(&scene, &mut b.particles(), game::DT, MAX_BOUNCES).expect("valid step");
+    let stats = reference::step(
+        &scene,
+        &mut b.particles(),
+        game::DT,
+        &Settings::default().with_max_bounces(MAX_BOUNCES),
+    )
+    .expect("valid step");
     let close = a
         .position
         .iter()
@@ -114,7 +119,13 @@ pub fn bench_scene(
     });
     bench_step(&mut group, "brute_force", &state, |s| {
         black_box(
-            reference::step(&scene, &mut s.particles(), game::DT, MAX_BOUNCES).expect("valid step"),
+            reference::step(
+                &scene,
+                &mut s.particles(),
+                game::DT,
+                &Settings::default().with_max_bounces(MAX_BOUNCES),
+            )
+            .expect("valid step"),
         );
     });
     bench_step(&mut group, "bvh_parry", &state, |s| {

@@ -82,7 +82,15 @@ fn bench(c: &mut Criterion) {
     });
 
     bench_step(&mut group, "brute_force", &state, |s| {
-        black_box(reference::step(scene, &mut s.particles(), DT, MAX_BOUNCES).expect("valid step"));
+        black_box(
+            reference::step(
+                scene,
+                &mut s.particles(),
+                DT,
+                &Settings::default().with_max_bounces(MAX_BOUNCES),
+            )
+            .expect("valid step"),
+        );
     });
     let tight = MeshGround::new(scene);
     bench_step(&mut group, "tight_loop", &state, |s| {

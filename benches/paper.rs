@@ -79,7 +79,12 @@ fn bench(c: &mut Criterion) {
         });
     }
     bench_step(&mut group, "brute_force", &state, |s| {
-        let stats = reference::step(scene, &mut s.particles(), paper::DT, MAX_BOUNCES);
+        let stats = reference::step(
+            scene,
+            &mut s.particles(),
+            paper::DT,
+            &Settings::default().with_max_bounces(MAX_BOUNCES),
+        );
         black_box(stats.expect("valid step"));
     });
     let tight = SpherePlane::new(scene);

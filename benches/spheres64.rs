@@ -56,7 +56,15 @@ fn bench(c: &mut Criterion) {
         });
     }
     bench_step(&mut group, "brute_force", &state, |s| {
-        black_box(reference::step(scene, &mut s.particles(), DT, MAX_BOUNCES).expect("valid step"));
+        black_box(
+            reference::step(
+                scene,
+                &mut s.particles(),
+                DT,
+                &Settings::default().with_max_bounces(MAX_BOUNCES),
+            )
+            .expect("valid step"),
+        );
     });
     bench_step(&mut group, "floor", &state, |s| {
         integrate(&mut s.particles(), DT).expect("valid step");

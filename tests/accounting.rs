@@ -254,7 +254,7 @@ fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const
             &scene,
             &mut Particles::new(&mut rp, &mut rv).unwrap(),
             dt,
-            bounces,
+            &Settings::default().with_max_bounces(bounces),
         )
         .unwrap();
         check_stats(&format!("{what} (reference)"), &r, n, bounces, 0);

@@ -292,7 +292,8 @@ fn core_apis_allocate_nothing() {
             let len = (step + 1) * PER_STEP;
             let mut particles =
                 Particles::new(&mut ref_pos[..len], &mut ref_vel[..len]).expect("same lengths");
-            reference::step(&scene, &mut particles, paper::DT, 4).expect("valid step");
+            reference::step(&scene, &mut particles, paper::DT, &Settings::default())
+                .expect("valid step");
         }
     });
     assert_eq!(n, 0, "{STEPS} reference steps allocated {n} times");
@@ -340,7 +341,8 @@ fn adapter_allocations_per_step() {
             pool.install(|| {
                 let mut particles =
                     Particles::new(&mut ref_pos[..len], &mut ref_vel[..len]).expect("same lengths");
-                reference_step(&scene, &mut particles, paper::DT, 4).expect("valid step");
+                reference_step(&scene, &mut particles, paper::DT, &Settings::default())
+                    .expect("valid step");
             });
         });
         per_step.push((n, bytes));

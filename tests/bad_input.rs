@@ -111,7 +111,7 @@ fn step_both<
         scene,
         &mut Particles::new(&mut rp, &mut rv).unwrap(),
         dt,
-        BOUNCES,
+        &Settings::default().with_max_bounces(BOUNCES),
     )
     .unwrap();
     assert_eq!(s.particles, pos.len() as u64, "{s:?}");
@@ -503,12 +503,17 @@ fn settings_errors_name_their_parameter_and_zero_bounces_is_one() {
                 &scene,
                 &mut parts,
                 DT,
-                bounces,
+                &Settings::default().with_max_bounces(bounces),
                 &(),
                 &mut pentagrid::NoEvents,
             )
         } else {
-            reference::step(&scene, &mut parts, DT, bounces)
+            reference::step(
+                &scene,
+                &mut parts,
+                DT,
+                &Settings::default().with_max_bounces(bounces),
+            )
         }
         .unwrap();
         (
@@ -537,7 +542,7 @@ fn settings_errors_name_their_parameter_and_zero_bounces_is_one() {
         &scene,
         &mut Particles::new(&mut rp, &mut rv).unwrap(),
         DT,
-        1,
+        &Settings::default().with_max_bounces(1),
     )
     .unwrap();
     assert_eq!(first_difference(&p, &v, &rp, &rv), None);
@@ -586,11 +591,23 @@ fn radius_errors_name_the_condition() {
         Some(ConfigError::RadiusUnsupported)
     );
     assert_eq!(
-        reference::step(&cyl, &mut parts, DT, BOUNCES),
+        reference::step(
+            &cyl,
+            &mut parts,
+            DT,
+            &Settings::default().with_max_bounces(BOUNCES)
+        ),
         Err(StepError::RadiusUnsupported)
     );
     assert_eq!(
-        pentagrid::direct::step_with(&cyl, &mut parts, DT, BOUNCES, &(), &mut pentagrid::NoEvents),
+        pentagrid::direct::step_with(
+            &cyl,
+            &mut parts,
+            DT,
+            &Settings::default().with_max_bounces(BOUNCES),
+            &(),
+            &mut pentagrid::NoEvents
+        ),
         Err(StepError::RadiusUnsupported)
     );
     assert_eq!(
@@ -721,7 +738,7 @@ fn invalid_dt_is_an_error_and_changes_nothing() {
             &s,
             &mut Particles::new(&mut pos, &mut vel).unwrap(),
             dt,
-            BOUNCES,
+            &Settings::default().with_max_bounces(BOUNCES),
         );
         assert_eq!(r, Err(StepError::InvalidDt), "dt = {dt}");
         let r = integrate(&mut Particles::new(&mut pos, &mut vel).unwrap(), dt);
@@ -774,7 +791,12 @@ fn step_rejects_mismatched_slices() {
     parts.velocity = &mut short;
     let r = pipeline.step(&mut parts, DT);
     assert_eq!(r, Err(StepError::LengthMismatch), "accelerated step");
-    let r = reference::step(&s, &mut parts, DT, BOUNCES);
+    let r = reference::step(
+        &s,
+        &mut parts,
+        DT,
+        &Settings::default().with_max_bounces(BOUNCES),
+    );
     assert_eq!(r, Err(StepError::LengthMismatch), "reference step");
     assert!(pos.iter().zip(&p0).all(|(a, b)| same_bits(*a, *b)) && short == v0);
 }
@@ -897,7 +919,7 @@ fn non_finite_particles_are_counted_left_alone_and_harmless() {
                 &s,
                 &mut Particles::new(&mut rp, &mut rv).unwrap(),
                 DT,
-                BOUNCES,
+                &Settings::default().with_max_bounces(BOUNCES),
             )
             .unwrap();
             assert_eq!(r.invalid, invalid, "reference, step {step}: {r:?}");

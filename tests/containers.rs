@@ -407,7 +407,7 @@ fn agrees<S: Shape + Copy>(name: &str, shape: S, strategy: Strategy, radius: f32
                 .with_radius(radius)
                 .unwrap(),
             DT,
-            4,
+            &Settings::default(),
         )
         .unwrap();
         assert_eq!(
@@ -578,7 +578,7 @@ fn a_particle_outside_is_turned_back_in() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
-        4,
+        &Settings::default(),
         &(),
         &mut fates,
     )
@@ -587,7 +587,13 @@ fn a_particle_outside_is_turned_back_in() {
     assert_eq!(v[0], Vec3::new(-3.0, 0.5, 0.0));
     // Then it flies freely until it is inside, and stays there.
     for _ in 0..100 {
-        reference::step(&scene, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, 4).unwrap();
+        reference::step(
+            &scene,
+            &mut Particles::new(&mut p, &mut v).unwrap(),
+            0.1,
+            &Settings::default(),
+        )
+        .unwrap();
     }
     assert!(t.holds(p[0], 0.0), "{p:?}");
     // Outside and moving towards the box: no hit at all.
@@ -595,7 +601,13 @@ fn a_particle_outside_is_turned_back_in() {
         vec![Vec3::new(-2.0, 5.0, 5.0)],
         vec![Vec3::new(1.0, 0.0, 0.0)],
     );
-    let s = reference::step(&scene, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, 4).unwrap();
+    let s = reference::step(
+        &scene,
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        0.1,
+        &Settings::default(),
+    )
+    .unwrap();
     assert_eq!(s.hits, 0);
     assert_eq!(p[0], Vec3::new(-1.9, 5.0, 5.0));
     // A sticky container stops an outside particle that moves away, where it is.
@@ -610,7 +622,7 @@ fn a_particle_outside_is_turned_back_in() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
-        4,
+        &Settings::default(),
         &(),
         &mut fates,
     )

@@ -820,9 +820,19 @@ fn mixed_reference() {
             spray.advance(&mut position, &mut velocity);
             let mut particles = Particles::new(&mut position, &mut velocity).expect("same lengths");
             let stats = match &pool {
-                None => reference::step(&scene, &mut particles, MIXED_DT, 3),
+                None => reference::step(
+                    &scene,
+                    &mut particles,
+                    MIXED_DT,
+                    &Settings::default().with_max_bounces(3),
+                ),
                 Some(pool) => pool.install(|| {
-                    pentagrid_std::parallel::reference_step(&scene, &mut particles, MIXED_DT, 3)
+                    pentagrid_std::parallel::reference_step(
+                        &scene,
+                        &mut particles,
+                        MIXED_DT,
+                        &Settings::default().with_max_bounces(3),
+                    )
                 }),
             }
             .expect("valid step");
@@ -923,7 +933,15 @@ fn pairs_pile() {
             digest.u64(u64::from(s.corrections));
             digest.u64(u64::from(s.max_overlap.to_bits()));
             let g = Gravity(Vec3::new(0.0, -9.81, 0.0));
-            direct::step_with(&tank, &mut parts, dt, 4, &g, &mut NoEvents).unwrap();
+            direct::step_with(
+                &tank,
+                &mut parts,
+                dt,
+                &Settings::default(),
+                &g,
+                &mut NoEvents,
+            )
+            .unwrap();
         }
         digest.particles(&position, &velocity);
         digest.0

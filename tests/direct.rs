@@ -239,7 +239,7 @@ fn paper_plume_direct_is_the_reference() {
                 &scene,
                 &mut Particles::new(&mut rp, &mut rv).unwrap(),
                 paper::DT,
-                4,
+                &Settings::default(),
             )
             .unwrap();
             assert_eq!(first_difference(&p, &v, &rp, &rv), None, "frame {frame}");
@@ -313,7 +313,7 @@ fn mixed_scenes_direct_is_the_reference() {
                     .unwrap()
                     .with_mask(mask),
                 1.0 / 60.0,
-                4,
+                &Settings::default(),
                 &gravity,
                 &mut re,
             )
@@ -326,7 +326,7 @@ fn mixed_scenes_direct_is_the_reference() {
                     .unwrap()
                     .with_mask(mask),
                 1.0 / 60.0,
-                4,
+                &Settings::default(),
                 &gravity,
                 &mut de,
             )
@@ -394,14 +394,14 @@ fn bad_particles_as_the_reference() {
         &scene,
         &mut Particles::new(&mut rp, &mut rv).unwrap(),
         0.1,
-        4,
+        &Settings::default(),
     )
     .unwrap();
     let d = direct::step_with(
         &scene,
         &mut Particles::new(&mut dp, &mut dv).unwrap(),
         0.1,
-        4,
+        &Settings::default(),
         &(),
         &mut NoEvents,
     )
@@ -553,7 +553,7 @@ fn direct_with_kinematic_objects_is_the_reference() {
             &reference_movers,
             &mut Particles::new(&mut rp, &mut rv).unwrap(),
             0.02,
-            4,
+            &Settings::default(),
             &(),
             &mut NoEvents,
         )

@@ -474,7 +474,7 @@ fn overflowing_values_never_produce_nan() {
         &ground,
         &mut Particles::new(&mut p, &mut v).unwrap(),
         100.0,
-        BOUNCES,
+        &Settings::default().with_max_bounces(BOUNCES),
     )
     .unwrap();
     let travel = (p[0], v[0]);
@@ -490,7 +490,7 @@ fn overflowing_values_never_produce_nan() {
         &ball,
         &mut Particles::new(&mut p, &mut v).unwrap(),
         1.0,
-        BOUNCES,
+        &Settings::default().with_max_bounces(BOUNCES),
     )
     .unwrap();
     let speed = (p[0], v[0]);
@@ -513,7 +513,7 @@ fn overflowing_values_never_produce_nan() {
         &planes,
         &mut Particles::new(&mut p, &mut v).unwrap(),
         1.0,
-        2,
+        &Settings::default().with_max_bounces(2),
     )
     .unwrap();
     let push_out = (p[0], v[0]);
@@ -572,7 +572,13 @@ fn invalid_dt_is_an_error_everywhere_and_changes_nothing() {
             "{dt}"
         );
         assert_eq!(
-            reference::step(&s[..], &mut parts, dt, BOUNCES).unwrap_err(),
+            reference::step(
+                &s[..],
+                &mut parts,
+                dt,
+                &Settings::default().with_max_bounces(BOUNCES)
+            )
+            .unwrap_err(),
             StepError::InvalidDt
         );
         assert_eq!(integrate(&mut parts, dt).unwrap_err(), StepError::InvalidDt);
@@ -689,7 +695,7 @@ fn non_finite_particles_are_invalid_unchanged_and_do_not_spread() {
                 &s[..],
                 &mut Particles::new(&mut rp, &mut rv).unwrap(),
                 DT,
-                BOUNCES,
+                &Settings::default().with_max_bounces(BOUNCES),
             )
             .unwrap();
             let what = format!("{settings:?}, step {step}");

@@ -61,7 +61,7 @@ fn repro_two_sided_quad_at_1e5() {
             &scene,
             &mut Particles::new(&mut p, &mut vel).unwrap(),
             dt,
-            4,
+            &Settings::default(),
         )
         .unwrap();
         collisions += s.collisions;
@@ -109,7 +109,13 @@ fn repro_sphere_graze_at_1e5() {
     assert_eq!(hit.toi, 1.0);
     let scene = [Collider::new(ball, Response::default())];
     let (mut p, mut v) = ([p0], [v0]);
-    let s = reference::step(&scene, &mut Particles::new(&mut p, &mut v).unwrap(), dt, 4).unwrap();
+    let s = reference::step(
+        &scene,
+        &mut Particles::new(&mut p, &mut v).unwrap(),
+        dt,
+        &Settings::default(),
+    )
+    .unwrap();
     eprintln!(
         "{} collisions, ends at depth {:.6} (p bits {:08x} {:08x} {:08x}), v {:?}",
         s.collisions,
@@ -365,7 +371,7 @@ fn run_case<S: Shape>(
                 .with_radius(radius)
                 .unwrap(),
             DT,
-            BOUNCES,
+            &Settings::default().with_max_bounces(BOUNCES),
         )
         .unwrap();
         let (mut ap, mut av) = (p0.clone(), v0.clone());

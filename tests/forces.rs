@@ -122,7 +122,7 @@ fn check<F: Forces + Sync>(name: &str, forces: &F) {
             &scene,
             &mut Particles::new(&mut pr, &mut vr).unwrap(),
             DT,
-            BOUNCES,
+            &Settings::default().with_max_bounces(BOUNCES),
         )
         .unwrap();
         let rf = reference::step_with(
@@ -130,7 +130,7 @@ fn check<F: Forces + Sync>(name: &str, forces: &F) {
             &(),
             &mut Particles::new(&mut prf, &mut vrf).unwrap(),
             DT,
-            BOUNCES,
+            &Settings::default().with_max_bounces(BOUNCES),
             forces,
             &mut NoEvents,
         )
@@ -235,9 +235,16 @@ fn a_refused_step_applies_no_forces() {
     for dt in [0.0_f32.next_down(), f32::NAN, f32::INFINITY] {
         let mut parts = Particles::new(&mut p, &mut v).unwrap();
         assert!(pipe.step_with(&mut parts, dt, &g, &mut NoEvents).is_err());
-        assert!(
-            reference::step_with(&scene, &(), &mut parts, dt, BOUNCES, &g, &mut NoEvents).is_err()
-        );
+        assert!(reference::step_with(
+            &scene,
+            &(),
+            &mut parts,
+            dt,
+            &Settings::default().with_max_bounces(BOUNCES),
+            &g,
+            &mut NoEvents
+        )
+        .is_err());
     }
     assert!(
         v.iter()

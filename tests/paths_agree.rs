@@ -67,7 +67,7 @@ fn conservative_step<
         scene,
         &mut Particles::new(&mut rp, &mut rv).unwrap(),
         dt,
-        BOUNCES,
+        &Settings::default().with_max_bounces(BOUNCES),
     )
     .unwrap();
     check_accounting(what, step, pos.len(), &s);
@@ -127,7 +127,7 @@ fn sampled_step<
                 &mut single,
                 0,
                 dt,
-                BOUNCES,
+                &Settings::default().with_max_bounces(BOUNCES),
                 &mut one,
                 &mut pentagrid::NoEvents,
             );

@@ -94,7 +94,7 @@ fn paddle_sweeping_through_a_stream_lets_none_through() {
             &ref_movers,
             &mut Particles::new(&mut rpos, &mut rvel).unwrap(),
             dt,
-            4,
+            &Settings::default(),
             &(),
             &mut pentagrid::NoEvents,
         )
@@ -351,7 +351,7 @@ fn radius_matches_the_reference_and_keeps_centres_off_surfaces() {
             } else {
                 b.with_radius(max_r).unwrap()
             };
-            reference::step(&scene, &mut b, 0.02, 4).unwrap();
+            reference::step(&scene, &mut b, 0.02, &Settings::default()).unwrap();
             assert_eq!(
                 first_difference(&pos, &vel, &rpos, &rvel),
                 None,
@@ -410,7 +410,7 @@ fn radius_errors() {
         .with_radius(0.2)
         .unwrap();
     assert_eq!(
-        reference::step(&cyl, &mut parts, 0.1, 4),
+        reference::step(&cyl, &mut parts, 0.1, &Settings::default()),
         Err(StepError::RadiusUnsupported)
     );
     assert!(Settings::default().with_max_radius(f32::NAN).is_err());
@@ -456,7 +456,7 @@ fn layers_filter_collisions() {
                     .unwrap()
                     .with_mask(mask),
                 0.02,
-                4,
+                &Settings::default(),
             )
             .unwrap();
             assert_eq!(
@@ -579,7 +579,7 @@ fn events_carry_the_fate() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
-        4,
+        &Settings::default(),
         &(),
         &mut events,
     )
@@ -613,7 +613,7 @@ fn a_full_event_buffer_keeps_the_same_events_in_any_order() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
-        4,
+        &Settings::default(),
         &(),
         &mut buffer,
     )

@@ -95,7 +95,7 @@ fn an_entry_is_reported_once_and_the_wall_behind_is_still_hit() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
-        1,
+        &Settings::default().with_max_bounces(1),
         &(),
         &mut events,
     )
@@ -122,7 +122,13 @@ fn an_entry_is_reported_once_and_the_wall_behind_is_still_hit() {
     assert_eq!(v[0], Vec3::new(-40.0, 0.0, 0.0));
     // Without the zone: the same bits.
     let (mut q, mut w) = ([Vec3::ZERO], [Vec3::new(40.0, 0.0, 0.0)]);
-    reference::step(&wall, &mut Particles::new(&mut q, &mut w).unwrap(), 0.1, 1).unwrap();
+    reference::step(
+        &wall,
+        &mut Particles::new(&mut q, &mut w).unwrap(),
+        0.1,
+        &Settings::default().with_max_bounces(1),
+    )
+    .unwrap();
     assert_eq!(
         (p[0].to_array(), v[0].to_array()),
         (q[0].to_array(), w[0].to_array())
@@ -138,7 +144,7 @@ fn an_entry_is_reported_once_and_the_wall_behind_is_still_hit() {
             &(),
             &mut Particles::new(&mut q, &mut w).unwrap(),
             0.01,
-            4,
+            &Settings::default(),
             &(),
             &mut events,
         )
@@ -168,7 +174,7 @@ fn a_particle_through_two_triggers_reports_both_in_order() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.1,
-        4,
+        &Settings::default(),
         &(),
         &mut events,
     )
@@ -257,7 +263,7 @@ fn reference_step<S: Scene + ?Sized>(
         &(),
         &mut Particles::new(p, v).unwrap().with_radius(radius).unwrap(),
         DT,
-        4,
+        &Settings::default(),
         &(),
         &mut events,
     )
@@ -364,7 +370,15 @@ fn every_path_gives_the_reference_bits_and_events() {
             results.push((name.to_string(), s, events.sorted()));
         };
         run("direct::step_with", 0, &mut |p, v, e| {
-            direct::step_with(&scene, &mut Particles::new(p, v).unwrap(), DT, 4, &(), e).unwrap()
+            direct::step_with(
+                &scene,
+                &mut Particles::new(p, v).unwrap(),
+                DT,
+                &Settings::default(),
+                &(),
+                e,
+            )
+            .unwrap()
         });
         run("pipeline, grid", 1, &mut |p, v, e| {
             grid_pipe
@@ -498,7 +512,7 @@ fn kinematic_triggers_agree_with_the_reference() {
             pipeline.kinematic(),
             &mut Particles::new(&mut rp, &mut rv).unwrap(),
             DT,
-            4,
+            &Settings::default(),
             &(),
             &mut ref_events,
         )
@@ -509,7 +523,7 @@ fn kinematic_triggers_agree_with_the_reference() {
             &without,
             &mut Particles::new(&mut np, &mut nv).unwrap(),
             DT,
-            4,
+            &Settings::default(),
             &(),
             &mut plain_events,
         )
@@ -581,7 +595,7 @@ fn an_elastic_bounce_gives_the_plane_two_m_v_n() {
             &(),
             &mut Particles::new(&mut p, &mut v).unwrap(),
             0.2,
-            4,
+            &Settings::default(),
             &(),
             &mut sink,
         )
@@ -605,7 +619,7 @@ fn an_elastic_bounce_gives_the_plane_two_m_v_n() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.2,
-        4,
+        &Settings::default(),
         &(),
         &mut sink,
     )
@@ -618,7 +632,7 @@ fn an_elastic_bounce_gives_the_plane_two_m_v_n() {
         &(),
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.2,
-        4,
+        &Settings::default(),
         &(),
         &mut sink,
     )
@@ -647,7 +661,7 @@ fn a_particle_stuck_on_a_moving_paddle_gives_it_its_relative_momentum() {
         &paddle,
         &mut Particles::new(&mut p, &mut v).unwrap(),
         0.25,
-        4,
+        &Settings::default(),
         &(),
         &mut sink,
     )
@@ -706,7 +720,7 @@ fn impulses_are_the_same_bits_on_every_path_and_thread_count() {
                 &(),
                 &mut Particles::new(&mut p, &mut v).unwrap(),
                 DT,
-                4,
+                &Settings::default(),
                 &(),
                 &mut Tee(&mut sink, &mut all),
             )
@@ -795,7 +809,7 @@ fn impulses_are_the_same_bits_on_every_path_and_thread_count() {
                 &(),
                 &mut Particles::new(&mut q, &mut w).unwrap(),
                 DT,
-                4,
+                &Settings::default(),
                 &(),
                 &mut NoEvents,
             )

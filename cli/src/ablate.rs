@@ -429,7 +429,7 @@ fn spec_state<S: Scene + Sync>(
                 &spec.scene,
                 &mut Particles::new(&mut population.position, &mut population.velocity)?,
                 spec.dt,
-                MAX_BOUNCES,
+                &Settings::default().with_max_bounces(MAX_BOUNCES),
             )?;
         }
     }
@@ -558,7 +558,7 @@ fn measure<
         case.scene,
         &mut Particles::new(&mut ref_pos, &mut ref_vel)?,
         case.dt,
-        MAX_BOUNCES,
+        &Settings::default().with_max_bounces(MAX_BOUNCES),
     )?;
     let mut times = Vec::with_capacity(samples);
     for _ in 0..samples {
@@ -569,7 +569,7 @@ fn measure<
             case.scene,
             &mut Particles::new(&mut pos, &mut vel)?,
             case.dt,
-            MAX_BOUNCES,
+            &Settings::default().with_max_bounces(MAX_BOUNCES),
         )?;
         times.push(t.elapsed().as_secs_f64() * 1.0e3);
     }

@@ -566,9 +566,19 @@ fn brute<S: Scene + Sync + ?Sized>(
     parallel: bool,
 ) -> u64 {
     let stats = if parallel {
-        reference_step(scene, particles, dt, MAX_BOUNCES)
+        reference_step(
+            scene,
+            particles,
+            dt,
+            &Settings::default().with_max_bounces(MAX_BOUNCES),
+        )
     } else {
-        reference::step(scene, particles, dt, MAX_BOUNCES)
+        reference::step(
+            scene,
+            particles,
+            dt,
+            &Settings::default().with_max_bounces(MAX_BOUNCES),
+        )
     };
     stats.map_or(0, |s| s.collisions)
 }

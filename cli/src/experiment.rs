@@ -30,6 +30,7 @@ use crate::report::{FrameReport, Lifetimes};
 use glam::Vec3;
 use pentagrid::direction::Spherical;
 use pentagrid::scene::Scene;
+use pentagrid::Settings;
 use pentagrid::{KinematicSet, Particles, Pipeline, StepError, StepStats};
 use pentagrid_scenarios::scenario::Plume;
 use pentagrid_std::parallel::{
@@ -440,7 +441,7 @@ where
                 pipeline.kinematic(),
                 &mut view,
                 dt,
-                max_bounces,
+                &Settings::default().with_max_bounces(max_bounces),
             )?;
             reference_collisions += s.collisions;
         }

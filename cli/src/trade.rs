@@ -1118,7 +1118,7 @@ fn sweep_scene<S: Scene + Sync>(
             &spec.scene,
             &mut Particles::new(&mut ref_pos, &mut ref_vel)?,
             spec.dt,
-            MAX_BOUNCES,
+            &Settings::default().with_max_bounces(MAX_BOUNCES),
         )?;
         let mut frame_brute_ms = ms(t);
         for _ in 1..repeats {
@@ -1129,7 +1129,7 @@ fn sweep_scene<S: Scene + Sync>(
                 &spec.scene,
                 &mut Particles::new(&mut pos, &mut vel)?,
                 spec.dt,
-                MAX_BOUNCES,
+                &Settings::default().with_max_bounces(MAX_BOUNCES),
             )?;
             frame_brute_ms = frame_brute_ms.min(ms(t));
         }

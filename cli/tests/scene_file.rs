@@ -451,7 +451,7 @@ fn objects_hit(config: &SceneConfig, frames: usize) -> Vec<bool> {
                 &movers[..],
                 &mut view,
                 dt,
-                max_bounces,
+                &Settings::default().with_max_bounces(max_bounces),
                 &(),
                 &mut hit,
             )
@@ -732,7 +732,16 @@ fn lifetimes_run_out_and_are_counted() {
     let before = pop.position.clone();
     let scene: &[pentagrid::Collider<AnyShape>] = &c.colliders;
     for mut v in pop.views().unwrap() {
-        reference::step_with(&scene, &(), &mut v, dt, 4, &(), &mut NoEvents).unwrap();
+        reference::step_with(
+            &scene,
+            &(),
+            &mut v,
+            dt,
+            &Settings::default(),
+            &(),
+            &mut NoEvents,
+        )
+        .unwrap();
     }
     assert_eq!(bits(&pop.position[..600]), bits(&before[..600]));
 }
@@ -1290,7 +1299,7 @@ fn reference_run(config: &SceneConfig, frames: usize) -> (Population, Entries) {
                 &movers[..],
                 &mut view,
                 dt,
-                max_bounces,
+                &Settings::default().with_max_bounces(max_bounces),
                 &(),
                 &mut entries,
             )

@@ -40,24 +40,24 @@ use crate::reference::{check, exact_all, finite};
 use crate::scene::Scene;
 use crate::shape::Segments;
 use crate::stats::StepStats;
-use crate::StepError;
+use crate::{Settings, StepError};
 use glam::Vec3;
 
 /// Advance every particle by `dt` with the direct strategy and no grid: `forces` applied to
 /// each velocity first, in the same pass ([`crate::forces`]; `&()` for none), every hit
-/// reported to `events`, at most `max_bounces` hits per particle (0 is taken as 1, as the
-/// reference does). The bits are [`crate::reference::step_with`]'s. Errors (nothing is
+/// reported to `events`, at most [`Settings::max_bounces`] hits per particle (the rest of
+/// `settings` is not read: the step is exact, as the reference is). The bits are [`crate::reference::step_with`]'s. Errors (nothing is
 /// changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`],
 /// [`StepError::RadiusUnsupported`] if a particle has a radius above 0 and an object cannot
 /// grow by it.
 ///
 /// ```
-/// use pentagrid::{direct, shape::HalfSpace, Collider, Gravity, NoEvents, Particles, Response};
+/// use pentagrid::{direct, shape::HalfSpace, Collider, Gravity, NoEvents, Particles, Response, Settings};
 /// use glam::Vec3;
 /// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())];
 /// let (mut p, mut v) = ([Vec3::new(0.0, 0.5, 0.0), Vec3::new(3.0, 9.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0); 2]);
 /// let gravity = Gravity(Vec3::new(0.0, -9.81, 0.0));
-/// let s = direct::step_with(&ground, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, 4,
+/// let s = direct::step_with(&ground, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, &Settings::default(),
 ///     &gravity, &mut NoEvents).unwrap();
 /// assert_eq!((s.collisions, s.screened, s.exhaustive), (1, 1, 1));
 /// assert!(p[0].y > 0.0 && v[0].y > 0.0);
@@ -66,13 +66,13 @@ pub fn step_with<S: Scene + ?Sized, F: Forces, E: EventSink>(
     scene: &S,
     particles: &mut Particles<'_>,
     dt: f32,
-    max_bounces: u32,
+    settings: &Settings,
     forces: &F,
     events: &mut E,
 ) -> Result<StepStats, StepError> {
     check_dt(dt)?;
     check(scene, &(), particles)?;
-    let max_bounces = max_bounces.max(1);
+    let max_bounces = settings.max_bounces();
     let mut stats = StepStats::default();
     run(
         scene,

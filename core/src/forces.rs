@@ -51,13 +51,13 @@ impl Forces for () {
 /// A uniform acceleration (units per second squared): `v + g dt`.
 ///
 /// ```
-/// use pentagrid::{reference, shape::HalfSpace, Collider, Gravity, NoEvents, Particles, Response};
+/// use pentagrid::{reference, shape::HalfSpace, Collider, Gravity, NoEvents, Particles, Response, Settings};
 /// use glam::Vec3;
 /// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())];
 /// let (mut p, mut v) = ([Vec3::new(0.0, 5.0, 0.0)], [Vec3::ZERO]);
 /// let g = Gravity(Vec3::new(0.0, -10.0, 0.0));
 /// let mut parts = Particles::new(&mut p, &mut v).unwrap();
-/// reference::step_with(&ground, &(), &mut parts, 0.1, 4, &g, &mut NoEvents).unwrap();
+/// reference::step_with(&ground, &(), &mut parts, 0.1, &Settings::default(), &g, &mut NoEvents).unwrap();
 /// assert_eq!(v[0], Vec3::new(0.0, -1.0, 0.0));
 /// assert_eq!(p[0], Vec3::new(0.0, 4.9, 0.0));
 /// ```

@@ -163,7 +163,7 @@ impl ColliderImpulse {
 ///
 /// ```
 /// use pentagrid::{reference, shape::HalfSpace, Collider, ColliderImpulse, ImpulseSink};
-/// use pentagrid::{Particles, Response};
+/// use pentagrid::{Particles, Response, Settings};
 /// use glam::Vec3;
 /// // A particle of mass 0.5 bounces elastically off the ground at x = 3.
 /// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
@@ -171,7 +171,7 @@ impl ColliderImpulse {
 /// let (mut p, mut v) = ([Vec3::new(3.0, 1.0, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
 /// let mut slots = [ColliderImpulse::about(Vec3::new(1.0, 0.0, 0.0))];
 /// let mut sink = ImpulseSink::new(&mut slots).with_mass(0.5);
-/// reference::step_with(&ground, &(), &mut Particles::new(&mut p, &mut v).unwrap(), 0.2, 4,
+/// reference::step_with(&ground, &(), &mut Particles::new(&mut p, &mut v).unwrap(), 0.2, &Settings::default(),
 ///     &(), &mut sink).unwrap();
 /// // 2 m v_n into the ground, and its moment about (1, 0, 0).
 /// assert_eq!(slots[0].impulse(), Vec3::new(0.0, -10.0, 0.0));

@@ -69,7 +69,7 @@
 //! for _ in 0..10 {
 //!     let s = pipeline.step(&mut Particles::new(&mut pos, &mut vel)?, 1.0 / 60.0)?;
 //!     assert_eq!(s.accounted(), s.particles);
-//!     reference::step(&scene, &mut Particles::new(&mut pos_ref, &mut vel_ref)?, 1.0 / 60.0, 4)?;
+//!     reference::step(&scene, &mut Particles::new(&mut pos_ref, &mut vel_ref)?, 1.0 / 60.0, &Settings::default())?;
 //! }
 //! // Conservative culling: the same bits as brute force.
 //! assert_eq!(pos, pos_ref);

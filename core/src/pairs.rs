@@ -126,7 +126,7 @@
 //! ```
 //! use pentagrid::pairs::{self, FixedPairStorage, PairSettings};
 //! use pentagrid::shape::{Cuboid, Inverted};
-//! use pentagrid::{direct, Collider, Gravity, NoEvents, Particles, Response};
+//! use pentagrid::{direct, Collider, Gravity, NoEvents, Particles, Response, Settings};
 //! use glam::Vec3;
 //! // A tank and 1,000 grains of radius 0.05 dropped in a heap.
 //! let tank = [Collider::new(
@@ -147,7 +147,7 @@
 //!     let mut parts = Particles::new(&mut pos, &mut vel)?.with_radius(0.05)?;
 //!     let s = pairs::step(&mut parts, &settings, &mut storage.as_storage())?;
 //!     assert_eq!(s.accounted(), 1000);
-//!     direct::step_with(&tank, &mut parts, dt, 4, &gravity, &mut NoEvents)?;
+//!     direct::step_with(&tank, &mut parts, dt, &Settings::default(), &gravity, &mut NoEvents)?;
 //! }
 //! // The pile rests in the tank: every grain inside it.
 //! assert!(pos.iter().all(|p| p.cmpgt(Vec3::ZERO).all() && p.cmplt(Vec3::new(1.0, 4.0, 1.0)).all()));

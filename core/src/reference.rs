@@ -13,24 +13,26 @@ use crate::pipeline::check_dt;
 use crate::response::{resolve, FirstTest, Plan, Subject};
 use crate::scene::Scene;
 use crate::stats::StepStats;
-use crate::StepError;
+use crate::{Settings, StepError};
 
 /// Advance every particle by `dt`, testing every particle against every object.
 /// O(particles × objects), allocation-free. Non-finite particles are left unchanged and
 /// counted in `invalid`; every other particle is counted in `out_of_bounds` — the category
 /// of "exact test against every object" — so that [`StepStats::accounted`] holds.
 ///
-/// At most `max_bounces` hits are resolved per particle; 0 is taken as 1, as
-/// [`crate::Settings`] and [`crate::direct::step_with`] take it. Errors (nothing is changed):
+/// The pipeline's [`Settings`] say how many hits are resolved per particle
+/// ([`Settings::max_bounces`], at least 1); the reference reads nothing else of them (it is
+/// exact, whatever the culling, strategy or cells), so a comparison passes the pipeline's own
+/// settings. Errors (nothing is changed):
 /// [`StepError::InvalidDt`], [`StepError::LengthMismatch`], [`StepError::RadiusUnsupported`]
 /// if a particle has a radius above 0 and an object cannot grow by it.
 ///
 /// ```
-/// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response};
+/// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response, Settings};
 /// use glam::Vec3;
 /// let ground = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())];
 /// let (mut p, mut v) = ([Vec3::new(0.0, 0.5, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
-/// let s = reference::step(&ground, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, 4).unwrap();
+/// let s = reference::step(&ground, &mut Particles::new(&mut p, &mut v).unwrap(), 0.1, &Settings::default()).unwrap();
 /// assert_eq!(s.collisions, 1);
 /// assert!(p[0].y > 0.0 && v[0].y > 0.0);
 /// ```
@@ -38,9 +40,17 @@ pub fn step<S: Scene + ?Sized>(
     scene: &S,
     particles: &mut Particles<'_>,
     dt: f32,
-    max_bounces: u32,
+    settings: &Settings,
 ) -> Result<StepStats, StepError> {
-    step_all(scene, &(), particles, dt, max_bounces, &(), &mut NoEvents)
+    step_all(
+        scene,
+        &(),
+        particles,
+        dt,
+        settings.max_bounces(),
+        &(),
+        &mut NoEvents,
+    )
 }
 
 /// [`step`] with [kinematic](crate::kinematic) objects (`movers`, numbered after the static
@@ -54,11 +64,19 @@ pub fn step_with<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: Even
     movers: &K,
     particles: &mut Particles<'_>,
     dt: f32,
-    max_bounces: u32,
+    settings: &Settings,
     forces: &F,
     events: &mut E,
 ) -> Result<StepStats, StepError> {
-    step_all(scene, movers, particles, dt, max_bounces, forces, events)
+    step_all(
+        scene,
+        movers,
+        particles,
+        dt,
+        settings.max_bounces(),
+        forces,
+        events,
+    )
 }
 
 #[inline]
@@ -73,7 +91,6 @@ fn step_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink
 ) -> Result<StepStats, StepError> {
     check_dt(dt)?;
     check(scene, movers, particles)?;
-    let max_bounces = max_bounces.max(1);
     let mut stats = StepStats::default();
     let (mut misses, mut invalid) = (0u64, 0u64);
     let tests_per_miss = scene.len() as u64;
@@ -105,7 +122,7 @@ fn step_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink
             invalid += 1;
             continue;
         }
-        step_one(
+        exact_all(
             scene,
             movers,
             particles,
@@ -114,6 +131,7 @@ fn step_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, F: Forces, E: EventSink
             max_bounces,
             &mut stats,
             events,
+            |s| s.out_of_bounds += 1,
         );
     }
     stats.particles += misses + invalid;
@@ -159,7 +177,7 @@ pub fn step_one<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
     particles: &mut Particles<'_>,
     i: usize,
     dt: f32,
-    max_bounces: u32,
+    settings: &Settings,
     stats: &mut StepStats,
     events: &mut E,
 ) {
@@ -169,7 +187,7 @@ pub fn step_one<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSink>(
         particles,
         i,
         dt,
-        max_bounces,
+        settings.max_bounces(),
         stats,
         events,
         |s| s.out_of_bounds += 1,

@@ -207,12 +207,12 @@ impl Response {
     /// Kill every particle that touches the surface.
     ///
     /// ```
-    /// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response};
+    /// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response, Settings};
     /// use glam::Vec3;
     /// let lava = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::kill())];
     /// let (mut p, mut v, mut life) = ([Vec3::new(0.0, 0.5, 0.0)], [Vec3::new(0.0, -10.0, 0.0)], [3.0]);
     /// let mut parts = Particles::new(&mut p, &mut v).unwrap().with_life(&mut life).unwrap();
-    /// let s = reference::step(&lava, &mut parts, 0.1, 4).unwrap();
+    /// let s = reference::step(&lava, &mut parts, 0.1, &Settings::default()).unwrap();
     /// assert_eq!((s.collisions, s.killed), (1, 1));
     /// assert_eq!((life[0], v[0]), (0.0, Vec3::ZERO));
     /// ```
@@ -232,7 +232,7 @@ impl Response {
     ///
     /// ```
     /// use pentagrid::{events::EventBuffer, reference, shape::{Cuboid, HalfSpace}, Collider};
-    /// use pentagrid::{events::HitEvent, Fate, Particles, Response};
+    /// use pentagrid::{events::HitEvent, Fate, Particles, Response, Settings};
     /// use glam::Vec3;
     /// let zone = Collider::new(Cuboid::new(Vec3::new(0.0, 1.5, 0.0), Vec3::splat(0.25)).unwrap(),
     ///     Response::trigger());
@@ -242,7 +242,7 @@ impl Response {
     /// let mut slots = [HitEvent::default(); 4];
     /// let mut events = EventBuffer::new(&mut slots);
     /// let mut parts = Particles::new(&mut p, &mut v).unwrap();
-    /// let s = reference::step_with(&scene, &(), &mut parts, 0.1, 4, &(), &mut events).unwrap();
+    /// let s = reference::step_with(&scene, &(), &mut parts, 0.1, &Settings::default(), &(), &mut events).unwrap();
     /// // It crossed the zone and bounced on the ground behind it in the same step.
     /// assert_eq!((s.trigger_hits, s.hits), (1, 1));
     /// let e = events.sorted();

@@ -62,7 +62,7 @@ impl<S: Shape> Collider<S> {
     /// The collider on `layers` only.
     ///
     /// ```
-    /// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response};
+    /// use pentagrid::{reference, shape::HalfSpace, Collider, Particles, Response, Settings};
     /// use glam::Vec3;
     /// const DEBRIS: u32 = 1 << 1;
     /// let floor = [Collider::new(HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(), Response::default())
@@ -70,11 +70,11 @@ impl<S: Shape> Collider<S> {
     /// let (mut p, mut v) = ([Vec3::new(0.0, 0.5, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
     /// // Smoke (layer 0) passes through the floor...
     /// let mut smoke = Particles::new(&mut p, &mut v).unwrap().with_mask(1 << 0);
-    /// assert_eq!(reference::step(&floor, &mut smoke, 0.1, 4).unwrap().collisions, 0);
+    /// assert_eq!(reference::step(&floor, &mut smoke, 0.1, &Settings::default()).unwrap().collisions, 0);
     /// // ...debris does not.
     /// let (mut p, mut v) = ([Vec3::new(0.0, 0.5, 0.0)], [Vec3::new(0.0, -10.0, 0.0)]);
     /// let mut debris = Particles::new(&mut p, &mut v).unwrap().with_mask(DEBRIS);
-    /// assert_eq!(reference::step(&floor, &mut debris, 0.1, 4).unwrap().collisions, 1);
+    /// assert_eq!(reference::step(&floor, &mut debris, 0.1, &Settings::default()).unwrap().collisions, 1);
     /// ```
     #[inline]
     #[must_use]

@@ -27,6 +27,7 @@
 use glam::{Quat, Vec3};
 use pentagrid::pairs::{self, HeapPairStorage, PairSettings};
 use pentagrid::shape::{Cuboid, Inverted};
+use pentagrid::Settings;
 use pentagrid::{reference, Collider, EventSink, Fate, HitEvent, Kinematic, Particles, Response};
 use std::time::Instant;
 
@@ -103,7 +104,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         assert_eq!(s.accounted(), s.particles);
         contacts += s.contacts;
         max_overlap = max_overlap.max(s.max_overlap);
-        reference::step_with(&scene, &paddle, &mut parts, DT, 4, &(), &mut entries)?;
+        reference::step_with(
+            &scene,
+            &paddle,
+            &mut parts,
+            DT,
+            &Settings::default(),
+            &(),
+            &mut entries,
+        )?;
         paddle[0].advance(DT)?;
         if step % 100 == 99 {
             println!(

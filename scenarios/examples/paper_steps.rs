@@ -60,7 +60,7 @@ fn main() {
             &scene,
             &mut Particles::new(&mut rp, &mut rv).unwrap(),
             paper::DT,
-            4,
+            &Settings::default(),
         )
         .unwrap();
         let tb = t1.elapsed().as_secs_f64() * 1e3;

@@ -192,7 +192,12 @@ fn room_angles(steps: usize) {
             e.emit(p, v);
             if frame + 1 < room::FRAMES {
                 let mut ps = Particles::new(p, v).expect("equal lengths");
-                ignore(reference::step(&scene, &mut ps, room::DT, 4));
+                ignore(reference::step(
+                    &scene,
+                    &mut ps,
+                    room::DT,
+                    &Settings::default(),
+                ));
             }
         }
     }
@@ -304,7 +309,7 @@ fn main() {
             println!("strategy: {:?}", pipeline.strategy());
             match variant {
                 "brute" => run(
-                    |ps| ignore(reference::step(&scene, ps, paper::DT, 4)),
+                    |ps| ignore(reference::step(&scene, ps, paper::DT, &Settings::default())),
                     &state,
                     steps,
                 ),
@@ -326,7 +331,14 @@ fn main() {
             let state = containment::particles(200_000, containment::SEED);
             match variant {
                 "brute" => run(
-                    |ps| ignore(reference::step(&walls, ps, containment::DT, 4)),
+                    |ps| {
+                        ignore(reference::step(
+                            &walls,
+                            ps,
+                            containment::DT,
+                            &Settings::default(),
+                        ))
+                    },
                     &state,
                     steps,
                 ),
@@ -352,7 +364,14 @@ fn main() {
             let state = containment::particles(200_000, containment::SEED);
             match variant {
                 "brute" => run(
-                    |ps| ignore(reference::step(&tank, ps, containment::DT, 4)),
+                    |ps| {
+                        ignore(reference::step(
+                            &tank,
+                            ps,
+                            containment::DT,
+                            &Settings::default(),
+                        ))
+                    },
                     &state,
                     steps,
                 ),
@@ -428,7 +447,7 @@ fn main() {
             }
             match variant {
                 "brute" => run(
-                    |ps| ignore(reference::step(&scene, ps, game::DT, 4)),
+                    |ps| ignore(reference::step(&scene, ps, game::DT, &Settings::default())),
                     &state,
                     steps,
                 ),

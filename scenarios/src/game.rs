@@ -599,7 +599,13 @@ mod tests {
                     .step(&mut state.particles(), DT)
                     .unwrap()
                     .collisions;
-                reference::step(&scene, &mut reference_state.particles(), DT, 4).unwrap();
+                reference::step(
+                    &scene,
+                    &mut reference_state.particles(),
+                    DT,
+                    &Settings::default(),
+                )
+                .unwrap();
             }
             assert!(collisions > 0);
             assert_eq!(state, reference_state);

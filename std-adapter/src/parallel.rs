@@ -36,8 +36,8 @@ use pentagrid::events::{EventSink, HitEvent, NoEvents};
 use pentagrid::forces::Forces;
 use pentagrid::scene::Scene;
 use pentagrid::{
-    reference, Class, ExactWork, Fate, KinematicSet, OnMiss, Particles, Pipeline, StepError,
-    StepStats,
+    reference, Class, ExactWork, Fate, KinematicSet, OnMiss, Particles, Pipeline, Settings,
+    StepError, StepStats,
 };
 use rayon::prelude::*;
 use std::time::Instant;
@@ -560,9 +560,9 @@ pub fn reference_step<S: Scene + Sync + ?Sized>(
     scene: &S,
     particles: &mut Particles<'_>,
     dt: f32,
-    max_bounces: u32,
+    settings: &Settings,
 ) -> Result<StepStats, StepError> {
-    reference_step_with_kinematic(scene, &(), particles, dt, max_bounces)
+    reference_step_with_kinematic(scene, &(), particles, dt, settings)
 }
 
 /// [`reference_step`] with kinematic objects too ([`reference::step_with`]): the
@@ -574,7 +574,7 @@ pub fn reference_step_with_kinematic<S, K>(
     movers: &K,
     particles: &mut Particles<'_>,
     dt: f32,
-    max_bounces: u32,
+    settings: &Settings,
 ) -> Result<StepStats, StepError>
 where
     S: Scene + Sync + ?Sized,
@@ -586,7 +586,7 @@ where
     // Validates dt and the radii before anything moves.
     reference::check(scene, movers, particles)?;
     let step = |part: &mut Particles<'_>| {
-        reference::step_with(scene, movers, part, dt, max_bounces, &(), &mut NoEvents)
+        reference::step_with(scene, movers, part, dt, settings, &(), &mut NoEvents)
     };
     step(&mut particles.range_mut(0, 0))?;
     let stats = split(particles, DEFAULT_CHUNK)

@@ -212,7 +212,7 @@ fn parallel_reference_matches_the_single_threaded_one() {
         &scene,
         &mut Particles::new(&mut p1, &mut v1).unwrap(),
         paper::DT,
-        4,
+        &Settings::default(),
     )
     .unwrap();
     for threads in [1, 2, 3, 8] {
@@ -227,7 +227,7 @@ fn parallel_reference_matches_the_single_threaded_one() {
                     &scene,
                     &mut Particles::new(&mut p2, &mut v2).unwrap(),
                     paper::DT,
-                    4,
+                    &Settings::default(),
                 )
             })
             .unwrap();
@@ -271,7 +271,7 @@ fn errors_change_nothing() {
             &scene,
             &mut Particles::new(&mut pos, &mut vel).unwrap(),
             dt,
-            4
+            &Settings::default()
         )
         .is_err());
     }

@@ -7,6 +7,7 @@
 
 use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
+use pentagrid::Settings;
 use pentagrid::{
     reference, Aabb, Collider, EventSink, HitEvent, Particles, Pipeline, Response, Scene,
     StepError, StepStats,
@@ -385,7 +386,7 @@ pub fn reference_step<S: Scene + ?Sized>(
         &(),
         &mut Particles::new(pos, vel)?,
         dt,
-        max_bounces,
+        &Settings::default().with_max_bounces(max_bounces),
         &(),
         hits,
     )

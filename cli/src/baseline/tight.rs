@@ -623,9 +623,14 @@ mod tests {
             &state,
             |p, v| tight.step(p, v, paper::DT, BOUNCES),
             |x| {
-                reference::step(&scene, x, paper::DT, BOUNCES)
-                    .unwrap()
-                    .collisions
+                reference::step(
+                    &scene,
+                    x,
+                    paper::DT,
+                    &Settings::default().with_max_bounces(BOUNCES),
+                )
+                .unwrap()
+                .collisions
             },
         );
         assert!(b > 100, "{b}");
@@ -645,9 +650,14 @@ mod tests {
             &state,
             |p, v| tight.step(p, v, containment::DT, BOUNCES),
             |x| {
-                reference::step(&scene, x, containment::DT, BOUNCES)
-                    .unwrap()
-                    .collisions
+                reference::step(
+                    &scene,
+                    x,
+                    containment::DT,
+                    &Settings::default().with_max_bounces(BOUNCES),
+                )
+                .unwrap()
+                .collisions
             },
         );
         assert!(b > 100, "{b}");
@@ -668,9 +678,14 @@ mod tests {
                 &(state.position, state.velocity),
                 |p, v| tight.step(p, v, game::DT, BOUNCES),
                 |x| {
-                    reference::step(&scene, x, game::DT, BOUNCES)
-                        .unwrap()
-                        .collisions
+                    reference::step(
+                        &scene,
+                        x,
+                        game::DT,
+                        &Settings::default().with_max_bounces(BOUNCES),
+                    )
+                    .unwrap()
+                    .collisions
                 },
             );
             assert!(b > 20, "{b}");
@@ -688,9 +703,14 @@ mod tests {
             &state,
             |p, v| tight.step(p, v, terrain::DT, BOUNCES),
             |x| {
-                reference::step(&scene, x, terrain::DT, BOUNCES)
-                    .unwrap()
-                    .collisions
+                reference::step(
+                    &scene,
+                    x,
+                    terrain::DT,
+                    &Settings::default().with_max_bounces(BOUNCES),
+                )
+                .unwrap()
+                .collisions
             },
         );
         assert!(b > 100, "{b}");

@@ -83,7 +83,7 @@ impl Default for Settings {
 
 impl Settings {
     /// Conservative culling with at most `max_bounces` hits per particle per step (0 is taken
-    /// as 1, as the reference and the direct step do).
+    /// as 1).
     pub fn conservative(max_bounces: u32) -> Result<Settings, ConfigError> {
         Settings::new(Culling::Conservative, max_bounces)
     }
@@ -106,8 +106,8 @@ impl Settings {
 
     /// Settings from their parts, validated: sampled culling's `rays`
     /// ([`ConfigError::InvalidRays`]) and `error_factor` ([`ConfigError::InvalidErrorFactor`]).
-    /// `max_bounces` is the most hits resolved per particle per step; 0 is taken as 1, as in
-    /// [`crate::reference::step`] and [`crate::direct::step_with`].
+    /// `max_bounces` is the most hits resolved per particle per step; 0 is taken as 1
+    /// ([`Settings::with_max_bounces`]).
     ///
     /// ```
     /// use pentagrid::{Culling, Settings};
@@ -214,6 +214,20 @@ impl Settings {
     #[must_use]
     pub fn cells(&self) -> bool {
         self.cells
+    }
+
+    /// At most `max_bounces` hits resolved per particle per step (0 is taken as 1): the one
+    /// setting [`crate::reference`] and [`crate::direct::step_with`] read.
+    ///
+    /// ```
+    /// use pentagrid::Settings;
+    /// assert_eq!(Settings::default().with_max_bounces(8).max_bounces(), 8);
+    /// assert_eq!(Settings::default().with_max_bounces(0).max_bounces(), 1);
+    /// ```
+    #[must_use]
+    pub fn with_max_bounces(mut self, max_bounces: u32) -> Settings {
+        self.max_bounces = max_bounces.max(1);
+        self
     }
 
     /// Most hits resolved per particle per step (at least 1: 0 was taken as 1).
