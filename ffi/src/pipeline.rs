@@ -25,8 +25,8 @@ use glam::Vec3;
 use pentagrid::shape::AnyShape;
 use pentagrid::{
     Aabb, CellEntry, ClearanceKey, Collider, Conversion, Culling, DirectionWindow, EventBuffer,
-    EventSink, Fate, FreeBall, Grid, HitEvent, NoEvents, Particles, Pipeline, PlaneEntry,
-    PoolEntry, PositionEntry, Settings, StepError, StepStats, Storage, Strategy, MAX_OBJECTS,
+    Fate, FreeBall, Grid, GridJob, HitEvent, NoEvents, Particles, Pipeline, PlaneEntry, PoolEntry,
+    PositionEntry, Settings, StepError, StepStats, Storage, Strategy, MAX_OBJECTS,
 };
 
 /// How directions are binned: one of the `PG_CONVERSION_*` values.
@@ -80,22 +80,32 @@ pub struct PgGridDims {
     pub nv: u32,
 }
 
-const fn dims(nx: u32, ny: u32, nz: u32, nu: u32, nv: u32) -> PgGridDims {
-    PgGridDims { nx, ny, nz, nu, nv }
+pentagrid::grid_sizes! {
+    /// The grids a pipeline can be built with, in [`pg_supported_grid`]'s order: the one list
+    /// the handle's instantiations come from.
+    Supported = [
+        [8, 8, 8, 16, 8],
+        [16, 16, 16, 32, 16],
+        [32, 32, 32, 32, 16],
+        [32, 32, 32, 64, 32],
+    ]
 }
 
-/// The grids a pipeline can be built with, in [`pg_supported_grid`]'s order.
-const SUPPORTED: [PgGridDims; 4] = [
-    dims(8, 8, 8, 16, 8),
-    dims(16, 16, 16, 32, 16),
-    dims(32, 32, 32, 32, 16),
-    dims(32, 32, 32, 64, 32),
-];
+/// A size of [`Supported::SIZES`] as the C type (every dimension is at most 64).
+const fn dims(s: [usize; 5]) -> PgGridDims {
+    PgGridDims {
+        nx: s[0] as u32,
+        ny: s[1] as u32,
+        nz: s[2] as u32,
+        nu: s[3] as u32,
+        nv: s[4] as u32,
+    }
+}
 
 /// The number of supported grid sizes.
 #[no_mangle]
 pub extern "C" fn pg_supported_grid_count() -> usize {
-    SUPPORTED.len()
+    Supported::SIZES.len()
 }
 
 /// Supported grid size number `index` (from 0 to [`pg_supported_grid_count`] − 1) into
@@ -108,7 +118,7 @@ pub extern "C" fn pg_supported_grid_count() -> usize {
 pub unsafe extern "C" fn pg_supported_grid(index: usize, out: *mut PgGridDims) -> PgStatus {
     guard(|| {
         non_null(out)?;
-        let d = *SUPPORTED.get(index).ok_or(PG_ERR_OUT_OF_RANGE)?;
+        let d = dims(*Supported::SIZES.get(index).ok_or(PG_ERR_OUT_OF_RANGE)?);
         // SAFETY: non-NULL and valid for a write (caller's contract).
         unsafe { write_out(out, d) };
         Ok(())
@@ -167,7 +177,8 @@ pub struct PgPipelineConfig {
 #[no_mangle]
 pub extern "C" fn pg_pipeline_config_default() -> PgPipelineConfig {
     PgPipelineConfig {
-        grid: SUPPORTED[1],
+        // The paper's, second in the list.
+        grid: dims(Supported::SIZES[1]),
         bounds_min: PgVec3::default(),
         bounds_max: PgVec3::default(),
         window_base: PgVec3 {
@@ -591,30 +602,81 @@ impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const N
     }
 }
 
-/// The supported instantiations. One lives in each boxed `PgPipeline`, built once, so the
-/// variants' sizes (the direction tables grow with `NU` and `NV`) cost nothing per step.
-#[allow(clippy::large_enum_variant)]
-enum Grids {
-    Coarse(Owned<8, 8, 8, 16, 8>),
-    Paper(Owned<16, 16, 16, 32, 16>),
-    Fine(Owned<32, 32, 32, 32, 16>),
-    Finest(Owned<32, 32, 32, 64, 32>),
+/// What a handle asks of the pipeline it holds, whatever its grid: one virtual call per C
+/// call, so the grid's constants stay compile-time inside each step.
+trait Held: Send {
+    fn step(
+        &mut self,
+        particles: &mut Particles<'_>,
+        dt: f32,
+        events: Option<&mut EventBuffer<'_>>,
+    ) -> Result<StepStats, StepError>;
+    fn clear_cells(&mut self);
+    /// ((cells used, capacity), (pool used, capacity), position cells).
+    fn usage(&self) -> ((usize, usize), (usize, usize), usize);
+    /// Bytes of the tables and the scene copy.
+    fn storage_bytes(&self) -> usize;
 }
 
-macro_rules! dispatch {
-    ($grids:expr, $o:ident => $e:expr) => {
-        match $grids {
-            Grids::Coarse($o) => $e,
-            Grids::Paper($o) => $e,
-            Grids::Fine($o) => $e,
-            Grids::Finest($o) => $e,
+impl<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize> Held
+    for Owned<NX, NY, NZ, NU, NV>
+{
+    fn step(
+        &mut self,
+        particles: &mut Particles<'_>,
+        dt: f32,
+        events: Option<&mut EventBuffer<'_>>,
+    ) -> Result<StepStats, StepError> {
+        match events {
+            Some(buffer) => self.pipeline.step_with(particles, dt, &(), buffer),
+            None => self.pipeline.step_with(particles, dt, &(), &mut NoEvents),
         }
-    };
+    }
+
+    fn clear_cells(&mut self) {
+        self.pipeline.clear_cells();
+    }
+
+    fn usage(&self) -> ((usize, usize), (usize, usize), usize) {
+        (
+            self.pipeline.cells_used(),
+            self.pipeline.pool_used(),
+            self.tables.near.len(),
+        )
+    }
+
+    fn storage_bytes(&self) -> usize {
+        let t = &self.tables;
+        t.scene.len() * size_of::<Collider<AnyShape>>()
+            + t.near.len() * size_of::<PositionEntry>()
+            + t.cells.len() * size_of::<CellEntry>()
+            + t.pool.len() * size_of::<PoolEntry>()
+            + t.planes.len() * size_of::<PlaneEntry>()
+    }
+}
+
+/// Builds the pipeline of one of the [`Supported`] grids.
+struct Build<'a> {
+    scene: &'a [Collider<AnyShape>],
+    checked: &'a Checked,
+}
+
+impl GridJob for Build<'_> {
+    type Output = Result<Box<dyn Held>, PgStatus>;
+
+    fn run<const NX: usize, const NY: usize, const NZ: usize, const NU: usize, const NV: usize>(
+        self,
+    ) -> Self::Output {
+        Ok(Box::new(Owned::<NX, NY, NZ, NU, NV>::new(
+            self.scene,
+            self.checked,
+        )?))
+    }
 }
 
 /// A pipeline: an opaque handle ([`pg_pipeline_new`], [`pg_pipeline_free`]).
 pub struct PgPipeline {
-    grids: Grids,
+    held: Box<dyn Held>,
     /// Scratch for [`pg_pipeline_step_events`].
     events: Vec<HitEvent>,
     storage_bytes: usize,
@@ -634,51 +696,33 @@ impl PgPipeline {
             return Err(PG_ERR_TOO_MANY_OBJECTS);
         }
         let g = config.grid;
-        let grids = if g == SUPPORTED[0] {
-            Grids::Coarse(Owned::new(scene, &c)?)
-        } else if g == SUPPORTED[1] {
-            Grids::Paper(Owned::new(scene, &c)?)
-        } else if g == SUPPORTED[2] {
-            Grids::Fine(Owned::new(scene, &c)?)
-        } else if g == SUPPORTED[3] {
-            Grids::Finest(Owned::new(scene, &c)?)
-        } else {
-            return Err(PG_ERR_UNSUPPORTED_GRID);
-        };
-        let storage_bytes = dispatch!(&grids, o => {
-            let t = &o.tables;
-            t.scene.len() * size_of::<Collider<AnyShape>>()
-                + t.near.len() * size_of::<PositionEntry>()
-                + t.cells.len() * size_of::<CellEntry>()
-                + t.pool.len() * size_of::<PoolEntry>()
-                + t.planes.len() * size_of::<PlaneEntry>()
-        });
+        let size = [g.nx, g.ny, g.nz, g.nu, g.nv].map(|n| n as usize);
+        let build = Build { scene, checked: &c };
+        let held = Supported::run(size, build).ok_or(PG_ERR_UNSUPPORTED_GRID)??;
+        let storage_bytes = held.storage_bytes();
         Ok(PgPipeline {
-            grids,
+            held,
             events: Vec::new(),
             storage_bytes,
             poisoned: false,
         })
     }
 
-    /// Step `particles` by `dt`, reporting hits to `events`.
-    fn step<E: EventSink>(
+    /// Step `particles` by `dt`, reporting hits to `events` (None: to nothing).
+    fn step(
         &mut self,
         particles: &mut Particles<'_>,
         dt: f32,
-        events: &mut E,
+        events: Option<&mut EventBuffer<'_>>,
     ) -> Result<StepStats, StepError> {
-        dispatch!(&mut self.grids, o => o.pipeline.step_with(particles, dt, &(), events))
+        self.held.step(particles, dt, events)
     }
 
     /// The table usage.
     #[must_use]
     pub fn usage(&self) -> PgTableUsage {
-        let ((cells_used, cells_capacity), (pool_used, pool_capacity), position_cells) = dispatch!(&self.grids, o => (
-            o.pipeline.cells_used(),
-            o.pipeline.pool_used(),
-            o.tables.near.len(),
-        ));
+        let ((cells_used, cells_capacity), (pool_used, pool_capacity), position_cells) =
+            self.held.usage();
         PgTableUsage {
             position_cells,
             cells_used,
@@ -748,7 +792,7 @@ pub unsafe extern "C" fn pg_pipeline_clear_cells(pipeline: *mut PgPipeline) -> P
         if p.poisoned {
             return Err(PG_ERR_POISONED);
         }
-        dispatch!(&mut p.grids, o => o.pipeline.clear_cells());
+        p.held.clear_cells();
         Ok(())
     })
 }
@@ -873,11 +917,11 @@ unsafe fn view<'a>(v: &PgParticles) -> Result<Particles<'a>, PgStatus> {
 ///
 /// # Safety
 /// `pipeline` a live handle not used elsewhere; `particles` valid as [`view`] requires.
-unsafe fn step_checked<E: EventSink>(
+unsafe fn step_checked(
     pipeline: *mut PgPipeline,
     particles: *const PgParticles,
     dt: f32,
-    events: &mut E,
+    events: Option<&mut EventBuffer<'_>>,
 ) -> Result<StepStats, PgStatus> {
     non_null(pipeline)?;
     non_null(particles)?;
@@ -913,7 +957,7 @@ pub unsafe extern "C" fn pg_pipeline_step(
 ) -> PgStatus {
     guard(|| {
         // SAFETY: forwarded under this function's contract.
-        let s = unsafe { step_checked(pipeline, particles, dt, &mut NoEvents) }?;
+        let s = unsafe { step_checked(pipeline, particles, dt, None) }?;
         if !stats.is_null() {
             // SAFETY: non-NULL and valid for a write (caller's contract).
             unsafe { write_out(stats, s.into()) };
@@ -969,7 +1013,7 @@ pub unsafe extern "C" fn pg_pipeline_step_events(
         }
         let mut buffer = EventBuffer::new(&mut scratch[..capacity]);
         // SAFETY: forwarded under this function's contract.
-        let result = unsafe { step_checked(pipeline, particles, dt, &mut buffer) };
+        let result = unsafe { step_checked(pipeline, particles, dt, Some(&mut buffer)) };
         let lost = buffer.dropped();
         let held = buffer.sorted();
         let n = held.len();
