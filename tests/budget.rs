@@ -29,7 +29,7 @@ const FRAMES: usize = 15;
 /// Untimed frames before each measurement.
 const WARM_UP: usize = 3;
 /// Measurements at most.
-const ATTEMPTS: usize = 3;
+const ATTEMPTS: usize = 5;
 /// Worker threads.
 const THREADS: usize = 2;
 
