@@ -48,16 +48,9 @@ fn bench(c: &mut Criterion) {
     bench_step(&mut group, "accelerated", &state, |s| {
         black_box(pipeline.step(&mut s.particles(), DT).expect("valid step"));
     });
+    let exact = Settings::default().with_max_bounces(MAX_BOUNCES);
     bench_step(&mut group, "brute_force", &state, |s| {
-        black_box(
-            reference::step(
-                scene,
-                &mut s.particles(),
-                DT,
-                &Settings::default().with_max_bounces(MAX_BOUNCES),
-            )
-            .expect("valid step"),
-        );
+        black_box(reference::step(scene, &mut s.particles(), DT, &exact).expect("valid step"));
     });
     let tight = AxisBox::new(
         Vec3::ZERO,
@@ -91,15 +84,7 @@ fn bench(c: &mut Criterion) {
         black_box(pipeline.step(&mut s.particles(), DT).expect("valid step"));
     });
     bench_step(&mut group, "container_brute_force", &state, |s| {
-        black_box(
-            reference::step(
-                container,
-                &mut s.particles(),
-                DT,
-                &Settings::default().with_max_bounces(MAX_BOUNCES),
-            )
-            .expect("valid step"),
-        );
+        black_box(reference::step(container, &mut s.particles(), DT, &exact).expect("valid step"));
     });
     bench_step(&mut group, "floor", &state, |s| {
         integrate(&mut s.particles(), DT).expect("valid step");

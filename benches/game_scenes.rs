@@ -41,16 +41,12 @@ pub fn bench_scene(
     let n = state.len();
     let bvh = BvhScene::new(&scene, &twin_rock);
 
+    let exact = Settings::default().with_max_bounces(MAX_BOUNCES);
+
     // How far the baseline is from the reference (different ray-cast code, same response).
     let (mut a, mut b) = (state.clone(), state.clone());
     let collisions = bvh.step(&mut a.position, &mut a.velocity, game::DT, MAX_BOUNCES);
-    let stats = reference::step(
-        &scene,
-        &mut b.particles(),
-        game::DT,
-        &Settings::default().with_max_bounces(MAX_BOUNCES),
-    )
-    .expect("valid step");
+    let stats = reference::step(&scene, &mut b.particles(), game::DT, &exact).expect("valid step");
     let close = a
         .position
         .iter()
@@ -119,13 +115,7 @@ pub fn bench_scene(
     });
     bench_step(&mut group, "brute_force", &state, |s| {
         black_box(
-            reference::step(
-                &scene,
-                &mut s.particles(),
-                game::DT,
-                &Settings::default().with_max_bounces(MAX_BOUNCES),
-            )
-            .expect("valid step"),
+            reference::step(&scene, &mut s.particles(), game::DT, &exact).expect("valid step"),
         );
     });
     bench_step(&mut group, "bvh_parry", &state, |s| {

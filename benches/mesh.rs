@@ -81,16 +81,9 @@ fn bench(c: &mut Criterion) {
         black_box(moving.step(&mut s.particles(), DT).expect("valid step"));
     });
 
+    let exact = Settings::default().with_max_bounces(MAX_BOUNCES);
     bench_step(&mut group, "brute_force", &state, |s| {
-        black_box(
-            reference::step(
-                scene,
-                &mut s.particles(),
-                DT,
-                &Settings::default().with_max_bounces(MAX_BOUNCES),
-            )
-            .expect("valid step"),
-        );
+        black_box(reference::step(scene, &mut s.particles(), DT, &exact).expect("valid step"));
     });
     let tight = MeshGround::new(scene);
     bench_step(&mut group, "tight_loop", &state, |s| {

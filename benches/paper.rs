@@ -78,13 +78,9 @@ fn bench(c: &mut Criterion) {
             );
         });
     }
+    let exact = Settings::default().with_max_bounces(MAX_BOUNCES);
     bench_step(&mut group, "brute_force", &state, |s| {
-        let stats = reference::step(
-            scene,
-            &mut s.particles(),
-            paper::DT,
-            &Settings::default().with_max_bounces(MAX_BOUNCES),
-        );
+        let stats = reference::step(scene, &mut s.particles(), paper::DT, &exact);
         black_box(stats.expect("valid step"));
     });
     let tight = SpherePlane::new(scene);

@@ -565,20 +565,11 @@ fn brute<S: Scene + Sync + ?Sized>(
     dt: f32,
     parallel: bool,
 ) -> u64 {
+    let exact = Settings::default().with_max_bounces(MAX_BOUNCES);
     let stats = if parallel {
-        reference_step(
-            scene,
-            particles,
-            dt,
-            &Settings::default().with_max_bounces(MAX_BOUNCES),
-        )
+        reference_step(scene, particles, dt, &exact)
     } else {
-        reference::step(
-            scene,
-            particles,
-            dt,
-            &Settings::default().with_max_bounces(MAX_BOUNCES),
-        )
+        reference::step(scene, particles, dt, &exact)
     };
     stats.map_or(0, |s| s.collisions)
 }

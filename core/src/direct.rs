@@ -46,8 +46,9 @@ use glam::Vec3;
 /// Advance every particle by `dt` with the direct strategy and no grid: `forces` applied to
 /// each velocity first, in the same pass ([`crate::forces`]; `&()` for none), every hit
 /// reported to `events`, at most [`Settings::max_bounces`] hits per particle (the rest of
-/// `settings` is not read: the step is exact, as the reference is). The bits are [`crate::reference::step_with`]'s. Errors (nothing is
-/// changed): [`StepError::InvalidDt`], [`StepError::LengthMismatch`],
+/// `settings` is not read: the step is exact, as the reference is). The bits are
+/// [`crate::reference::step_with`]'s. Errors (nothing is changed): [`StepError::InvalidDt`],
+/// [`StepError::LengthMismatch`],
 /// [`StepError::RadiusUnsupported`] if a particle has a radius above 0 and an object cannot
 /// grow by it.
 ///

@@ -237,7 +237,7 @@ pub(crate) fn exact_all<S: Scene + ?Sized, K: KinematicSet + ?Sized, E: EventSin
             later: |_, _| FirstTest::All,
             movers_later: |_, _| true,
         },
-        max_bounces.max(1),
+        max_bounces,
         events,
     );
     *body.position = r.position;
