@@ -8,17 +8,16 @@
 use glam::{Quat, Vec3};
 use pentagrid::shape::{AnyShape, Cuboid, HalfSpace, Inverted, Obb, Segments, Shape, Sphere};
 use pentagrid::{
-    direct, reference, Aabb, Collider, Conversion, DirectionWindow, EventSink, Gravity, Grid,
-    HitEvent, Kinematic, NoEvents, OnMiss, Outcome, Particles, Pipeline, Probe, Response, Scene,
-    Settings, Strategy,
+    direct, reference, Aabb, Collider, Conversion, EventSink, Gravity, HitEvent, Kinematic,
+    NoEvents, OnMiss, Outcome, Particles, Pipeline, Probe, Response, Scene, Settings, Strategy,
 };
 use pentagrid_scenarios::containment;
 use pentagrid_scenarios::game::{self, Rock};
 use pentagrid_scenarios::scenario::paper;
 use pentagrid_std::parallel::ParallelStepper;
 use pentagrid_tests::{
-    first_difference, log_uniform, random_particles, random_rotation, unit_vector, Counts,
-    HeapStorage, MixedScene, Rng,
+    first_difference, log_uniform, random_particles, random_rotation, small_grid, unit_vector,
+    Counts, HeapStorage, MixedCase, Rng,
 };
 
 /// Every hit event, in order.
@@ -262,40 +261,21 @@ fn mixed_scenes_direct_is_the_reference() {
     let region = Aabb::new(Vec3::splat(-10.0), Vec3::splat(10.0));
     let gravity = Gravity(Vec3::new(0.0, -9.81, 0.0));
     for seed in 0..6u64 {
-        let mut rng = Rng::new(100 + seed);
-        let mut mixed = MixedScene::random(
-            &mut rng,
-            &region,
-            Counts {
-                spheres: 4,
-                cuboids: 3,
-                obbs: 2,
-                planes: 2,
-            },
-        );
-        for (k, c) in mixed.spheres.iter_mut().enumerate() {
-            if k % 2 == 1 {
-                c.layers = 1 << 3;
-            }
-        }
-        let scene = mixed.scene();
-        let n = 4000;
-        let (p0, v0) = random_particles(&mut rng, n, &region, (0.5, 300.0));
-        let radii: Vec<f32> = (0..n)
-            .map(|i| if i % 3 == 0 { 0.0 } else { 0.05 * rng.unit() })
-            .collect();
-        let mask = if seed % 2 == 0 { u32::MAX } else { 1 << 0 };
+        let counts = Counts {
+            spheres: 4,
+            cuboids: 3,
+            obbs: 2,
+            planes: 2,
+        };
+        let case = MixedCase::random(&mut Rng::new(100 + seed), &region, counts, 4000, seed);
+        let scene = case.mixed.scene();
+        let (p0, v0, radii, mask) = (case.position, case.velocity, case.radii, case.mask);
         let settings = Settings::default()
             .with_max_radius(0.05)
             .unwrap()
             .with_strategy(Strategy::Direct);
         let mut tables = HeapStorage::new(8 * 8 * 8, 1024, 4096);
-        let grid = Grid::<8, 8, 8, 16, 8>::new(
-            region,
-            DirectionWindow::full(Vec3::Y).unwrap(),
-            Conversion::Precise,
-        )
-        .unwrap();
+        let grid = small_grid(region);
         let mut pipeline = Pipeline::new(grid, scene, settings, tables.as_storage()).unwrap();
         assert_eq!(pipeline.strategy(), Strategy::Direct);
         let (mut rp, mut rv) = (p0.clone(), v0.clone());
@@ -481,12 +461,7 @@ fn auto_chooses_by_the_scene() {
     movers[0]
         .set_velocity(Vec3::new(20.0, 0.0, 0.0), Vec3::ZERO)
         .unwrap();
-    let small = Grid::<8, 8, 8, 16, 8>::new(
-        Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
-        DirectionWindow::full(Vec3::Y).unwrap(),
-        Conversion::Precise,
-    )
-    .unwrap();
+    let small = small_grid(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)));
     let mut tables = HeapStorage::new(512, 1024, 4096);
     let mut kin = vec![0.0; 512];
     let k = Pipeline::with_kinematic(
@@ -521,12 +496,7 @@ fn direct_with_kinematic_objects_is_the_reference() {
         .unwrap();
     let reference_movers = movers;
     let region = Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0));
-    let grid = Grid::<8, 8, 8, 16, 8>::new(
-        region,
-        DirectionWindow::full(Vec3::Y).unwrap(),
-        Conversion::Precise,
-    )
-    .unwrap();
+    let grid = small_grid(region);
     let mut tables = HeapStorage::new(512, 1024, 4096);
     let mut kin = vec![0.0; 512];
     let mut pipeline = Pipeline::with_kinematic(

@@ -21,11 +21,8 @@ use pentagrid::shape::{
     BvhNode, Capsule, Cuboid, Cylinder, Difference, HalfSpace, HeightField, Intersection, MeshMode,
     Obb, Sdf, Shape, Sphere, SphereTraced, TriMesh, Union,
 };
-use pentagrid::{
-    reference, Aabb, Collider, Conversion, DirectionWindow, Grid, Particles, Pipeline, Response,
-    Settings,
-};
-use pentagrid_tests::{log_uniform, same_bits, unit_vector, HeapStorage, Rng};
+use pentagrid::{reference, Aabb, Collider, Particles, Pipeline, Response, Settings};
+use pentagrid_tests::{log_uniform, same_bits, small_grid, unit_vector, HeapStorage, Rng};
 
 fn v3(x: u32, y: u32, z: u32) -> Vec3 {
     Vec3::new(f32::from_bits(x), f32::from_bits(y), f32::from_bits(z))
@@ -338,12 +335,7 @@ fn run_case<S: Shape>(
         centre - Vec3::splat(reach + 8.0),
         centre + Vec3::splat(reach + 8.0),
     );
-    let grid = Grid::<8, 8, 8, 16, 8>::new(
-        bounds,
-        DirectionWindow::full(Vec3::Y).unwrap(),
-        Conversion::Precise,
-    )
-    .unwrap();
+    let grid = small_grid(bounds);
     let mut storage = HeapStorage::new(512, 1 << 14, 1 << 16);
     let settings = Settings::conservative(BOUNCES)
         .unwrap()

@@ -7,12 +7,11 @@
 use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace};
 use pentagrid::{
-    Aabb, Collider, Conversion, Culling, DirectionWindow, EventSink, Gravity, Grid, HitEvent,
-    Kinematic, Particles, Pipeline, Response, Settings, SoaParticles, StepError, StepStats,
-    Strategy,
+    Aabb, Collider, Conversion, Culling, EventSink, Gravity, HitEvent, Kinematic, Particles,
+    Pipeline, Response, Settings, SoaParticles, StepError, StepStats, Strategy,
 };
 use pentagrid_scenarios::game::{self, Rock};
-use pentagrid_tests::{random_particles, Counts, HeapStorage, MixedScene, Rng};
+use pentagrid_tests::{random_particles, small_grid, Counts, HeapStorage, MixedCase, Rng};
 
 /// Every hit event, in order.
 #[derive(Default, PartialEq, Debug)]
@@ -124,40 +123,22 @@ fn mixed_scenes_separate_arrays_have_the_bits_of_vec3_arrays() {
     let region = Aabb::new(Vec3::splat(-10.0), Vec3::splat(10.0));
     let gravity = Gravity(Vec3::new(0.0, -9.81, 0.0));
     for seed in 0..4u64 {
-        let mut rng = Rng::new(300 + seed);
-        let mut mixed = MixedScene::random(
-            &mut rng,
-            &region,
-            Counts {
-                spheres: 5,
-                cuboids: 3,
-                obbs: 2,
-                planes: 2,
-            },
-        );
-        for (k, c) in mixed.spheres.iter_mut().enumerate() {
-            if k % 2 == 1 {
-                c.layers = 1 << 3;
-            }
-        }
-        let scene = mixed.scene();
+        let counts = Counts {
+            spheres: 5,
+            cuboids: 3,
+            obbs: 2,
+            planes: 2,
+        };
         let n = 3000;
-        let (p0, v0) = random_particles(&mut rng, n, &region, (0.5, 300.0));
-        let radii: Vec<f32> = (0..n)
-            .map(|i| if i % 3 == 0 { 0.0 } else { 0.05 * rng.unit() })
-            .collect();
-        let mask = if seed % 2 == 0 { u32::MAX } else { 1 << 0 };
+        let case = MixedCase::random(&mut Rng::new(300 + seed), &region, counts, n, seed);
+        let scene = case.mixed.scene();
+        let (p0, v0, radii, mask) = (case.position, case.velocity, case.radii, case.mask);
         for strategy in [Strategy::Grid, Strategy::Direct] {
             let settings = Settings::default()
                 .with_max_radius(0.05)
                 .unwrap()
                 .with_strategy(strategy);
-            let grid = Grid::<8, 8, 8, 16, 8>::new(
-                region,
-                DirectionWindow::full(Vec3::Y).unwrap(),
-                Conversion::Precise,
-            )
-            .unwrap();
+            let grid = small_grid(region);
             let (mut ta, mut ts) = (
                 HeapStorage::new(512, 1024, 4096),
                 HeapStorage::new(512, 1024, 4096),
@@ -223,12 +204,7 @@ fn kinematic_objects_separate_arrays_have_the_bits_of_vec3_arrays() {
     };
     let (mut ma, mut ms) = (make(), make());
     let region = Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0));
-    let grid = Grid::<8, 8, 8, 16, 8>::new(
-        region,
-        DirectionWindow::full(Vec3::Y).unwrap(),
-        Conversion::Precise,
-    )
-    .unwrap();
+    let grid = small_grid(region);
     let (mut ta, mut ts) = (
         HeapStorage::new(512, 1024, 4096),
         HeapStorage::new(512, 1024, 4096),
@@ -279,12 +255,7 @@ fn separate_arrays_are_checked() {
         HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
         Response::default(),
     )];
-    let grid = Grid::<8, 8, 8, 16, 8>::new(
-        Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
-        DirectionWindow::full(Vec3::Y).unwrap(),
-        Conversion::Precise,
-    )
-    .unwrap();
+    let grid = small_grid(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)));
     let mut tables = HeapStorage::new(512, 1024, 4096);
     let mut pipeline =
         Pipeline::new(grid, &ground, Settings::default(), tables.as_storage()).unwrap();
@@ -328,12 +299,7 @@ fn both_layouts_reject_the_same_groups() {
         HalfSpace::new(Vec3::ZERO, Vec3::Y).unwrap(),
         Response::default(),
     )];
-    let grid = Grid::<8, 8, 8, 16, 8>::new(
-        Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)),
-        DirectionWindow::full(Vec3::Y).unwrap(),
-        Conversion::Precise,
-    )
-    .unwrap();
+    let grid = small_grid(Aabb::new(Vec3::splat(-4.0), Vec3::splat(4.0)));
     let mut tables = HeapStorage::new(512, 1024, 4096);
     let settings = Settings::default().with_max_radius(0.25).unwrap();
     let mut pipeline = Pipeline::new(grid, &ground, settings, tables.as_storage()).unwrap();

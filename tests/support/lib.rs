@@ -9,8 +9,8 @@ use glam::{Quat, Vec3};
 use pentagrid::shape::{Cuboid, HalfSpace, Obb, Sphere};
 use pentagrid::Settings;
 use pentagrid::{
-    reference, Aabb, Collider, EventSink, HitEvent, Particles, Pipeline, Response, Scene,
-    StepError, StepStats,
+    reference, Aabb, Collider, Conversion, DirectionWindow, EventSink, Grid, HitEvent, Particles,
+    Pipeline, Response, Scene, StepError, StepStats,
 };
 
 pub use pentagrid_scenarios::scenario::Rng;
@@ -196,6 +196,63 @@ impl MixedScene {
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+}
+
+/// The small grid the bit-for-bit tests share: 8 x 8 x 8 position cells over `region`, 16 x 8
+/// direction cells over the full sphere about +Y, the precise conversion.
+///
+/// # Panics
+/// If `region` is not a valid grid box (empty or not finite).
+#[must_use]
+pub fn small_grid(region: Aabb) -> Grid<8, 8, 8, 16, 8> {
+    Grid::new(
+        region,
+        DirectionWindow::full(Vec3::Y).expect("+Y is a valid axis"),
+        Conversion::Precise,
+    )
+    .expect("valid grid")
+}
+
+/// A random case for the tests that compare two ways of stepping bit for bit: a
+/// [`MixedScene`] with every second sphere on layer 3 only, particles uniform in the region at
+/// speeds of 0.5 to 300, per-particle radii below 0.05 (every third particle a point), and the
+/// probes' layer mask.
+#[derive(Debug, Clone)]
+pub struct MixedCase {
+    /// The objects.
+    pub mixed: MixedScene,
+    /// Start positions.
+    pub position: Vec<Vec3>,
+    /// Start velocities.
+    pub velocity: Vec<Vec3>,
+    /// Per-particle radii.
+    pub radii: Vec<f32>,
+    /// The particles' layer mask: every layer for an even `seed`, layer 0 for an odd one.
+    pub mask: u32,
+}
+
+impl MixedCase {
+    /// The case of `counts` objects and `n` particles in `region`, drawn from `rng` (the
+    /// objects, then the particles, then the radii).
+    pub fn random(rng: &mut Rng, region: &Aabb, counts: Counts, n: usize, seed: u64) -> MixedCase {
+        let mut mixed = MixedScene::random(rng, region, counts);
+        for (k, c) in mixed.spheres.iter_mut().enumerate() {
+            if k % 2 == 1 {
+                c.layers = 1 << 3;
+            }
+        }
+        let (position, velocity) = random_particles(rng, n, region, (0.5, 300.0));
+        let radii = (0..n)
+            .map(|i| if i % 3 == 0 { 0.0 } else { 0.05 * rng.unit() })
+            .collect();
+        MixedCase {
+            mixed,
+            position,
+            velocity,
+            radii,
+            mask: if seed.is_multiple_of(2) { u32::MAX } else { 1 << 0 },
+        }
     }
 }
 
