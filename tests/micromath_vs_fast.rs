@@ -1,9 +1,12 @@
 //! The design card's question: would `micromath`'s `atan2`, `sin` and `cos` serve the grid's
 //! direction binning better than the core's own [`Conversion::Fast`]? Both are measured
 //! against f64 (largest error in radians, or in the value for `sin`/`cos`) and timed over the
-//! same inputs; the test prints the figures and checks only that both ran. The README's
-//! dependency note reports the outcome.
+//! same inputs; the test prints the figures (docs/performance.md keeps them, the README's
+//! dependency note the outcome). It asserts the accuracy that decides the question, not the
+//! times (they vary from host to host): the fast conversion within the bound the grid pads
+//! its cones with, and `micromath` outside it, which is why the core does not use it.
 
+use pentagrid::direction::FAST_MAX_ANGLE_ERROR;
 use pentagrid::Conversion;
 use std::hint::black_box;
 use std::time::Instant;
@@ -93,4 +96,14 @@ fn micromath_against_the_fast_conversion() {
         err[2], err[3]
     );
     assert!(err.iter().all(|e| e.is_finite()));
+    let bound = f64::from(FAST_MAX_ANGLE_ERROR);
+    assert!(
+        err[0] <= bound,
+        "Fast atan2 error {:e} above its bound",
+        err[0]
+    );
+    assert!(
+        err[1] > 10.0 * bound && err[3] > 10.0 * err[2],
+        "micromath is now within ten times Fast's error: revisit the dependency note"
+    );
 }

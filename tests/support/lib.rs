@@ -251,7 +251,11 @@ impl MixedCase {
             position,
             velocity,
             radii,
-            mask: if seed.is_multiple_of(2) { u32::MAX } else { 1 << 0 },
+            mask: if seed.is_multiple_of(2) {
+                u32::MAX
+            } else {
+                1 << 0
+            },
         }
     }
 }
