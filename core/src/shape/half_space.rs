@@ -127,7 +127,7 @@ impl Shape for HalfSpace {
 
     /// The half-space behind the plane moved out by `radius` (`normal · x <= offset + radius`)
     /// with this ray query; the normal is the plane's. A negative or NaN `radius` is 0.
-    #[inline]
+    #[inline(always)]
     fn cast_local_sphere(
         &self,
         origin: Vec3,
