@@ -95,6 +95,9 @@ pub fn step_with<S: Scene + ?Sized, F: Forces, E: EventSink>(
 /// then the lanes the screen did not clear (few) go back to their start for the exact path.
 const LANES: usize = Segments::LANES;
 
+// The pass reads a block's eight answers as the bytes of one `u64`.
+const _: () = assert!(LANES == 8);
+
 /// The direct strategy's pass over `particles` (see the [module docs](self)): screens each
 /// particle against `scene` and, unless `movers_reach(p, d)` says a kinematic object may be
 /// in the way, moves it; hands every other particle, with its new velocity, to `exact`,
@@ -154,10 +157,7 @@ pub(crate) fn run<S, G, R, X>(
         // Every object over the whole block: the lanes are independent, so each object's
         // screen compiles to vector instructions.
         scene.misses_block(&block.segments, mask, &mut block.clear);
-        let mut left = 0u32;
-        for (j, &c) in block.clear[..m].iter().enumerate() {
-            left |= u32::from(!c) << j;
-        }
+        let mut left = uncleared(&block.clear, m);
         screened += u64::from(m as u32 - left.count_ones());
         // The particles the screen did not clear (rare): back to their start, then the
         // exact path.
@@ -171,6 +171,19 @@ pub(crate) fn run<S, G, R, X>(
     }
     stats.particles += screened;
     stats.screened += screened;
+}
+
+/// The lanes `j < m` (`m <= LANES`) whose `clear` is `false`, as bits (lane `j` in bit `j`).
+/// The eight answers are read as one integer whose bytes are 0 or 1, and one multiplication
+/// gathers their low bits into the top byte: byte `j`'s bit lands in bit `56 + j`, and every
+/// other product on a bit of its own below 56 or beyond 63, so nothing carries. Four
+/// operations where a loop over the lanes takes about thirty.
+#[inline(always)]
+fn uncleared(clear: &[bool; LANES], m: usize) -> u32 {
+    let bytes = u64::from_le_bytes(clear.map(u8::from));
+    let cleared = (bytes.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u32;
+    let lanes = if m >= LANES { 0xFF } else { (1u32 << m) - 1 };
+    !cleared & lanes
 }
 
 /// One block's screen: per lane whether the screen cleared it, and its segment (its start
@@ -214,6 +227,26 @@ impl<G: Forces, R: Fn(Vec3, Vec3) -> bool> Lanes<'_, G, R> {
             pos[j] = e;
             if !G::NONE {
                 vel[j] = v;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{uncleared, LANES};
+
+    /// The gathered bits are the lane loop's for every pattern and block length.
+    #[test]
+    fn uncleared_lanes_are_the_loops() {
+        for pattern in 0u32..256 {
+            let clear: [bool; LANES] = core::array::from_fn(|j| pattern >> j & 1 == 1);
+            for m in 0..=LANES {
+                let mut want = 0u32;
+                for (j, &c) in clear[..m].iter().enumerate() {
+                    want |= u32::from(!c) << j;
+                }
+                assert_eq!(uncleared(&clear, m), want, "pattern {pattern:08b}, m {m}");
             }
         }
     }
