@@ -361,7 +361,7 @@ impl Response {
 
     /// The velocity (relative to the surface) and fate after a hit with relative velocity `v`
     /// on a surface of unit normal `n`, before any lifetime loss.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn respond(&self, v: Vec3, n: Vec3) -> (Vec3, Fate) {
         if self.min_kill_speed > 0.0 || self.max_kill_speed < f32::INFINITY {

@@ -361,7 +361,7 @@ impl<S: Shape> Scene for [Collider<S>] {
     ) -> Option<RayHit> {
         self.get(object)?.cast(origin, dir, max_toi, probe)
     }
-    #[inline]
+    #[inline(always)]
     fn sweep(
         &self,
         base: usize,
@@ -470,7 +470,7 @@ impl<S: Shape, const N: usize> Scene for [Collider<S>; N] {
     ) -> Option<RayHit> {
         self.as_slice().cast(object, origin, dir, max_toi, probe)
     }
-    #[inline]
+    #[inline(always)]
     fn sweep(
         &self,
         base: usize,
