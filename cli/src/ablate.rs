@@ -553,12 +553,13 @@ fn measure<
     let ideal = ideal_tests(case, &grid);
     let (mut pos, mut vel) = (Vec::new(), Vec::new());
     // The reference: its bits, its counters, its median time.
+    let exact = Settings::default().with_max_bounces(MAX_BOUNCES);
     let (mut ref_pos, mut ref_vel) = (case.position.clone(), case.velocity.clone());
     let reference = pentagrid::reference::step(
         case.scene,
         &mut Particles::new(&mut ref_pos, &mut ref_vel)?,
         case.dt,
-        &Settings::default().with_max_bounces(MAX_BOUNCES),
+        &exact,
     )?;
     let mut times = Vec::with_capacity(samples);
     for _ in 0..samples {
@@ -569,7 +570,7 @@ fn measure<
             case.scene,
             &mut Particles::new(&mut pos, &mut vel)?,
             case.dt,
-            &Settings::default().with_max_bounces(MAX_BOUNCES),
+            &exact,
         )?;
         times.push(t.elapsed().as_secs_f64() * 1.0e3);
     }

@@ -1109,6 +1109,7 @@ fn sweep_scene<S: Scene + Sync>(
     let (mut pos, mut vel) = (Vec::new(), Vec::new());
     let mut brute_ms = 0.0;
     let repeats = config.repeats.max(1);
+    let exact = Settings::default().with_max_bounces(MAX_BOUNCES);
     for _ in 0..frames {
         population.advance();
         ref_pos.clone_from(&population.position);
@@ -1118,7 +1119,7 @@ fn sweep_scene<S: Scene + Sync>(
             &spec.scene,
             &mut Particles::new(&mut ref_pos, &mut ref_vel)?,
             spec.dt,
-            &Settings::default().with_max_bounces(MAX_BOUNCES),
+            &exact,
         )?;
         let mut frame_brute_ms = ms(t);
         for _ in 1..repeats {
@@ -1129,7 +1130,7 @@ fn sweep_scene<S: Scene + Sync>(
                 &spec.scene,
                 &mut Particles::new(&mut pos, &mut vel)?,
                 spec.dt,
-                &Settings::default().with_max_bounces(MAX_BOUNCES),
+                &exact,
             )?;
             frame_brute_ms = frame_brute_ms.min(ms(t));
         }
