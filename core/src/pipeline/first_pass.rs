@@ -280,49 +280,20 @@ impl<
         let grid = self.grid.cell_mapper();
         let table: &[PositionEntry] = self.positions;
         let dt = frame.dt;
+        // The lanes, once per chunk: every block writes lanes `..k` before it reads them.
+        let mut lanes = Lanes::new();
         for ((ps, vs), (flags, b)) in positions[..m]
             .chunks_mut(LANES)
             .zip(velocities[..m].chunks_mut(LANES))
             .zip(far.chunks_mut(LANES).zip((base..).step_by(LANES)))
         {
-            let k = ps.len().min(vs.len()).min(LANES);
-            // 0. The particles into lanes (loads of stride three).
-            let mut l = [[0.0f32; LANES]; 6];
-            for (j, (p, v)) in ps[..k].iter().zip(vs[..k].iter()).enumerate() {
-                let [x, y, z, vx, vy, vz] = &mut l;
-                (x[j], y[j], z[j]) = (p.x, p.y, p.z);
-                (vx[j], vy[j], vz[j]) = (v.x, v.y, v.z);
-            }
-            let [x, y, z, vx, vy, vz] = &mut l;
-            // 1. Forces, |d|², the cell, then the table (a gather).
-            let mut l2 = [0.0f32; LANES];
-            let mut cell = [0u32; LANES];
-            let mut inside = [false; LANES];
-            for j in 0..k {
-                let p = Vec3::new(x[j], y[j], z[j]);
-                let v = forces.velocity(b + j, p, Vec3::new(vx[j], vy[j], vz[j]), dt);
-                (vx[j], vy[j], vz[j]) = (v.x, v.y, v.z);
-                l2[j] = (v * dt).length_squared();
-                (inside[j], cell[j]) = grid.cell_f32(p);
-            }
-            let mut near = [0.0f32; LANES];
-            for j in 0..k {
-                near[j] = table.get(cell[j] as usize).map_or(-1.0, |e| e.near_sq);
-            }
-            // 2. The far test and the move, blended on the bits, back into the particles.
-            for j in 0..k {
-                let f = inside[j] & (l2[j] < near[j]);
-                let keep = u32::from(f).wrapping_sub(1);
-                x[j] = blend(x[j] + vx[j] * dt, x[j], keep);
-                y[j] = blend(y[j] + vy[j] * dt, y[j], keep);
-                z[j] = blend(z[j] + vz[j] * dt, z[j], keep);
-                flags[j] = u8::from(f);
-            }
-            for (j, (p, v)) in ps[..k].iter_mut().zip(vs[..k].iter_mut()).enumerate() {
-                *p = Vec3::new(x[j], y[j], z[j]);
-                if !G::NONE {
-                    *v = Vec3::new(vx[j], vy[j], vz[j]);
-                }
+            let k = ps.len().min(vs.len()).min(flags.len()).min(LANES);
+            // A full block with its length known when the code compiles (the loops then
+            // have no bounds checks and a fixed trip count), else the tail.
+            if k == LANES {
+                lanes.block(grid, table, dt, forces, ps, vs, flags, b, LANES);
+            } else {
+                lanes.block(grid, table, dt, forces, ps, vs, flags, b, k);
             }
         }
     }
@@ -505,4 +476,111 @@ const LANES: usize = 32;
 #[inline(always)]
 fn blend(e: f32, p: f32, keep: u32) -> f32 {
     f32::from_bits((e.to_bits() & !keep) | (p.to_bits() & keep))
+}
+
+/// [`Pipeline::aos_first_pass`]'s lanes: the particles of a block as six arrays, and what
+/// the pass computes per lane.
+struct Lanes {
+    x: [f32; LANES],
+    y: [f32; LANES],
+    z: [f32; LANES],
+    vx: [f32; LANES],
+    vy: [f32; LANES],
+    vz: [f32; LANES],
+    l2: [f32; LANES],
+    cell: [u32; LANES],
+    inside: [bool; LANES],
+    near: [f32; LANES],
+}
+
+impl Lanes {
+    fn new() -> Lanes {
+        Lanes {
+            x: [0.0; LANES],
+            y: [0.0; LANES],
+            z: [0.0; LANES],
+            vx: [0.0; LANES],
+            vy: [0.0; LANES],
+            vz: [0.0; LANES],
+            l2: [0.0; LANES],
+            cell: [0; LANES],
+            inside: [false; LANES],
+            near: [0.0; LANES],
+        }
+    }
+
+    /// One block of `k` (at most [`LANES`]) particles `ps`, `vs` (particle `j` is particle
+    /// `b + j` for the forces): the forces, `|d|²`, the cell, the table, then the far test
+    /// and the move blended on the bits, `flags[j]` set to 1 for a particle moved.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn block<const NX: usize, const NY: usize, const NZ: usize, G: Forces>(
+        &mut self,
+        grid: crate::grid::CellMapper<NX, NY, NZ>,
+        table: &[PositionEntry],
+        dt: f32,
+        forces: &G,
+        ps: &mut [Vec3],
+        vs: &mut [Vec3],
+        flags: &mut [u8],
+        b: usize,
+        k: usize,
+    ) {
+        let (Some(ps), Some(vs), Some(flags)) =
+            (ps.get_mut(..k), vs.get_mut(..k), flags.get_mut(..k))
+        else {
+            return;
+        };
+        let Lanes {
+            x,
+            y,
+            z,
+            vx,
+            vy,
+            vz,
+            l2,
+            cell,
+            inside,
+            near,
+        } = self;
+        let (x, y, z) = (&mut x[..k], &mut y[..k], &mut z[..k]);
+        let (vx, vy, vz) = (&mut vx[..k], &mut vy[..k], &mut vz[..k]);
+        let (l2, cell, inside, near) = (
+            &mut l2[..k],
+            &mut cell[..k],
+            &mut inside[..k],
+            &mut near[..k],
+        );
+        // 0. The particles into lanes (loads of stride three).
+        for j in 0..k {
+            (x[j], y[j], z[j]) = (ps[j].x, ps[j].y, ps[j].z);
+            (vx[j], vy[j], vz[j]) = (vs[j].x, vs[j].y, vs[j].z);
+        }
+        // 1. Forces, |d|², the cell, then the table (a gather).
+        for j in 0..k {
+            let p = Vec3::new(x[j], y[j], z[j]);
+            let v = forces.velocity(b + j, p, Vec3::new(vx[j], vy[j], vz[j]), dt);
+            (vx[j], vy[j], vz[j]) = (v.x, v.y, v.z);
+            l2[j] = (v * dt).length_squared();
+            (inside[j], cell[j]) = grid.cell_f32(p);
+        }
+        for j in 0..k {
+            near[j] = table.get(cell[j] as usize).map_or(-1.0, |e| e.near_sq);
+        }
+        // 2. The far test and the move, blended on the bits, back into the particles.
+        for j in 0..k {
+            let f = inside[j] & (l2[j] < near[j]);
+            let keep = u32::from(f).wrapping_sub(1);
+            x[j] = blend(x[j] + vx[j] * dt, x[j], keep);
+            y[j] = blend(y[j] + vy[j] * dt, y[j], keep);
+            z[j] = blend(z[j] + vz[j] * dt, z[j], keep);
+            flags[j] = u8::from(f);
+        }
+        for j in 0..k {
+            ps[j] = Vec3::new(x[j], y[j], z[j]);
+            if !G::NONE {
+                vs[j] = Vec3::new(vx[j], vy[j], vz[j]);
+            }
+        }
+    }
 }
