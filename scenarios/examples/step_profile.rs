@@ -14,7 +14,8 @@
 //! plume's perturbation: VARIANT `method` (directions binned from the velocities),
 //! `carried` (from the angles the plume perturbed, `Particles::with_angles`), or `angles`
 //! (both, alternating in one run, with a check that their bits agree; prints both medians).
-//! SCENE `room` (the ablation's room: sparks through 300 small spheres, frame 30, run by
+//! SCENE `mesh` is the mesh bench's rain on a terrain (200,000 drops; VARIANT `accelerated`
+//! or `brute`). SCENE `room` (the ablation's room: sparks through 300 small spheres, frame 30, run by
 //! the reference) with VARIANT `angles` does the same for the ablation's two rows with 5-D
 //! cells (the default layers plus the cells, and the paper's arrangement), the angles the
 //! grid's own (`Grid::angles`, computed before the timed steps).
@@ -27,6 +28,7 @@ use pentagrid::{
 use pentagrid_scenarios::containment;
 use pentagrid_scenarios::game::{self, Rock};
 use pentagrid_scenarios::scenario::paper;
+use pentagrid_scenarios::terrain;
 use std::time::Instant;
 
 /// Discard a step's result (a profile needs only its cost).
@@ -283,6 +285,35 @@ fn main() {
     });
     match scene_name {
         "room" => room_angles(steps),
+        "mesh" => {
+            // The mesh bench's scene: rain on the terrain mesh and the ground.
+            let mut terrain_arrays = terrain::Terrain::new();
+            let scene = terrain::scene(&mut terrain_arrays);
+            let mut tables = pentagrid::HeapStorage::new(terrain::CELLS, 1 << 16, 1 << 18);
+            let mut pipeline = Pipeline::new(
+                terrain::grid(Conversion::Fast),
+                &scene,
+                settings,
+                tables.as_storage(),
+            )
+            .expect("valid pipeline");
+            let state = terrain::rain(terrain::PARTICLES, terrain::SEED);
+            match variant {
+                "brute" => run(
+                    |ps| {
+                        ignore(reference::step(
+                            &scene,
+                            ps,
+                            terrain::DT,
+                            &Settings::default(),
+                        ))
+                    },
+                    &state,
+                    steps,
+                ),
+                _ => run(|ps| ignore(pipeline.step(ps, terrain::DT)), &state, steps),
+            }
+        }
         "paper" | "paper32" => {
             let scene = paper::scene();
             if scene_name == "paper32" {
