@@ -396,6 +396,10 @@ pub(crate) enum FirstTest<'a> {
     Near,
     /// Only this object (the only one within reach).
     One(usize),
+    /// Only this object, whose exact test of the first segment was already run and gave
+    /// this hit (with the arguments [`FirstTest::One`] passes: the same bits, one test
+    /// fewer run, the same count).
+    Hit(usize, RayHit),
     /// No object is within reach.
     Nothing,
     /// Only the listed objects that the particle's travel may reach
@@ -463,6 +467,10 @@ fn first_hit<S: Scene + ?Sized>(
             if let Some(h) = scene.cast(k, p, d, 1.0, probe) {
                 keep_earliest(&mut best, k, h, d);
             }
+        }
+        FirstTest::Hit(k, h) => {
+            *tests += 1;
+            keep_earliest(&mut best, k, h, d);
         }
         FirstTest::Listed { list, travel, pad } => {
             for e in list {
@@ -722,7 +730,7 @@ fn each_hit<S: Scene + ?Sized, K: KinematicSet + ?Sized>(
             }
         }
         FirstTest::Nothing => {}
-        FirstTest::One(k) => one(k, tests),
+        FirstTest::One(k) | FirstTest::Hit(k, _) => one(k, tests),
         FirstTest::Listed { list, travel, pad } => {
             for e in list {
                 if e.reaches(scene, p, travel, pad) {

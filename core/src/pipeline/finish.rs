@@ -156,9 +156,40 @@ impl<
                 }
             },
         };
+        self.finish_first(frame, first, work.is_fallback(), body, stats, events);
+    }
+
+    /// The exact test and response of a particle of the nearest-object shortcut whose one
+    /// exact test, of object `k`, gave `hit` (a hit the step resolves): the rest of
+    /// [`Pipeline::finish_with`] for `ExactWork(Work::One(k))`, without that test again.
+    #[inline]
+    pub(super) fn finish_hit<E: EventSink>(
+        &self,
+        frame: &Frame,
+        k: usize,
+        hit: crate::shape::RayHit,
+        body: Body<'_>,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) {
+        self.finish_first(frame, FirstTest::Hit(k, hit), false, body, stats, events);
+    }
+
+    /// The exact path of one particle whose first segment tries `first` (and the kinematic
+    /// objects if `fallback` or they are within reach).
+    #[inline(always)]
+    fn finish_first<E: EventSink>(
+        &self,
+        frame: &Frame,
+        first: FirstTest<'_>,
+        fallback: bool,
+        body: Body<'_>,
+        stats: &mut StepStats,
+        events: &mut E,
+    ) {
         let p = *body.position;
         let v = *body.velocity;
-        let movers = work.is_fallback() || self.movers_reach(p, v * frame.dt);
+        let movers = fallback || self.movers_reach(p, v * frame.dt);
         let r = resolve(
             &self.scene,
             &self.movers,

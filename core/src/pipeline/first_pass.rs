@@ -25,6 +25,9 @@ pub(crate) enum Near {
     Outside,
     /// Its position cell and the cell's entry: the 5-D cells next.
     Cell(u32, PositionEntry),
+    /// Only its cell's nearest object, `k`, is within reach, and its exact test gave this
+    /// hit, which the step resolves: the exact path next, from that hit.
+    Hit(u16, crate::shape::RayHit),
 }
 
 impl<
@@ -386,11 +389,15 @@ impl<
                 return Near::Moved(p + d);
             }
             let hit = self.scene.cast(usize::from(cell.nearest), p, d, 1.0, probe);
-            if hit.is_none_or(|h| !crate::scene::resolves(&h, d)) {
-                stats.particles += 1;
-                stats.nearest_only += 1;
-                stats.object_tests += 1;
-                return Near::Moved(p + d);
+            match hit.filter(|h| crate::scene::resolves(h, d)) {
+                None => {
+                    stats.particles += 1;
+                    stats.nearest_only += 1;
+                    stats.object_tests += 1;
+                    return Near::Moved(p + d);
+                }
+                // Counted with the exact path, as [`Pipeline::classify_near`] would.
+                Some(h) => return Near::Hit(cell.nearest, h),
             }
         }
         Near::Cell(pc, cell)
@@ -420,6 +427,17 @@ impl<
         let class = match near {
             Near::Moved(e) => {
                 *pos = e;
+                return;
+            }
+            Near::Hit(k, hit) => {
+                // As `classify_near` counts a particle of the shortcut (its velocity is
+                // finite: `|v dt|²` is below a finite bound), then its exact path from the
+                // hit found.
+                stats.particles += 1;
+                stats.nearest_only += 1;
+                if let Some(body) = chunk.body(i) {
+                    self.finish_hit(frame, usize::from(k), hit, body, stats, events);
+                }
                 return;
             }
             Near::Outside => self.classify_outside(pos, vel, stats),
