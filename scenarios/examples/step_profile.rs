@@ -14,7 +14,8 @@
 //! plume's perturbation: VARIANT `method` (directions binned from the velocities),
 //! `carried` (from the angles the plume perturbed, `Particles::with_angles`), or `angles`
 //! (both, alternating in one run, with a check that their bits agree; prints both medians).
-//! SCENE `mesh` is the mesh bench's rain on a terrain (200,000 drops; VARIANT `accelerated`
+//! SCENE `dense` is the bench's dense scene (the game's objects, 200,000 particles each
+//! within 0.4 m of one), with the game's variants. SCENE `mesh` is the mesh bench's rain on a terrain (200,000 drops; VARIANT `accelerated`
 //! or `brute`). SCENE `room` (the ablation's room: sparks through 300 small spheres, frame 30, run by
 //! the reference) with VARIANT `angles` does the same for the ablation's two rows with 5-D
 //! cells (the default layers plus the cells, and the paper's arrangement), the angles the
@@ -421,7 +422,11 @@ fn main() {
             let grid = game::grid(Conversion::Fast);
             let mut pipeline =
                 Pipeline::new(grid, &scene, settings, tables.as_storage()).expect("valid pipeline");
-            let s = game::particles(&scene, game::PARTICLES, game::PARTICLE_SEED);
+            let s = if scene_name == "dense" {
+                game::dense(&scene, 200_000, game::PARTICLE_SEED)
+            } else {
+                game::particles(&scene, game::PARTICLES, game::PARTICLE_SEED)
+            };
             let state = (s.position, s.velocity);
             {
                 let (mut p, mut v) = state.clone();
