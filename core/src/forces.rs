@@ -19,9 +19,10 @@
 //! # Cost
 //! Measured on the game scene (1,000,000 particles, gravity on the fountain's 10%,
 //! `cargo run --release -p pentagrid-scenarios --example frame_ab`), the fused step is not
-//! yet faster than a separate forces loop followed by the step: 23.79 against 19.82 ns per
-//! particle in one run. The one pass saves a read of the velocities, but the first pass with
-//! a force in it compiles to slower code than without; the bits are the same either way.
+//! yet faster than a separate forces loop over the fountain's range followed by the step:
+//! 10.06, 12.77 and 12.75 against 9.18, 11.53 and 11.42 ns per particle in three runs on one
+//! host. The one pass saves a read of the fountain's velocities, but it writes every
+//! particle's velocity back from the first pass's lanes; the bits are the same either way.
 //!
 //! The provided forces use only additions and multiplications, in a fixed order, and no fused
 //! multiply-add, like the rest of the core.
