@@ -585,17 +585,17 @@ impl Lanes {
         for j in 0..k {
             near[j] = table.get(cell[j] as usize).map_or(-1.0, |e| e.near_sq);
         }
-        // 2. The far test and the move, blended on the bits, back into the particles.
+        // 2. The far test, then the move blended on the bits straight into the particles.
         for j in 0..k {
-            let f = inside[j] & (l2[j] < near[j]);
-            let keep = u32::from(f).wrapping_sub(1);
-            x[j] = blend(x[j] + vx[j] * dt, x[j], keep);
-            y[j] = blend(y[j] + vy[j] * dt, y[j], keep);
-            z[j] = blend(z[j] + vz[j] * dt, z[j], keep);
-            flags[j] = u8::from(f);
+            flags[j] = u8::from(inside[j] & (l2[j] < near[j]));
         }
         for j in 0..k {
-            ps[j] = Vec3::new(x[j], y[j], z[j]);
+            let keep = u32::from(flags[j]).wrapping_sub(1);
+            ps[j] = Vec3::new(
+                blend(x[j] + vx[j] * dt, x[j], keep),
+                blend(y[j] + vy[j] * dt, y[j], keep),
+                blend(z[j] + vz[j] * dt, z[j], keep),
+            );
             if !G::NONE {
                 vs[j] = Vec3::new(vx[j], vy[j], vz[j]);
             }
