@@ -35,9 +35,12 @@ fn bench(c: &mut Criterion) {
     group.throughput(Throughput::Elements(N as u64));
 
     let storage = || {
-        Box::leak(Box::new(
-            FixedStorage::<CELLS, 65_536, 262_144, CELLS>::new(),
-        ))
+        Box::leak(Box::new(FixedStorage::<
+            CELLS,
+            { terrain::CELL_SLOTS },
+            { terrain::POOL_ENTRIES },
+            CELLS,
+        >::new()))
     };
     let mut pipeline = Pipeline::new(
         terrain::grid(Conversion::Fast),

@@ -985,7 +985,7 @@ pub fn run(options: &BenchOptions, say: &mut (dyn FnMut(&str) + Send)) -> Result
         // Rain on the terrain mesh.
         let mut terrain_arrays = terrain::Terrain::new();
         let scene = terrain::scene(&mut terrain_arrays);
-        let mut tables = Tables::new(terrain::CELLS, 1 << 16, 1 << 18);
+        let mut tables = terrain::tables();
         let mut pipeline = Pipeline::new(
             terrain::grid(Conversion::Fast),
             &scene,

@@ -290,7 +290,7 @@ fn main() {
             // The mesh bench's scene: rain on the terrain mesh and the ground.
             let mut terrain_arrays = terrain::Terrain::new();
             let scene = terrain::scene(&mut terrain_arrays);
-            let mut tables = pentagrid::HeapStorage::new(terrain::CELLS, 1 << 16, 1 << 18);
+            let mut tables = terrain::tables();
             let mut pipeline = Pipeline::new(
                 terrain::grid(Conversion::Fast),
                 &scene,

@@ -28,6 +28,18 @@ pub type MeshGrid = Grid<32, 16, 32, 32, 16>;
 /// Position cells of [`MeshGrid`].
 pub const CELLS: usize = MeshGrid::POSITION_CELLS;
 
+/// Cell-table slots for the mesh scene's pipeline.
+pub const CELL_SLOTS: usize = 1 << 16;
+
+/// Pool entries for the mesh scene's pipeline.
+pub const POOL_ENTRIES: usize = 1 << 18;
+
+/// The mesh grid's tables: [`CELLS`] (with their planes), [`CELL_SLOTS`], [`POOL_ENTRIES`].
+#[must_use]
+pub fn tables() -> pentagrid::HeapStorage {
+    pentagrid::HeapStorage::new(CELLS, CELL_SLOTS, POOL_ENTRIES)
+}
+
 /// The scene: the terrain (object 0) and the ground plane `y = 0` (object 1).
 pub type TerrainScene<'a> = ([Collider<TriMesh<'a>>; 1], [Collider<HalfSpace>; 1]);
 
